@@ -1,0 +1,1 @@
+"""From formulas to finite state predicate automata (FSPA)."""

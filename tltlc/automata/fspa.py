@@ -1,0 +1,155 @@
+"""The finite state predicate automaton (FSPA) of a formula, and its construction.
+
+``compile_formula`` runs: NNF -> symbolic progression DFA -> minimal DFA -> guards as
+canonical DNFs -> states numbered breadth-first from the initial state (edges of a state in
+the order of their guards), so the same formula always gives the same automaton.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+from ..logic import syntax as S
+from ..logic.printer import predicate_text, to_text
+from .dfa import minimize
+from .guards import cube_key, guard_text, prime_cover
+from .nnf import NNF
+from .progression import explore
+
+DEFAULT_MAX_STATES = 100_000
+
+
+@dataclass(frozen=True)
+class State:
+    id: int
+    final: bool
+    trap: bool
+    absorbing: bool
+
+
+@dataclass(frozen=True)
+class Edge:
+    source: int
+    target: int
+    guard: str
+    dnf: tuple[tuple[tuple[str, bool], ...], ...]  # cubes of (predicate text, polarity)
+
+    def holds(self, valuation: Mapping[str, bool]) -> bool:
+        return any(all(bool(valuation[a]) == v for a, v in cube) for cube in self.dnf)
+
+
+@dataclass(frozen=True)
+class Fspa:
+    formula: str
+    predicates: tuple[str, ...]
+    initial: int
+    states: tuple[State, ...]
+    edges: tuple[Edge, ...]
+
+    @property
+    def num_states(self) -> int:
+        return len(self.states)
+
+    @property
+    def finals(self) -> list[int]:
+        return [s.id for s in self.states if s.final]
+
+    @property
+    def trap(self) -> int | None:
+        for s in self.states:
+            if s.trap:
+                return s.id
+        return None
+
+    def outgoing(self, state: int) -> list[Edge]:
+        return [e for e in self.edges if e.source == state]
+
+    def step(self, state: int, valuation: Mapping[str, bool]) -> int:
+        """The successor of ``state`` on one letter (every predicate -> truth value)."""
+        for e in self.outgoing(state):
+            if e.holds(valuation):
+                return e.target
+        raise AssertionError(f"guards of state {state} do not cover {dict(valuation)}")
+
+    def run(self, trace: Iterable[Mapping[str, bool]]) -> list[int]:
+        """The states after each letter, starting from the initial state (not included)."""
+        q = self.initial
+        out = []
+        for letter in trace:
+            q = self.step(q, letter)
+            out.append(q)
+        return out
+
+    def accepts(self, trace: Sequence[Mapping[str, bool]]) -> bool:
+        """Acceptance of a non-empty trace: the state after the last letter is final."""
+        if not trace:
+            raise ValueError("tltlc reads at least one letter; the empty trace is not a run")
+        return self.states[self.run(trace)[-1]].final
+
+
+def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) -> Fspa:
+    """The minimal complete DFA of ``formula`` over its predicates, as an FSPA."""
+    preds = S.predicates(formula)
+    names = [predicate_text(p) for p in preds]
+    is_cmp = [isinstance(p, S.Compare) for p in preds]
+    nnf = NNF({p: i for i, p in enumerate(preds)})
+    root = nnf.of(formula)
+    raw = explore(nnf, root, len(preds), max_states)
+    dfa = minimize(raw)
+    b = raw.bdd
+
+    covers: dict[int, list] = {}
+
+    def cover(g: int) -> list:
+        c = covers.get(g)
+        if c is None:
+            c = covers[g] = prime_cover(b, g)
+        return c
+
+    # number states breadth-first; each state's edges ordered by their guard's DNF
+    order_key = {}
+    ordered_edges: dict[int, list[tuple[int, int]]] = {}
+    for c, targets in enumerate(dfa.edges):
+        items = [(t, g) for t, g in targets.items()]
+        items.sort(key=lambda tg: tuple(cube_key(x) for x in cover(tg[1])))
+        ordered_edges[c] = items
+    number = {dfa.initial: 0}
+    queue = [dfa.initial]
+    i = 0
+    while i < len(queue):
+        c = queue[i]
+        i += 1
+        for t, _ in ordered_edges[c]:
+            if t not in number:
+                number[t] = len(queue)
+                queue.append(t)
+    del order_key
+
+    # the trap: the one state from which no final state is reachable
+    reach_final = {c for c in queue if dfa.accepting[c]}
+    changed = True
+    while changed:
+        changed = False
+        for c in queue:
+            if c not in reach_final and any(t in reach_final for t in dfa.edges[c]):
+                reach_final.add(c)
+                changed = True
+    states = []
+    edges = []
+    for c in queue:
+        sid = number[c]
+        final = dfa.accepting[c]
+        absorbing = final and dfa.edges[c].get(c) == 1
+        states.append(State(sid, final, c not in reach_final, absorbing))
+        for t, g in ordered_edges[c]:
+            cv = cover(g)
+            dnf = tuple(tuple((names[v], cube[v]) for v in sorted(cube)) for cube in cv)
+            edges.append(Edge(sid, number[t], guard_text(cv, names, is_cmp), dnf))
+    return Fspa(
+        formula=to_text(formula),
+        predicates=tuple(names),
+        initial=0,
+        states=tuple(states),
+        edges=tuple(edges),
+    )

@@ -1,0 +1,85 @@
+"""The ``tltlc`` command line: thin Typer commands over library functions.
+
+This is the only module that turns :class:`~tltlc.errors.TltlcError` into messages and
+exit codes (2 for bad input), and it never shows a traceback for them.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Annotated, Optional
+
+import typer
+
+from . import __version__
+from .errors import TltlcError
+
+app = typer.Typer(
+    name="tltlc",
+    help="Compile TLTL task specifications into finite state predicate automata.",
+    context_settings={"help_option_names": ["-h", "--help"]},
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _fail(err: TltlcError) -> typer.Exit:
+    sys.stderr.write(err.render() + "\n")
+    return typer.Exit(err.exit_code)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"tltlc {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[Optional[bool], typer.Option("--version", callback=_version,
+                                                    is_eager=True, help="Print the version.")] = None,
+) -> None:
+    """tltlc: TLTL specs -> FSPA -> multi-agent policies."""
+
+
+@app.command("compile")
+def compile_cmd(
+    spec: Annotated[str, typer.Argument(help="The spec file (.tltl), or - for stdin.")],
+    out: Annotated[Optional[str], typer.Option("-o", "--out",
+                                               help="Output folder (default build/<spec stem>/).")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary on stdout.")] = False,
+    max_states: Annotated[int, typer.Option("--max-states", min=1,
+                                            help="Stop with an error beyond this many states.")] = 100_000,
+    weights: Annotated[Optional[str], typer.Option("--weights",
+                                                   help="YAML file of FSPA edge weights for J.")] = None,
+) -> None:
+    """Compile SPEC into fspa.json, energy.json and fspa.dot."""
+    from .compile import compile_text, read_source
+
+    try:
+        text, display = read_source(spec, sys.stdin.read() if spec == "-" else None)
+        result = compile_text(text, display, out, max_states=max_states, weights_path=weights)
+    except TltlcError as err:
+        raise _fail(err) from None
+    summary = result.summary()
+    if json_out:
+        sys.stdout.write(json.dumps(summary, indent=2, ensure_ascii=False) + "\n")
+    _print_summary(summary)
+
+
+def _print_summary(summary: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(stderr=True, highlight=False)
+    table = Table(title=f"tltlc compile {summary['spec']}", show_header=False, box=None)
+    table.add_row("states", str(summary["states"]))
+    table.add_row("edges", str(summary["edges"]))
+    table.add_row("final", ", ".join(map(str, summary["final"])) or "none")
+    table.add_row("absorbing", ", ".join(map(str, summary["absorbing"])) or "none")
+    table.add_row("trap", "none" if summary["trap"] is None else str(summary["trap"]))
+    table.add_row("time", f"{summary['seconds'] * 1000:.1f} ms")
+    table.add_row("wrote", ", ".join(summary["files"].values()))
+    console.print(table)

@@ -1,0 +1,1 @@
+"""TLTL: syntax, parser, printer and quantitative semantics."""

@@ -1,0 +1,332 @@
+"""Parse TLTL spec files and formulas into the frozen AST of :mod:`tltlc.logic.syntax`.
+
+The grammar lives in ``grammar.lark``. Parsing is two passes: Lark (LALR) builds a parse
+tree, then :class:`_Builder` turns it into AST nodes, separating formulas from arithmetic
+terms and expanding named definitions. Every mistake becomes a :class:`SpecError` with the
+file, line, column, the source line and a hint.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from importlib import resources
+
+from lark import Lark, Token, Tree
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from ..errors import Location, SpecError
+from . import syntax as S
+
+KEYWORDS = frozenset(
+    "spec true false not and or implies iff next eventually always until then X F G U T".split()
+)
+
+_OPERAND_START = {"NUMBER", "NAME", "LPAR", "TRUE", "FALSE", "NOT", "NEXT", "EVENTUALLY",
+                  "ALWAYS", "MINUS"}
+_BINARY_OPS = {"AND", "OR", "IMPLIES", "IFF", "UNTIL", "THEN", "CMP", "PLUS", "STAR"}
+_TOKEN_WORDS = {
+    "AND": "'&'", "OR": "'|'", "IMPLIES": "'->'", "IFF": "'<->'", "UNTIL": "'U'", "THEN": "'T'",
+    "CMP": "a comparison", "PLUS": "'+'", "MINUS": "'-'", "STAR": "'*'", "RPAR": "')'",
+    "LPAR": "'('", "COMMA": "','", "DEFINE": "':='", "SPEC": "'spec'", "NAME": "a name",
+    "NUMBER": "a number", "NOT": "'!'", "NEXT": "'X'", "EVENTUALLY": "'F'", "ALWAYS": "'G'",
+    "TRUE": "'true'", "FALSE": "'false'", "$END": "the end of the file",
+}
+
+
+@functools.lru_cache(maxsize=1)
+def _lark() -> Lark:
+    """The LALR parser, built on first use (never at import time)."""
+    grammar = resources.files(__package__).joinpath("grammar.lark").read_text(encoding="utf-8")
+    return Lark(
+        grammar,
+        parser="lalr",
+        start=["start", "formula_only"],
+        propagate_positions=True,
+        maybe_placeholders=False,
+    )
+
+
+# ------------------------------------------------------------------------------ API
+
+
+def parse_spec(text: str, path: str = "<string>") -> S.Spec:
+    """Parse a whole spec file: definitions ``name := formula`` and one ``spec`` line."""
+    _check_parentheses(text, path)
+    tree = _run_lark(text, path, "start")
+    return _Builder(text, path).spec(tree)
+
+
+def parse_formula(text: str, path: str = "<formula>") -> S.Formula:
+    """Parse one formula (no definitions, no ``spec`` keyword)."""
+    _check_parentheses(text, path)
+    tree = _run_lark(text, path, "formula_only")
+    return _Builder(text, path).formula(tree.children[0])
+
+
+# --------------------------------------------------------------------------- errors
+
+
+def _loc(text: str, path: str, line: int, column: int, end_column: int | None = None) -> Location:
+    lines = text.splitlines()
+    src = lines[line - 1] if 0 < line <= len(lines) else ""
+    return Location(path, line, column, src, end_column)
+
+
+def _error_at(text: str, path: str, span: S.Span | None, message: str, hint: str | None) -> SpecError:
+    if span is None:
+        return SpecError(message, location=Location(path), hint=hint)
+    end = span.end_column if span.end_line == span.line else None
+    return SpecError(message, location=_loc(text, path, span.line, span.column, end), hint=hint)
+
+
+def _check_parentheses(text: str, path: str) -> None:
+    """Unbalanced parentheses get their own message, pointing at the culprit."""
+    stack: list[tuple[int, int]] = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        for col, ch in enumerate(line, start=1):
+            if ch == "#":
+                break
+            if ch == "(":
+                stack.append((lineno, col))
+            elif ch == ")":
+                if not stack:
+                    raise SpecError(
+                        "unbalanced parenthesis: this ')' has no matching '('",
+                        location=_loc(text, path, lineno, col),
+                        hint="remove the ')' or add the missing '(' before it",
+                    )
+                stack.pop()
+    if stack:
+        lineno, col = stack[-1]
+        raise SpecError(
+            "unbalanced parenthesis: this '(' is never closed",
+            location=_loc(text, path, lineno, col),
+            hint="add the missing ')'",
+        )
+
+
+def _run_lark(text: str, path: str, start: str) -> Tree:
+    try:
+        return _lark().parse(text, start=start)
+    except UnexpectedInput as exc:
+        raise _syntax_error(text, path, exc) from None
+
+
+def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
+    line = getattr(exc, "line", None)
+    column = getattr(exc, "column", None)
+    if isinstance(exc, UnexpectedCharacters):
+        ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else "?"
+        hint = (
+            "operators are ! & | -> <-> X F G U T (or ¬ ∧ ∨ ⇒ ⇔ ○ ◇ □, or not and or implies "
+            "iff next eventually always until then); comparisons are <= and >="
+        )
+        if ch in "=<>":
+            hint = "comparisons are written <= or >= (a predicate f >= 0); there is no == < >"
+        elif ch in "~":
+            hint = "negation is written ! or not"
+        return SpecError(f"unknown operator or character {ch!r}",
+                         location=_loc(text, path, exc.line, exc.column), hint=hint)
+    if isinstance(exc, UnexpectedEOF) or (
+        isinstance(exc, UnexpectedToken) and exc.token.type == "$END"
+    ):
+        expected = set(getattr(exc, "expected", ()) or ())
+        lines = text.rstrip().splitlines() or [""]
+        lno, col = len(lines), len(lines[-1]) + 1
+        if expected & _OPERAND_START:
+            return SpecError("missing operand at the end of the formula",
+                             location=_loc(text, path, lno, max(col - 1, 1)),
+                             hint="an operator needs a formula after it")
+        return SpecError("unexpected end of file", location=_loc(text, path, lno, col),
+                         hint="finish the formula")
+    assert isinstance(exc, UnexpectedToken)
+    tok: Token = exc.token
+    expected = set(exc.expected)
+    loc = _loc(text, path, tok.line or 1, tok.column or 1, tok.end_column)
+    what = _TOKEN_WORDS.get(tok.type, repr(str(tok)))
+    if tok.type == "DEFINE":
+        return SpecError(f"cannot define {exc.token_history[-1]!s}: ':=' must follow a plain name"
+                         if exc.token_history else "':=' must follow a name",
+                         location=loc,
+                         hint="definitions look like `phi1 := go(s1) T do(s1)`; "
+                              "keywords such as X, F, G, U, T cannot be defined")
+    if tok.type in _BINARY_OPS | {"RPAR", "COMMA"} and expected & _OPERAND_START:
+        prev = exc.token_history[-1] if exc.token_history else None
+        hint = "an operator needs a formula on each side"
+        if prev is not None and prev.type == tok.type and tok.type in {"AND", "OR"}:
+            hint = f"write a single {str(tok)!r}: TLTL has no {str(prev) + str(tok)!r}"
+        return SpecError(f"missing operand before {what}", location=loc, hint=hint)
+    if tok.type == "NAME" and "DEFINE" in expected:
+        return SpecError(f"expected ':=' after the name {exc.token_history[-1]!s}"
+                         if exc.token_history else "expected ':='",
+                         location=loc,
+                         hint="two formulas cannot stand side by side; join them with an operator")
+    if tok.type == "CMP" and not (expected & _OPERAND_START):
+        return SpecError("comparisons do not chain", location=loc,
+                         hint="write `a <= b & b <= c`")
+    if "SPEC" in expected and ("NAME" in expected) and tok.type not in _OPERAND_START:
+        return SpecError(f"unexpected {what}", location=loc,
+                         hint="a statement is `name := formula` or `spec formula`")
+    if tok.type in _OPERAND_START or tok.type in {"SPEC"}:
+        return SpecError(f"unexpected {what}: missing operator before it", location=loc,
+                         hint="join formulas with an operator such as & or |, "
+                              "or start a new statement with `name :=` or `spec`")
+    return SpecError(f"unexpected {what}", location=loc, hint="check the formula's syntax")
+
+
+# -------------------------------------------------------------------------- builder
+
+
+@dataclass
+class _DefInfo:
+    name: str
+    line: int
+    formula: S.Formula | None = None
+
+
+class _Builder:
+    """Turns Lark's tree into AST nodes, resolves definitions and checks kinds."""
+
+    def __init__(self, text: str, path: str):
+        self.text = text
+        self.path = path
+        self.env: dict[str, S.Formula] = {}
+        self.all_defs: dict[str, int] = {}
+        self.current: str | None = None
+
+    def fail(self, node: Tree | Token | S.Span | None, message: str, hint: str | None) -> SpecError:
+        span = node if isinstance(node, S.Span) or node is None else self.span(node)
+        return _error_at(self.text, self.path, span, message, hint)
+
+    @staticmethod
+    def span(node: Tree | Token) -> S.Span | None:
+        if isinstance(node, Token):
+            if node.line is None:
+                return None
+            return S.Span(node.line, node.column or 1, node.end_line or node.line,
+                          node.end_column or node.column or 1)
+        meta = node.meta
+        if getattr(meta, "empty", True):
+            return None
+        return S.Span(meta.line, meta.column, meta.end_line, meta.end_column)
+
+    # -- statements
+    def spec(self, tree: Tree) -> S.Spec:
+        statements = tree.children
+        specs: list[Tree] = []
+        for st in statements:
+            if st.data == "definition":
+                name_tok = st.children[0]
+                name = str(name_tok)
+                if name in KEYWORDS:
+                    raise self.fail(name_tok, f"{name!r} is a keyword and cannot be defined",
+                                    "choose another name, e.g. phi1")
+                if name in self.all_defs:
+                    raise self.fail(name_tok, f"{name!r} is defined twice",
+                                    f"the first definition is on line {self.all_defs[name]}; "
+                                    "rename one of them")
+                self.all_defs[name] = name_tok.line or 0
+        definitions: list[S.Definition] = []
+        for st in statements:
+            if st.data == "definition":
+                name_tok, _, body = st.children
+                self.current = str(name_tok)
+                f = self.formula(body)
+                self.env[self.current] = f
+                definitions.append(S.Definition(self.current, f, self.span(st)))
+                self.current = None
+            else:
+                specs.append(st)
+        if not specs:
+            raise SpecError("no `spec` line: the file does not say which formula is the task",
+                            location=Location(self.path, 1, 1, self.text.splitlines()[0]
+                                              if self.text.splitlines() else "", None),
+                            hint="add a line `spec <formula>`, e.g. `spec F phi1`")
+        if len(specs) > 1:
+            first = specs[0].children[0]
+            raise self.fail(specs[1].children[0], "a second `spec` line",
+                            f"a file has exactly one task; the first `spec` is on line {first.line}")
+        formula = self.formula(specs[0].children[1])
+        return S.Spec(formula=formula, definitions=tuple(definitions), path=self.path,
+                      source=self.text)
+
+    # -- expressions
+    def formula(self, node: Tree | Token) -> S.Formula:
+        kind, value = self.expr(node)
+        if kind == "formula":
+            return value  # type: ignore[return-value]
+        if isinstance(value, (S.Name, S.Call)):
+            return S.Atom(value, value.span)
+        if isinstance(value, S.Num):
+            raise self.fail(node, "a number is not a formula",
+                            "compare it with a term, e.g. `dist(r1, s1) <= 2`")
+        raise self.fail(node, "an arithmetic term is not a formula",
+                        "compare it to make a predicate, e.g. `0.5 - dist(r2, s3) >= 0`")
+
+    def term(self, node: Tree | Token) -> S.Term:
+        kind, value = self.expr(node)
+        if kind == "term":
+            return value  # type: ignore[return-value]
+        raise self.fail(node, "a formula cannot be used inside an arithmetic term",
+                        "only numbers, names and predicate calls may appear in + - * and "
+                        "comparisons")
+
+    def expr(self, node: Tree | Token) -> tuple[str, S.Formula | S.Term]:
+        if isinstance(node, Token):  # pragma: no cover - every leaf is wrapped by a rule
+            raise self.fail(node, f"unexpected {node!s}", None)
+        data = node.data
+        sp = self.span(node)
+        ch = node.children
+        if data == "number":
+            txt = str(ch[0])
+            val: int | float = int(txt) if txt.isdigit() else float(txt)
+            return "term", S.Num(val, sp)
+        if data == "name":
+            name = str(ch[0])
+            if name in self.env:
+                return "formula", self.env[name]
+            if name == self.current:
+                raise self.fail(node, f"the definition of {name!r} refers to itself",
+                                "a definition cannot be recursive; write the formula out")
+            if name in self.all_defs:
+                raise self.fail(node, f"{name!r} is used before its definition "
+                                f"(line {self.all_defs[name]})",
+                                "move the definition above its first use")
+            return "term", S.Name(name, sp)
+        if data == "call":
+            name = str(ch[0])
+            args = tuple(self._arg(a) for a in ch[2:-1] if not (isinstance(a, Token)
+                                                                 and a.type == "COMMA"))
+            return "term", S.Call(name, args, sp)
+        if data == "group":
+            return self.expr(ch[1])
+        if data == "true":
+            return "formula", S.Const(True, sp)
+        if data == "false":
+            return "formula", S.Const(False, sp)
+        if data in ("add", "sub", "mul"):
+            op = {"add": "+", "sub": "-", "mul": "*"}[data]
+            return "term", S.Arith(op, self.term(ch[0]), self.term(ch[2]), sp)
+        if data == "neg":
+            return "term", S.Neg(self.term(ch[1]), sp)
+        if data == "compare":
+            op = {"≤": "<=", "≥": ">="}.get(str(ch[1]), str(ch[1]))
+            return "formula", S.Compare(op, self.term(ch[0]), self.term(ch[2]), sp)
+        unary = {"not_": S.Not, "next": S.Next, "eventually": S.Eventually, "always": S.Always}
+        if data in unary:
+            return "formula", unary[data](self.formula(ch[1]), sp)
+        binary = {"and_": S.And, "or_": S.Or, "implies": S.Implies, "iff": S.Iff,
+                  "until": S.Until, "then": S.Then}
+        if data in binary:
+            return "formula", binary[data](self.formula(ch[0]), self.formula(ch[2]), sp)
+        raise AssertionError(f"unknown parse node {data}")  # pragma: no cover
+
+    def _arg(self, node: Tree | Token) -> S.Term:
+        if isinstance(node, Tree) and node.data == "name":
+            return S.Name(str(node.children[0]), self.span(node))
+        kind, value = self.expr(node)
+        if kind == "term":
+            return value  # type: ignore[return-value]
+        raise self.fail(node, "a predicate argument must be a name, a number or a term",
+                        "write e.g. `dist(r1, s3)` or `at(r1, 12)`")
