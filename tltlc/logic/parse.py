@@ -9,6 +9,7 @@ file, line, column, the source line and a hint.
 from __future__ import annotations
 
 import functools
+import re
 from dataclasses import dataclass
 from importlib import resources
 
@@ -44,6 +45,7 @@ def _lark() -> Lark:
         start=["start", "formula_only"],
         propagate_positions=True,
         maybe_placeholders=False,
+        cache=True,  # a pickled parser in the temp folder, keyed by the grammar's hash
     )
 
 
@@ -53,6 +55,7 @@ def _lark() -> Lark:
 def parse_spec(text: str, path: str = "<string>") -> S.Spec:
     """Parse a whole spec file: definitions ``name := formula`` and one ``spec`` line."""
     _check_parentheses(text, path)
+    _check_keyword_definitions(text, path)
     tree = _run_lark(text, path, "start")
     return _Builder(text, path).spec(tree)
 
@@ -78,6 +81,20 @@ def _error_at(text: str, path: str, span: S.Span | None, message: str, hint: str
         return SpecError(message, location=Location(path), hint=hint)
     end = span.end_column if span.end_line == span.line else None
     return SpecError(message, location=_loc(text, path, span.line, span.column, end), hint=hint)
+
+
+_KEYWORD_DEFINITION = re.compile(
+    r"(?<![A-Za-z0-9_])(" + "|".join(sorted(KEYWORDS, key=len, reverse=True)) + r")\s*:="
+)
+
+
+def _check_keyword_definitions(text: str, path: str) -> None:
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        m = _KEYWORD_DEFINITION.search(line.split("#", 1)[0])
+        if m:
+            raise SpecError(f"{m.group(1)!r} is a keyword and cannot be defined",
+                            location=_loc(text, path, lineno, m.start(1) + 1, m.end(1) + 1),
+                            hint="choose another name, e.g. phi1")
 
 
 def _check_parentheses(text: str, path: str) -> None:
@@ -113,6 +130,15 @@ def _run_lark(text: str, path: str, start: str) -> Tree:
         raise _syntax_error(text, path, exc) from None
 
 
+def _last_name(text: str) -> tuple[str, int, int] | None:
+    """The last identifier of the text (outside comments), with its line and column."""
+    found = None
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        for m in re.finditer(r"[A-Za-z_][A-Za-z0-9_]*", line.split("#", 1)[0]):
+            found = (m.group(0), lineno, m.start() + 1)
+    return found
+
+
 def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
     line = getattr(exc, "line", None)
     column = getattr(exc, "column", None)
@@ -132,9 +158,16 @@ def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
         isinstance(exc, UnexpectedToken) and exc.token.type == "$END"
     ):
         expected = set(getattr(exc, "expected", ()) or ())
+        last = _last_name(text)
+        if "DEFINE" in expected and last is not None:
+            name, lno, col = last
+            return SpecError(f"missing operator before {name!r}",
+                             location=_loc(text, path, lno, col, col + len(name)),
+                             hint="two formulas cannot stand side by side; join them with an "
+                                  "operator such as & or |")
         lines = text.rstrip().splitlines() or [""]
         lno, col = len(lines), len(lines[-1]) + 1
-        if expected & _OPERAND_START:
+        if "LPAR" in expected:
             return SpecError("missing operand at the end of the formula",
                              location=_loc(text, path, lno, max(col - 1, 1)),
                              hint="an operator needs a formula after it")
@@ -151,7 +184,7 @@ def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
                          location=loc,
                          hint="definitions look like `phi1 := go(s1) T do(s1)`; "
                               "keywords such as X, F, G, U, T cannot be defined")
-    if tok.type in _BINARY_OPS | {"RPAR", "COMMA"} and expected & _OPERAND_START:
+    if tok.type in _BINARY_OPS | {"RPAR", "COMMA"} and "LPAR" in expected:
         prev = exc.token_history[-1] if exc.token_history else None
         hint = "an operator needs a formula on each side"
         if prev is not None and prev.type == tok.type and tok.type in {"AND", "OR"}:
@@ -162,7 +195,7 @@ def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
                          if exc.token_history else "expected ':='",
                          location=loc,
                          hint="two formulas cannot stand side by side; join them with an operator")
-    if tok.type == "CMP" and not (expected & _OPERAND_START):
+    if tok.type == "CMP":
         return SpecError("comparisons do not chain", location=loc,
                          hint="write `a <= b & b <= c`")
     if "SPEC" in expected and ("NAME" in expected) and tok.type not in _OPERAND_START:
@@ -228,6 +261,7 @@ class _Builder:
                                     "rename one of them")
                 self.all_defs[name] = name_tok.line or 0
         definitions: list[S.Definition] = []
+        formula: S.Formula | None = None
         for st in statements:
             if st.data == "definition":
                 name_tok, _, body = st.children
@@ -238,6 +272,8 @@ class _Builder:
                 self.current = None
             else:
                 specs.append(st)
+                if len(specs) == 1:
+                    formula = self.formula(st.children[1])
         if not specs:
             raise SpecError("no `spec` line: the file does not say which formula is the task",
                             location=Location(self.path, 1, 1, self.text.splitlines()[0]
@@ -247,7 +283,7 @@ class _Builder:
             first = specs[0].children[0]
             raise self.fail(specs[1].children[0], "a second `spec` line",
                             f"a file has exactly one task; the first `spec` is on line {first.line}")
-        formula = self.formula(specs[0].children[1])
+        assert formula is not None
         return S.Spec(formula=formula, definitions=tuple(definitions), path=self.path,
                       source=self.text)
 
