@@ -15,6 +15,12 @@ Term nodes::
 
     ("num", value) ("var", key) ("+", a, b) ("-", a, b) ("*", a, b) ("neg", a)
 
+Clipping: a predicate's value (an atom's trace value, or a comparison's ``b - a`` /
+``a - b`` computed from the raw trace values of its terms) is clipped to
+``[-rho_max, rho_max]``. When a comparison's arithmetic gives NaN (inf - inf, 0 * inf) the
+equations give no number and the oracle raises :class:`Undefined`; such cases are only
+checked for a finite result.
+
 A comparison may also be given a value directly in the trace, under its whole predicate
 text; ``direct`` maps a comparison node to that trace key.
 """
@@ -47,16 +53,18 @@ def _clip(v: float, rho_max: float) -> float:
     return v
 
 
-def term_value(term: tuple, trace: Mapping[str, Sequence[float]], t: int) -> float:
+def term_value(term: tuple, trace: Mapping[str, Sequence[float]], t: int,
+               rho_max: float) -> float:
+    """Values read from the trace are clipped to [-rho_max, rho_max] (docs/semantics.md)."""
     kind = term[0]
     if kind == "num":
         return float(term[1])
     if kind == "var":
-        return float(trace[term[1]][t])
+        return _clip(float(trace[term[1]][t]), rho_max)
     if kind == "neg":
-        return -term_value(term[1], trace, t)
-    a = term_value(term[1], trace, t)
-    b = term_value(term[2], trace, t)
+        return -term_value(term[1], trace, t, rho_max)
+    a = term_value(term[1], trace, t, rho_max)
+    b = term_value(term[2], trace, t, rho_max)
     if kind == "+":
         return a + b
     if kind == "-":
@@ -74,8 +82,8 @@ def predicate_value(node: tuple, trace: Mapping[str, Sequence[float]], t: int,
     assert node[0] == "cmp"
     if direct and node in direct:
         return _clip(float(trace[direct[node]][t]), rho_max)
-    a = term_value(node[2], trace, t)
-    b = term_value(node[3], trace, t)
+    a = term_value(node[2], trace, t, rho_max)
+    b = term_value(node[3], trace, t, rho_max)
     v = b - a if node[1] == "<=" else a - b
     return _clip(v, rho_max)
 

@@ -51,7 +51,8 @@ def compile_cmd(
                                                help="Output folder (default build/<spec stem>/).")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary on stdout.")] = False,
     max_states: Annotated[int, typer.Option("--max-states", min=1,
-                                            help="Stop with an error beyond this many states.")] = 100_000,
+                                            help="Stop with an error when the construction explores more than N states "
+                                                 "(counted before minimization).")] = 100_000,
     weights: Annotated[Optional[str], typer.Option("--weights",
                                                    help="YAML file of FSPA edge weights for J.")] = None,
 ) -> None:

@@ -46,12 +46,13 @@ class TltlcError(Exception):
         lines = [f"{where}error: {self.message}"]
         loc = self.location
         if loc is not None and loc.source_line is not None and loc.column is not None:
-            src = loc.source_line.rstrip("\n")
+            src = loc.source_line.rstrip("\r\n")
             lines.append("    " + src)
             width = 1
             if loc.end_column is not None and loc.end_column > loc.column:
                 width = loc.end_column - loc.column
-            lines.append("    " + " " * (loc.column - 1) + "^" * width)
+            pad = "".join(ch if ch == "\t" else " " for ch in src[: loc.column - 1])
+            lines.append("    " + pad + "^" * width)
         if self.hint:
             lines.append(f"hint: {self.hint}")
         return "\n".join(lines)

@@ -145,6 +145,21 @@ class BDD:
             return self.lo[a], self.hi[a]
         return a, a
 
+    def restrict(self, f: int, v: int, value: bool, memo: dict[int, int] | None = None) -> int:
+        """The cofactor ``f[v := value]``."""
+        if f <= 1 or self.var[f] > v:
+            return f
+        if self.var[f] == v:
+            return self.hi[f] if value else self.lo[f]
+        if memo is None:
+            memo = {}
+        r = memo.get(f)
+        if r is None:
+            r = self.mk(self.var[f], self.restrict(self.lo[f], v, value, memo),
+                        self.restrict(self.hi[f], v, value, memo))
+            memo[f] = r
+        return r
+
     def implies(self, a: int, b: int) -> bool:
         """Whether ``a -> b`` is valid."""
         return self.and_(a, self.neg(b)) == FALSE

@@ -112,8 +112,7 @@ def load_weights(path: Path, fspa: Fspa) -> Weights:
 
     for key in data:
         if key not in ("default", "edges"):
-            return_error = bad(str(key), "unknown key (expected `default` or `edges`)")
-            raise return_error
+            raise bad(str(key), "unknown key (expected `default` or `edges`)")
 
     def positive(where: str, w: object) -> float:
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not (0 < w < math.inf):
@@ -131,6 +130,8 @@ def load_weights(path: Path, fspa: Fspa) -> Weights:
         if not isinstance(item, dict) or set(item) != {"source", "target", "weight"}:
             raise bad(where, "must have exactly the keys source, target, weight")
         s, t = item["source"], item["target"]
+        if not all(isinstance(x, int) and not isinstance(x, bool) for x in (s, t)):
+            raise bad(where, "source and target must be state ids (integers)")
         if (s, t) not in existing:
             raise bad(where, f"the FSPA has no edge {s!r} -> {t!r} between distinct states")
         edges[(s, t)] = positive(where + ".weight", item["weight"])

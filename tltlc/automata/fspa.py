@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
 from .dfa import minimize
-from .guards import cube_key, guard_text, prime_cover
+from .guards import Covers, cube_key, guard_text
 from .nnf import NNF
 from .progression import explore
 
@@ -99,16 +99,9 @@ def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) ->
     dfa = minimize(raw)
     b = raw.bdd
 
-    covers: dict[int, list] = {}
-
-    def cover(g: int) -> list:
-        c = covers.get(g)
-        if c is None:
-            c = covers[g] = prime_cover(b, g)
-        return c
+    cover = Covers(b).of
 
     # number states breadth-first; each state's edges ordered by their guard's DNF
-    order_key = {}
     ordered_edges: dict[int, list[tuple[int, int]]] = {}
     for c, targets in enumerate(dfa.edges):
         items = [(t, g) for t, g in targets.items()]
@@ -124,7 +117,6 @@ def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) ->
             if t not in number:
                 number[t] = len(queue)
                 queue.append(t)
-    del order_key
 
     # the trap: the one state from which no final state is reachable
     reach_final = {c for c in queue if dfa.accepting[c]}
@@ -144,7 +136,7 @@ def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) ->
         states.append(State(sid, final, c not in reach_final, absorbing))
         for t, g in ordered_edges[c]:
             cv = cover(g)
-            dnf = tuple(tuple((names[v], cube[v]) for v in sorted(cube)) for cube in cv)
+            dnf = tuple(tuple((names[v], p) for v, p in cube) for cube in cv)
             edges.append(Edge(sid, number[t], guard_text(cv, names, is_cmp), dnf))
     return Fspa(
         formula=to_text(formula),

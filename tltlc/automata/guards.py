@@ -1,71 +1,66 @@
 """Edge guards: BDDs over the atoms, printed as irredundant DNFs of prime implicants.
 
-``prime_cover`` starts from the Minato-Morreale irredundant sum of products of the BDD,
-expands every cube to a prime implicant (dropping literals while the cube still implies the
-guard) and then drops every cube covered by the others. Cubes and literals are put in a
-fixed order, so the same BDD always prints the same text.
+``Covers.of`` runs Minato's ISOP algorithm (Minato, "Fast generation of prime-irredundant
+covers from binary decision diagrams", 1993; after Morreale), which yields a cover whose
+cubes are prime implicants and none of which is redundant. Cubes are tuples of
+``(variable, polarity)`` in variable order, and a cover is sorted by (size, literals), so
+the same BDD always prints the same text. The tests check primality and irredundancy
+independently on random formulas.
 """
 
 from __future__ import annotations
 
 from .bdd import BDD, FALSE, TRUE
 
-Cube = dict[int, bool]
-
-
-def _isop(b: BDD, lower: int, upper: int, memo: dict) -> tuple[list[Cube], int]:
-    if lower == FALSE:
-        return [], FALSE
-    if upper == TRUE:
-        return [{}], TRUE
-    key = (lower, upper)
-    hit = memo.get(key)
-    if hit is not None:
-        return [dict(c) for c in hit[0]], hit[1]
-    v = min(b.var[lower], b.var[upper])
-    l0, l1 = b._cof(lower, v)
-    u0, u1 = b._cof(upper, v)
-    c0, f0 = _isop(b, b.and_(l0, b.neg(u1)), u0, memo)
-    c1, f1 = _isop(b, b.and_(l1, b.neg(u0)), u1, memo)
-    rest = b.or_(b.and_(l0, b.neg(f0)), b.and_(l1, b.neg(f1)))
-    cs, fs = _isop(b, rest, b.and_(u0, u1), memo)
-    cover = [{**c, v: False} for c in c0] + [{**c, v: True} for c in c1] + cs
-    func = b.or_(b.or_(b.and_(b.literal(v, False), f0), b.and_(b.literal(v, True), f1)), fs)
-    memo[key] = ([dict(c) for c in cover], func)
-    return cover, func
+Cube = tuple[tuple[int, bool], ...]
 
 
 def cube_key(c: Cube) -> tuple:
-    return (len(c), tuple((v, not c[v]) for v in sorted(c)))
+    return (len(c), tuple((v, not p) for v, p in c))
 
 
-def prime_cover(b: BDD, f: int) -> list[Cube]:
-    """An irredundant cover of ``f`` by prime implicants, in canonical order."""
-    if f == FALSE:
-        return []
-    if f == TRUE:
-        return [{}]
-    cover, _ = _isop(b, f, f, {})
-    primes: list[Cube] = []
-    for c in cover:
-        c = dict(c)
-        for v in sorted(c):
-            trial = {u: p for u, p in c.items() if u != v}
-            if b.implies(b.cube(trial), f):
-                c = trial
-        if c not in primes:
-            primes.append(c)
-    primes.sort(key=cube_key)
-    # drop cubes covered by the others, longest first
-    keep = list(primes)
-    for c in sorted(primes, key=cube_key, reverse=True):
-        others = FALSE
-        for d in keep:
-            if d is not c:
-                others = b.or_(others, b.cube(d))
-        if b.implies(b.cube(c), others):
-            keep = [d for d in keep if d is not c]
-    return keep
+class Covers:
+    """Prime-irredundant covers of guards, memoized for one compilation."""
+
+    def __init__(self, bdd: BDD):
+        self.b = bdd
+        self._isop: dict[tuple[int, int], tuple[tuple[Cube, ...], int]] = {}
+        self._covers: dict[int, list[Cube]] = {}
+
+    def of(self, f: int) -> list[Cube]:
+        r = self._covers.get(f)
+        if r is None:
+            if f == FALSE:
+                r = []
+            elif f == TRUE:
+                r = [()]
+            else:
+                r = sorted(self._run(f, f)[0], key=cube_key)
+            self._covers[f] = r
+        return r
+
+    def _run(self, lower: int, upper: int) -> tuple[tuple[Cube, ...], int]:
+        if lower == FALSE:
+            return (), FALSE
+        if upper == TRUE:
+            return ((),), TRUE
+        key = (lower, upper)
+        hit = self._isop.get(key)
+        if hit is not None:
+            return hit
+        b = self.b
+        v = min(b.var[lower], b.var[upper])
+        l0, l1 = b._cof(lower, v)
+        u0, u1 = b._cof(upper, v)
+        c0, f0 = self._run(b.and_(l0, b.neg(u1)), u0)
+        c1, f1 = self._run(b.and_(l1, b.neg(u0)), u1)
+        rest = b.or_(b.and_(l0, b.neg(f0)), b.and_(l1, b.neg(f1)))
+        cs, fs = self._run(rest, b.and_(u0, u1))
+        cover = (tuple(((v, False),) + c for c in c0) + tuple(((v, True),) + c for c in c1)
+                 + cs)
+        func = b.or_(b.mk(v, f0, f1), fs)
+        self._isop[key] = (cover, func)
+        return cover, func
 
 
 def literal_text(name: str, positive: bool, is_comparison: bool) -> str:
@@ -78,8 +73,7 @@ def guard_text(cover: list[Cube], names: list[str], comparison: list[bool]) -> s
     """ASCII text of a DNF; parseable by the formula parser."""
     if not cover:
         return "false"
-    if cover == [{}]:
+    if cover == [()]:
         return "true"
-    terms = [" & ".join(literal_text(names[v], c[v], comparison[v]) for v in sorted(c))
-             for c in cover]
-    return " | ".join(terms)
+    return " | ".join(" & ".join(literal_text(names[v], p, comparison[v]) for v, p in c)
+                      for c in cover)

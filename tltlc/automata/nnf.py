@@ -162,3 +162,76 @@ class NNF:
         if k == AND:
             return all(self.empty_value(j) for j in self.args[i])
         return any(self.empty_value(j) for j in self.args[i])
+
+
+class Implication:
+    """Sound syntactic implication between NNF formulas (after Somenzi and Bloem, 2000),
+    checked on a non-empty suffix. ``implies(a, b)`` true means a ⇒ b is LTLf-valid; false
+    means only that the rules could not show it."""
+
+    def __init__(self, nnf: NNF):
+        self.n = nnf
+        self._memo: dict[tuple[int, int], bool] = {}
+
+    def implies(self, f: int, g: int) -> bool:
+        if f == g:
+            return True
+        key = (f, g)
+        r = self._memo.get(key)
+        if r is None:
+            self._memo[key] = False  # cycle guard; the rules are well-founded anyway
+            r = self._implies(f, g)
+            self._memo[key] = r
+        return r
+
+    def _implies(self, f: int, g: int) -> bool:
+        n = self.n
+        kf, af = n.kind[f], n.args[f]
+        kg, ag = n.kind[g], n.args[g]
+        if kg == TRUE or kf == FALSE:
+            return True
+        if kf == OR:
+            return all(self.implies(x, g) for x in af)
+        if kg == AND:
+            return all(self.implies(f, y) for y in ag)
+        if kg == OR and any(self.implies(f, y) for y in ag):
+            return True
+        if kf == AND and any(self.implies(x, g) for x in af):
+            return True
+        # G a => a and a R c => c on a non-empty suffix
+        if kf == G and self.implies(af[0], g):
+            return True
+        if kf == R and self.implies(af[1], g):
+            return True
+        if kg == F:
+            b = ag[0]
+            if self.implies(f, b):
+                return True
+            if kf in (F, X) and self.implies(af[0], g if kf == X else b):
+                return True
+            if kf == U and self.implies(af[1], b):
+                return True
+        elif kg == U:
+            a, b = ag
+            if self.implies(f, b):
+                return True
+            if kf == U and self.implies(af[0], a) and self.implies(af[1], b):
+                return True
+        elif kg == G:
+            if kf == G and self.implies(af[0], ag[0]):
+                return True
+        elif kg == R:
+            a, b = ag
+            if self.implies(f, a) and self.implies(f, b):
+                return True
+            if kf == G and self.implies(af[0], b):
+                return True
+            if kf == R and self.implies(af[0], a) and self.implies(af[1], b):
+                return True
+        elif kg == X:
+            if kf == X and self.implies(af[0], ag[0]):
+                return True
+        elif kg == N:
+            if kf in (X, N) and self.implies(af[0], ag[0]):
+                return True
+        return False

@@ -43,6 +43,12 @@ class _Progression:
         self._prog_var: dict[int, int] = {}
         self._compose: dict[int, int] = {}
         self._split: dict[int, dict[int, int]] = {}
+        self._reduce: dict[int, int] = {}
+        self._and_r: dict[tuple[int, int], int] = {}
+        self._or_r: dict[tuple[int, int], int] = {}
+        self._neg_r: dict[int, int] = {}
+        self._implication = K.Implication(nnf)
+        self._var_implies: dict[tuple[int, int], bool] = {}
 
     def var(self, node: int, strong: bool) -> int:
         key = (node, strong)
@@ -55,7 +61,8 @@ class _Progression:
         return v
 
     def prog(self, i: int) -> int:
-        """BDD of ``i`` evaluated at the current position."""
+        """``i`` evaluated at the current position: a BDD with the atoms on top and
+        reduced obligation BDDs (successor states) below."""
         r = self._prog.get(i)
         if r is not None:
             return r
@@ -70,26 +77,87 @@ class _Progression:
         elif kind == K.AND:
             r = TRUE
             for j in args:
-                r = b.and_(r, self.prog(j))
+                r = self.and_r(r, self.prog(j))
         elif kind == K.OR:
             r = FALSE
             for j in args:
-                r = b.or_(r, self.prog(j))
+                r = self.or_r(r, self.prog(j))
         elif kind in (K.X, K.N):
             r = b.literal(self.var(args[0], kind == K.X))
         elif kind == K.F:
-            r = b.or_(self.prog(args[0]), b.literal(self.var(i, True)))
+            r = self.or_r(self.prog(args[0]), b.literal(self.var(i, True)))
         elif kind == K.G:
-            r = b.and_(self.prog(args[0]), b.literal(self.var(i, False)))
+            r = self.and_r(self.prog(args[0]), b.literal(self.var(i, False)))
         elif kind == K.U:
-            r = b.or_(self.prog(args[1]),
-                      b.and_(self.prog(args[0]), b.literal(self.var(i, True))))
+            r = self.or_r(self.prog(args[1]),
+                          self.and_r(self.prog(args[0]), b.literal(self.var(i, True))))
         elif kind == K.R:
-            r = b.and_(self.prog(args[1]),
-                       b.or_(self.prog(args[0]), b.literal(self.var(i, False))))
+            r = self.and_r(self.prog(args[1]),
+                           self.or_r(self.prog(args[0]), b.literal(self.var(i, False))))
         else:  # pragma: no cover
             raise AssertionError(kind)
         self._prog[i] = r
+        return r
+
+    # -- Boolean operations over the atom part; successor states (the leaves: obligation
+    #    BDDs below the atoms) are combined with the plain BDD operations and reduced, like
+    #    the formula leaves of Spot's MTBDDs. Without this, the BDD of a successor function
+    #    can have exponentially many leaves that all reduce to a few states.
+    def _leaf(self, a: int) -> bool:
+        return a <= 1 or self.bdd.var[a] >= self.k
+
+    def and_r(self, a: int, c: int) -> int:
+        if a == FALSE or c == FALSE:
+            return FALSE
+        if a == TRUE or a == c:
+            return c
+        if c == TRUE:
+            return a
+        b = self.bdd
+        if self._leaf(a) and self._leaf(c):
+            return self.reduce(b.and_(a, c))
+        if a > c:
+            a, c = c, a
+        key = (a, c)
+        r = self._and_r.get(key)
+        if r is None:
+            v = min(b.var[a], b.var[c])
+            a0, a1 = b._cof(a, v)
+            c0, c1 = b._cof(c, v)
+            r = b.mk(v, self.and_r(a0, c0), self.and_r(a1, c1))
+            self._and_r[key] = r
+        return r
+
+    def or_r(self, a: int, c: int) -> int:
+        if a == TRUE or c == TRUE:
+            return TRUE
+        if a == FALSE or a == c:
+            return c
+        if c == FALSE:
+            return a
+        b = self.bdd
+        if self._leaf(a) and self._leaf(c):
+            return self.reduce(b.or_(a, c))
+        if a > c:
+            a, c = c, a
+        key = (a, c)
+        r = self._or_r.get(key)
+        if r is None:
+            v = min(b.var[a], b.var[c])
+            a0, a1 = b._cof(a, v)
+            c0, c1 = b._cof(c, v)
+            r = b.mk(v, self.or_r(a0, c0), self.or_r(a1, c1))
+            self._or_r[key] = r
+        return r
+
+    def neg_r(self, a: int) -> int:
+        b = self.bdd
+        if self._leaf(a):
+            return self.reduce(b.neg(a))
+        r = self._neg_r.get(a)
+        if r is None:
+            r = b.mk(b.var[a], self.neg_r(b.lo[a]), self.neg_r(b.hi[a]))
+            self._neg_r[a] = r
         return r
 
     def compose(self, s: int) -> int:
@@ -105,7 +173,8 @@ class _Progression:
         if g is None:
             g = self.prog(self.var_node[v])
             self._prog_var[v] = g
-        r = b.ite(g, self.compose(b.hi[s]), self.compose(b.lo[s]))
+        high, low = self.compose(b.hi[s]), self.compose(b.lo[s])
+        r = self.or_r(self.and_r(g, high), self.and_r(self.neg_r(g), low))
         self._compose[s] = r
         return r
 
@@ -123,6 +192,49 @@ class _Progression:
         for t in low.keys() | high.keys():
             r[t] = b.mk(v, low.get(t, FALSE), high.get(t, FALSE))
         self._split[f] = r
+        return r
+
+    def var_implies(self, u: int, v: int) -> bool:
+        """Whether obligation ``u`` implies obligation ``v`` (strong => weak is fine, weak =>
+        strong never: a weak obligation holds on the empty rest of a trace)."""
+        key = (u, v)
+        r = self._var_implies.get(key)
+        if r is None:
+            r = (self.var_strong[u] or not self.var_strong[v]) and self._implication.implies(
+                self.var_node[u], self.var_node[v])
+            self._var_implies[key] = r
+        return r
+
+    def reduce(self, s: int) -> int:
+        """Drop obligations that implied ones make irrelevant.
+
+        With C the conjunction of the implications u => v between obligations of ``s``,
+        any cofactor ``s[v := b]`` with ``s[v := b] & C == s & C`` is the same state (every
+        real valuation of the obligations satisfies C, and so does the end-of-trace one).
+        This keeps, for example, the until chain linear instead of exponential.
+        """
+        if s <= 1:
+            return s
+        r = self._reduce.get(s)
+        if r is not None:
+            return r
+        b = self.bdd
+        sup = sorted(b.support(s))
+        c = TRUE
+        for u in sup:
+            for v in sup:
+                if u != v and self.var_implies(u, v):
+                    c = b.and_(c, b.or_(b.literal(u, False), b.literal(v, True)))
+        r = s
+        if c != TRUE:
+            target = b.and_(s, c)
+            for v in reversed(sup):
+                for value in (False, True):
+                    cand = b.restrict(r, v, value)
+                    if cand != r and b.and_(cand, c) == target:
+                        r = cand
+                        break
+        self._reduce[s] = r
         return r
 
     def accepts_at_end(self, s: int) -> bool:
@@ -146,14 +258,18 @@ def explore(nnf: K.NNF, root: int, num_atoms: int, max_states: int) -> RawDFA:
     while i < len(order):
         s = order[i]
         out = []
-        succ = p.split(p.compose(s))
+        succ: dict[int, int] = {}
+        for t, g in p.split(p.compose(s)).items():
+            t = p.reduce(t)
+            succ[t] = bdd.or_(succ.get(t, FALSE), g)
         for t in sorted(succ, key=lambda t: (t not in index, index.get(t, 0), t)):
             j = index.get(t)
             if j is None:
                 j = len(order)
                 if j >= max_states:
                     raise CompileLimitError(
-                        f"the automaton has more than {max_states} states (--max-states)",
+                        f"the construction needs more than {max_states} states "
+                        "(--max-states counts the states explored before minimization)",
                         hint="raise --max-states, or split the task into smaller formulas")
                 index[t] = j
                 order.append(t)

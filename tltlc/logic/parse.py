@@ -43,6 +43,7 @@ def _lark() -> Lark:
         grammar,
         parser="lalr",
         start=["start", "formula_only"],
+        lexer="basic",  # keywords are keywords everywhere, never names
         propagate_positions=True,
         maybe_placeholders=False,
         cache=True,  # a pickled parser in the temp folder, keyed by the grammar's hash
@@ -52,18 +53,48 @@ def _lark() -> Lark:
 # ------------------------------------------------------------------------------ API
 
 
+MAX_DEPTH = 1000
+
+
+def deep_recursion() -> None:
+    """Allow the recursive passes (builder, printer, compiler) formulas MAX_DEPTH deep."""
+    import sys
+
+    need = 8 * MAX_DEPTH + 2000
+    if sys.getrecursionlimit() < need:
+        sys.setrecursionlimit(need)
+
+
+def _check_depth(tree: Tree, text: str, path: str) -> None:
+    """Reject formulas nested deeper than MAX_DEPTH with a clear error (iteratively)."""
+    stack: list[tuple[Tree | Token, int]] = [(tree, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, Tree):
+            if depth > MAX_DEPTH:
+                sp = _Builder.span(node)
+                raise _error_at(text, path, sp, f"the formula is nested more than {MAX_DEPTH} "
+                                "levels deep", "split it with definitions, or flatten long "
+                                "chains of one operator into smaller groups")
+            stack.extend((c, depth + 1) for c in node.children)
+
+
 def parse_spec(text: str, path: str = "<string>") -> S.Spec:
     """Parse a whole spec file: definitions ``name := formula`` and one ``spec`` line."""
+    deep_recursion()
     _check_parentheses(text, path)
     _check_keyword_definitions(text, path)
     tree = _run_lark(text, path, "start")
+    _check_depth(tree, text, path)
     return _Builder(text, path).spec(tree)
 
 
 def parse_formula(text: str, path: str = "<formula>") -> S.Formula:
     """Parse one formula (no definitions, no ``spec`` keyword)."""
+    deep_recursion()
     _check_parentheses(text, path)
     tree = _run_lark(text, path, "formula_only")
+    _check_depth(tree, text, path)
     return _Builder(text, path).formula(tree.children[0])
 
 
@@ -71,7 +102,7 @@ def parse_formula(text: str, path: str = "<formula>") -> S.Formula:
 
 
 def _loc(text: str, path: str, line: int, column: int, end_column: int | None = None) -> Location:
-    lines = text.splitlines()
+    lines = text.split("\n")
     src = lines[line - 1] if 0 < line <= len(lines) else ""
     return Location(path, line, column, src, end_column)
 
@@ -89,7 +120,7 @@ _KEYWORD_DEFINITION = re.compile(
 
 
 def _check_keyword_definitions(text: str, path: str) -> None:
-    for lineno, line in enumerate(text.splitlines(), start=1):
+    for lineno, line in enumerate(text.split("\n"), start=1):
         m = _KEYWORD_DEFINITION.search(line.split("#", 1)[0])
         if m:
             raise SpecError(f"{m.group(1)!r} is a keyword and cannot be defined",
@@ -100,7 +131,7 @@ def _check_keyword_definitions(text: str, path: str) -> None:
 def _check_parentheses(text: str, path: str) -> None:
     """Unbalanced parentheses get their own message, pointing at the culprit."""
     stack: list[tuple[int, int]] = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
+    for lineno, line in enumerate(text.split("\n"), start=1):
         for col, ch in enumerate(line, start=1):
             if ch == "#":
                 break
@@ -130,18 +161,23 @@ def _run_lark(text: str, path: str, start: str) -> Tree:
         raise _syntax_error(text, path, exc) from None
 
 
-def _last_name(text: str) -> tuple[str, int, int] | None:
-    """The last identifier of the text (outside comments), with its line and column."""
-    found = None
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        for m in re.finditer(r"[A-Za-z_][A-Za-z0-9_]*", line.split("#", 1)[0]):
-            found = (m.group(0), lineno, m.start() + 1)
-    return found
+def _tokens(text: str) -> list[Token]:
+    """The tokens of ``text`` (comments and whitespace skipped), as far as they lex."""
+    out: list[Token] = []
+    try:
+        for tok in _lark().lex(text):
+            out.append(tok)
+    except UnexpectedInput:
+        pass
+    return out
+
+
+def _token_loc(text: str, path: str, tok: Token) -> Location:
+    return _loc(text, path, tok.line or 1, tok.column or 1,
+                tok.end_column if tok.end_line == tok.line else None)
 
 
 def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
-    line = getattr(exc, "line", None)
-    column = getattr(exc, "column", None)
     if isinstance(exc, UnexpectedCharacters):
         ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else "?"
         hint = (
@@ -154,54 +190,70 @@ def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
             hint = "negation is written ! or not"
         return SpecError(f"unknown operator or character {ch!r}",
                          location=_loc(text, path, exc.line, exc.column), hint=hint)
-    if isinstance(exc, UnexpectedEOF) or (
-        isinstance(exc, UnexpectedToken) and exc.token.type == "$END"
-    ):
-        expected = set(getattr(exc, "expected", ()) or ())
-        last = _last_name(text)
-        if "DEFINE" in expected and last is not None:
-            name, lno, col = last
-            return SpecError(f"missing operator before {name!r}",
-                             location=_loc(text, path, lno, col, col + len(name)),
+    tokens = _tokens(text)
+    expected = set(getattr(exc, "expected", ()) or ())
+    operand_expected = "LPAR" in expected
+    at_end = isinstance(exc, UnexpectedEOF) or (
+        isinstance(exc, UnexpectedToken) and exc.token.type == "$END")
+    if at_end:
+        if not tokens:
+            return SpecError("the file is empty", location=Location(path, 1, 1, ""),
+                             hint="write a line `spec <formula>`")
+        last = tokens[-1]
+        loc = _token_loc(text, path, last)
+        if last.type == "SPEC":
+            return SpecError("missing formula after `spec`", location=loc,
+                             hint="write the task after the keyword, e.g. `spec F go(s1)`")
+        if last.type == "DEFINE":
+            return SpecError("missing formula after ':='", location=loc,
+                             hint="a definition looks like `phi1 := go(s1) T do(s1)`")
+        if "DEFINE" in expected and last.type == "NAME":
+            return SpecError(f"missing operator before {str(last)!r}", location=loc,
                              hint="two formulas cannot stand side by side; join them with an "
                                   "operator such as & or |")
-        lines = text.rstrip().splitlines() or [""]
-        lno, col = len(lines), len(lines[-1]) + 1
-        if "LPAR" in expected:
-            return SpecError("missing operand at the end of the formula",
-                             location=_loc(text, path, lno, max(col - 1, 1)),
-                             hint="an operator needs a formula after it")
-        return SpecError("unexpected end of file", location=_loc(text, path, lno, col),
-                         hint="finish the formula")
+        if operand_expected:
+            return SpecError(f"missing operand after {_TOKEN_WORDS.get(last.type, repr(str(last)))}"
+                             if last.type in _BINARY_OPS | {"NOT", "NEXT", "EVENTUALLY",
+                                                           "ALWAYS", "MINUS", "LPAR"}
+                             else "missing operand at the end of the formula",
+                             location=loc, hint="an operator needs a formula after it")
+        return SpecError("unexpected end of file", location=loc, hint="finish the formula")
     assert isinstance(exc, UnexpectedToken)
     tok: Token = exc.token
-    expected = set(exc.expected)
-    loc = _loc(text, path, tok.line or 1, tok.column or 1, tok.end_column)
+    idx = next((i for i, t in enumerate(tokens) if t.start_pos == tok.start_pos), None)
+    prev = tokens[idx - 1] if idx else None
+    loc = _token_loc(text, path, tok)
     what = _TOKEN_WORDS.get(tok.type, repr(str(tok)))
+    if "DEFINE" in expected and prev is not None and prev.type == "NAME":
+        # a name followed by something that can only start a statement
+        return SpecError(f"missing operator before {str(prev)!r}",
+                         location=_token_loc(text, path, prev),
+                         hint="two formulas cannot stand side by side; join them with an "
+                              "operator such as & or |")
     if tok.type == "DEFINE":
-        return SpecError(f"cannot define {exc.token_history[-1]!s}: ':=' must follow a plain name"
-                         if exc.token_history else "':=' must follow a name",
-                         location=loc,
-                         hint="definitions look like `phi1 := go(s1) T do(s1)`; "
-                              "keywords such as X, F, G, U, T cannot be defined")
-    if tok.type in _BINARY_OPS | {"RPAR", "COMMA"} and "LPAR" in expected:
-        prev = exc.token_history[-1] if exc.token_history else None
+        if prev is not None and prev.type == "NAME":
+            return SpecError(f"a definition of {str(prev)!r} inside a formula",
+                             location=_token_loc(text, path, prev),
+                             hint="the formula before it is incomplete; finish it first")
+        return SpecError("':=' must follow a name", location=loc,
+                         hint="definitions look like `phi1 := go(s1) T do(s1)`")
+    if tok.type == "SPEC" and operand_expected:
+        return SpecError(f"missing operand before {what}", location=loc,
+                         hint="the formula before `spec` is incomplete")
+    if tok.type in _BINARY_OPS | {"RPAR", "COMMA"} and operand_expected:
         hint = "an operator needs a formula on each side"
         if prev is not None and prev.type == tok.type and tok.type in {"AND", "OR"}:
             hint = f"write a single {str(tok)!r}: TLTL has no {str(prev) + str(tok)!r}"
         return SpecError(f"missing operand before {what}", location=loc, hint=hint)
-    if tok.type == "NAME" and "DEFINE" in expected:
-        return SpecError(f"expected ':=' after the name {exc.token_history[-1]!s}"
-                         if exc.token_history else "expected ':='",
-                         location=loc,
-                         hint="two formulas cannot stand side by side; join them with an operator")
     if tok.type == "CMP":
         return SpecError("comparisons do not chain", location=loc,
                          hint="write `a <= b & b <= c`")
-    if "SPEC" in expected and ("NAME" in expected) and tok.type not in _OPERAND_START:
-        return SpecError(f"unexpected {what}", location=loc,
-                         hint="a statement is `name := formula` or `spec formula`")
-    if tok.type in _OPERAND_START or tok.type in {"SPEC"}:
+    if tok.type in {"NOT", "NEXT", "EVENTUALLY", "ALWAYS", "TRUE", "FALSE"} and prev is not None \
+            and prev.type in {"PLUS", "MINUS", "STAR", "CMP"}:
+        return SpecError("a formula cannot be used inside an arithmetic term", location=loc,
+                         hint="only numbers, names and predicate calls may appear in + - * "
+                              "and comparisons")
+    if tok.type in _OPERAND_START or tok.type == "SPEC":
         return SpecError(f"unexpected {what}: missing operator before it", location=loc,
                          hint="join formulas with an operator such as & or |, "
                               "or start a new statement with `name :=` or `spec`")
@@ -276,8 +328,7 @@ class _Builder:
                     formula = self.formula(st.children[1])
         if not specs:
             raise SpecError("no `spec` line: the file does not say which formula is the task",
-                            location=Location(self.path, 1, 1, self.text.splitlines()[0]
-                                              if self.text.splitlines() else "", None),
+                            location=_loc(self.text, self.path, 1, 1),
                             hint="add a line `spec <formula>`, e.g. `spec F phi1`")
         if len(specs) > 1:
             first = specs[0].children[0]

@@ -27,8 +27,12 @@ class _Columns:
         self.rho_max = rho_max
 
     def column(self, key: str) -> np.ndarray | None:
+        """Values read from the trace, clipped to [-rho_max, rho_max] (so arithmetic on
+        them stays finite: no inf - inf, no 0 * inf)."""
         i = self.index.get(key)
-        return None if i is None else self.values[:, :, i]
+        if i is None:
+            return None
+        return np.clip(self.values[:, :, i], -self.rho_max, self.rho_max)
 
     def predicate(self, p: S.Predicate) -> np.ndarray:
         text = predicate_text(p)
