@@ -29,8 +29,10 @@ def write_atomic(path: Path, data: bytes) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as exc:
-        raise ArtifactError(f"{path}: cannot write here ({exc.strerror})",
-                            hint="choose an output folder that is not a file") from None
+        raise ArtifactError(
+            f"{path}: cannot write here ({exc.strerror})",
+            hint="choose an output folder that is not a file",
+        ) from None
     try:
         os.fchmod(fd, 0o644)  # mkstemp creates private files; artifacts are for sharing
         with os.fdopen(fd, "wb") as fh:
@@ -57,9 +59,13 @@ def read_json(path: Path, expected_format: str) -> dict:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ArtifactError(f"{path}: not a readable JSON artifact ({exc})") from None
     if not isinstance(obj, dict) or obj.get("format") != expected_format:
-        raise ArtifactError(f"{path}: not a {expected_format} artifact",
-                            hint="pass the file written by `tltlc compile`")
+        raise ArtifactError(
+            f"{path}: not a {expected_format} artifact",
+            hint="pass the file written by `tltlc compile`",
+        )
     if obj.get("version") != 1:
-        raise ArtifactError(f"{path}: unsupported {expected_format} version {obj.get('version')!r}",
-                            hint="recompile the spec with this tltlc")
+        raise ArtifactError(
+            f"{path}: unsupported {expected_format} version {obj.get('version')!r}",
+            hint="recompile the spec with this tltlc",
+        )
     return obj

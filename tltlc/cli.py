@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
@@ -38,8 +39,10 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def main(
-    version: Annotated[Optional[bool], typer.Option("--version", callback=_version,
-                                                    is_eager=True, help="Print the version.")] = None,
+    version: Annotated[
+        Optional[bool],
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+    ] = None,
 ) -> None:
     """tltlc: TLTL specs -> FSPA -> multi-agent policies."""
 
@@ -47,21 +50,34 @@ def main(
 @app.command("compile")
 def compile_cmd(
     spec: Annotated[str, typer.Argument(help="The spec file (.tltl), or - for stdin.")],
-    out: Annotated[Optional[str], typer.Option("-o", "--out",
-                                               help="Output folder (default build/<spec stem>/).")] = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary on stdout.")] = False,
-    max_states: Annotated[int, typer.Option("--max-states", min=1,
-                                            help="Stop with an error when the construction explores more than N states "
-                                                 "(counted before minimization).")] = 100_000,
-    weights: Annotated[Optional[str], typer.Option("--weights",
-                                                   help="YAML file of FSPA edge weights for J.")] = None,
+    out: Annotated[
+        Optional[str],
+        typer.Option("-o", "--out", help="Output folder (default build/<spec stem>/)."),
+    ] = None,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="Print a JSON summary on stdout.")
+    ] = False,
+    max_states: Annotated[
+        int,
+        typer.Option(
+            "--max-states",
+            min=1,
+            help="Stop with an error when the construction explores more than N states "
+            "(counted before minimization).",
+        ),
+    ] = 100_000,
+    weights: Annotated[
+        Optional[str], typer.Option("--weights", help="YAML file of FSPA edge weights for J.")
+    ] = None,
 ) -> None:
     """Compile SPEC into fspa.json, energy.json and fspa.dot."""
     from .compile import compile_text, read_source
 
     try:
         text, display = read_source(spec, sys.stdin.read() if spec == "-" else None)
-        result = compile_text(text, display, out, max_states=max_states, weights_path=weights)
+        result = compile_text(
+            text, display, Path(out) if out else None, max_states=max_states, weights_path=weights
+        )
     except TltlcError as err:
         raise _fail(err) from None
     summary = result.summary()

@@ -49,8 +49,10 @@ def read_source(spec_path: str, stdin_text: str | None = None) -> tuple[str, str
     try:
         return Path(spec_path).read_text(encoding="utf-8"), spec_path
     except FileNotFoundError:
-        raise ArtifactError(f"{spec_path}: no such spec file",
-                            hint="check the path; use - to read the spec from stdin") from None
+        raise ArtifactError(
+            f"{spec_path}: no such spec file",
+            hint="check the path; use - to read the spec from stdin",
+        ) from None
     except UnicodeDecodeError:
         raise ArtifactError(f"{spec_path}: not a UTF-8 text file") from None
     except OSError as exc:
@@ -62,9 +64,15 @@ def default_out_dir(display_path: str) -> Path:
     return Path("build") / stem
 
 
-def compile_text(text: str, display_path: str, out_dir: Path | None = None, *,
-                 max_states: int = DEFAULT_MAX_STATES, weights_path: str | None = None,
-                 write: bool = True) -> CompileResult:
+def compile_text(
+    text: str,
+    display_path: str,
+    out_dir: Path | None = None,
+    *,
+    max_states: int = DEFAULT_MAX_STATES,
+    weights_path: str | None = None,
+    write: bool = True,
+) -> CompileResult:
     """Parse, compile and (with ``write``) store the artifacts atomically in ``out_dir``."""
     t0 = time.perf_counter()
     spec = parse_spec(text, display_path)

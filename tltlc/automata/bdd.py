@@ -155,8 +155,11 @@ class BDD:
             memo = {}
         r = memo.get(f)
         if r is None:
-            r = self.mk(self.var[f], self.restrict(self.lo[f], v, value, memo),
-                        self.restrict(self.hi[f], v, value, memo))
+            r = self.mk(
+                self.var[f],
+                self.restrict(self.lo[f], v, value, memo),
+                self.restrict(self.hi[f], v, value, memo),
+            )
             memo[f] = r
         return r
 

@@ -28,8 +28,10 @@ class Weights:
     def to_json(self) -> dict:
         return {
             "default": _num(self.default),
-            "edges": [{"source": s, "target": t, "weight": _num(w)}
-                      for (s, t), w in sorted(self.edges.items())],
+            "edges": [
+                {"source": s, "target": t, "weight": _num(w)}
+                for (s, t), w in sorted(self.edges.items())
+            ],
         }
 
 
@@ -97,18 +99,26 @@ def load_weights(path: Path, fspa: Fspa) -> Weights:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         loc = Location(p, mark.line + 1, mark.column + 1) if mark else Location(p)
-        raise ArtifactError("the weights file is not valid YAML", location=loc,
-                            hint="see docs/formats.md for the weights format") from None
+        raise ArtifactError(
+            "the weights file is not valid YAML",
+            location=loc,
+            hint="see docs/formats.md for the weights format",
+        ) from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ArtifactError("the weights file must be a mapping", location=Location(p, 1),
-                            hint="write `default: 1` and `edges: [...]`")
+        raise ArtifactError(
+            "the weights file must be a mapping",
+            location=Location(p, 1),
+            hint="write `default: 1` and `edges: [...]`",
+        )
 
     def bad(where: str, msg: str) -> ArtifactError:
-        return ArtifactError(f"{where}: {msg}", location=Location(p),
-                             hint="weights are positive numbers on existing FSPA edges "
-                                  "(docs/formats.md)")
+        return ArtifactError(
+            f"{where}: {msg}",
+            location=Location(p),
+            hint="weights are positive numbers on existing FSPA edges (docs/formats.md)",
+        )
 
     for key in data:
         if key not in ("default", "edges"):

@@ -100,12 +100,19 @@ def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) ->
     b = raw.bdd
 
     cover = Covers(b).of
+    keys: dict[int, tuple] = {}
+
+    def guard_key(g: int) -> tuple:
+        k = keys.get(g)
+        if k is None:
+            k = keys[g] = tuple(cube_key(x) for x in cover(g))
+        return k
 
     # number states breadth-first; each state's edges ordered by their guard's DNF
     ordered_edges: dict[int, list[tuple[int, int]]] = {}
     for c, targets in enumerate(dfa.edges):
         items = [(t, g) for t, g in targets.items()]
-        items.sort(key=lambda tg: tuple(cube_key(x) for x in cover(tg[1])))
+        items.sort(key=lambda tg: guard_key(tg[1]))
         ordered_edges[c] = items
     number = {dfa.initial: 0}
     queue = [dfa.initial]

@@ -56,8 +56,7 @@ class Covers:
         c1, f1 = self._run(b.and_(l1, b.neg(u0)), u1)
         rest = b.or_(b.and_(l0, b.neg(f0)), b.and_(l1, b.neg(f1)))
         cs, fs = self._run(rest, b.and_(u0, u1))
-        cover = (tuple(((v, False),) + c for c in c0) + tuple(((v, True),) + c for c in c1)
-                 + cs)
+        cover = tuple(((v, False),) + c for c in c0) + tuple(((v, True),) + c for c in c1) + cs
         func = b.or_(b.mk(v, f0, f1), fs)
         self._isop[key] = (cover, func)
         return cover, func
@@ -75,5 +74,6 @@ def guard_text(cover: list[Cube], names: list[str], comparison: list[bool]) -> s
         return "false"
     if cover == [()]:
         return "true"
-    return " | ".join(" & ".join(literal_text(names[v], p, comparison[v]) for v, p in c)
-                      for c in cover)
+    return " | ".join(
+        " & ".join(literal_text(names[v], p, comparison[v]) for v, p in c) for c in cover
+    )

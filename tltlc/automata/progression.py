@@ -49,6 +49,7 @@ class _Progression:
         self._neg_r: dict[int, int] = {}
         self._implication = K.Implication(nnf)
         self._var_implies: dict[tuple[int, int], bool] = {}
+        self.implied: dict[int, int] = {}  # obligation -> bitmask of obligations it implies
 
     def var(self, node: int, strong: bool) -> int:
         key = (node, strong)
@@ -58,6 +59,14 @@ class _Progression:
             self.obligation[key] = v
             self.var_strong[v] = strong
             self.var_node[v] = node
+            # implications between the new obligation and every earlier one, as bitmasks
+            self.implied[v] = 0
+            for w in self.var_node:
+                if w != v:
+                    if self.var_implies(v, w):
+                        self.implied[v] |= 1 << w
+                    if self.var_implies(w, v):
+                        self.implied[w] |= 1 << v
         return v
 
     def prog(self, i: int) -> int:
@@ -89,11 +98,13 @@ class _Progression:
         elif kind == K.G:
             r = self.and_r(self.prog(args[0]), b.literal(self.var(i, False)))
         elif kind == K.U:
-            r = self.or_r(self.prog(args[1]),
-                          self.and_r(self.prog(args[0]), b.literal(self.var(i, True))))
+            r = self.or_r(
+                self.prog(args[1]), self.and_r(self.prog(args[0]), b.literal(self.var(i, True)))
+            )
         elif kind == K.R:
-            r = self.and_r(self.prog(args[1]),
-                           self.or_r(self.prog(args[0]), b.literal(self.var(i, False))))
+            r = self.and_r(
+                self.prog(args[1]), self.or_r(self.prog(args[0]), b.literal(self.var(i, False)))
+            )
         else:  # pragma: no cover
             raise AssertionError(kind)
         self._prog[i] = r
@@ -201,7 +212,8 @@ class _Progression:
         r = self._var_implies.get(key)
         if r is None:
             r = (self.var_strong[u] or not self.var_strong[v]) and self._implication.implies(
-                self.var_node[u], self.var_node[v])
+                self.var_node[u], self.var_node[v]
+            )
             self._var_implies[key] = r
         return r
 
@@ -220,11 +232,17 @@ class _Progression:
             return r
         b = self.bdd
         sup = sorted(b.support(s))
+        mask = 0
+        for u in sup:
+            mask |= 1 << u
         c = TRUE
         for u in sup:
-            for v in sup:
-                if u != v and self.var_implies(u, v):
-                    c = b.and_(c, b.or_(b.literal(u, False), b.literal(v, True)))
+            rel = self.implied[u] & mask
+            while rel:
+                low = rel & -rel
+                v = low.bit_length() - 1
+                rel ^= low
+                c = b.and_(c, b.or_(b.literal(u, False), b.literal(v, True)))
         r = s
         if c != TRUE:
             target = b.and_(s, c)
@@ -270,7 +288,8 @@ def explore(nnf: K.NNF, root: int, num_atoms: int, max_states: int) -> RawDFA:
                     raise CompileLimitError(
                         f"the construction needs more than {max_states} states "
                         "(--max-states counts the states explored before minimization)",
-                        hint="raise --max-states, or split the task into smaller formulas")
+                        hint="raise --max-states, or split the task into smaller formulas",
+                    )
                 index[t] = j
                 order.append(t)
             out.append((j, succ[t]))

@@ -14,10 +14,19 @@ def fspa_json(fspa: Fspa, source_path: str, source_sha256: str) -> dict:
         "formula": fspa.formula,
         "predicates": list(fspa.predicates),
         "initial": fspa.initial,
-        "states": [{"id": s.id, "final": s.final, "trap": s.trap, "absorbing": s.absorbing}
-                   for s in fspa.states],
-        "edges": [{"source": e.source, "target": e.target, "guard": e.guard,
-                   "dnf": [{a: v for a, v in cube} for cube in e.dnf]} for e in fspa.edges],
+        "states": [
+            {"id": s.id, "final": s.final, "trap": s.trap, "absorbing": s.absorbing}
+            for s in fspa.states
+        ],
+        "edges": [
+            {
+                "source": e.source,
+                "target": e.target,
+                "guard": e.guard,
+                "dnf": [{a: v for a, v in cube} for cube in e.dnf],
+            }
+            for e in fspa.edges
+        ],
         "source": {"path": source_path, "sha256": source_sha256},
         "tltlc_version": __version__,
     }
@@ -30,8 +39,10 @@ def fspa_from_json(obj: dict) -> Fspa:
         predicates=tuple(obj["predicates"]),
         initial=obj["initial"],
         states=tuple(State(s["id"], s["final"], s["trap"], s["absorbing"]) for s in obj["states"]),
-        edges=tuple(Edge(e["source"], e["target"], e["guard"],
-                         tuple(tuple(c.items()) for c in e["dnf"])) for e in obj["edges"]),
+        edges=tuple(
+            Edge(e["source"], e["target"], e["guard"], tuple(tuple(c.items()) for c in e["dnf"]))
+            for e in obj["edges"]
+        ),
     )
 
 
@@ -41,9 +52,14 @@ def _q(text: str) -> str:
 
 def fspa_dot(fspa: Fspa, en: Energy | None = None) -> str:
     """Graphviz source: initial arrow, finals double-circled, the trap in red, J per state."""
-    lines = ["digraph fspa {", "  rankdir=LR;", '  node [shape=circle, fontname="Helvetica"];',
-             '  edge [fontname="Helvetica", fontsize=10];',
-             "  __init [shape=point, label=\"\"];", f"  __init -> q{fspa.initial};"]
+    lines = [
+        "digraph fspa {",
+        "  rankdir=LR;",
+        '  node [shape=circle, fontname="Helvetica"];',
+        '  edge [fontname="Helvetica", fontsize=10];',
+        '  __init [shape=point, label=""];',
+        f"  __init -> q{fspa.initial};",
+    ]
     for s in fspa.states:
         j = ""
         if en is not None:
@@ -54,7 +70,7 @@ def fspa_dot(fspa: Fspa, en: Energy | None = None) -> str:
         if s.final:
             attrs.append("shape=doublecircle")
         if s.trap:
-            attrs.append('color=red, fontcolor=red')
+            attrs.append("color=red, fontcolor=red")
         lines.append(f"  q{s.id} [{', '.join(attrs)}];")
     for e in fspa.edges:
         style = ", style=dashed, color=gray50" if e.source == e.target else ""

@@ -23,15 +23,44 @@ KEYWORDS = frozenset(
     "spec true false not and or implies iff next eventually always until then X F G U T".split()
 )
 
-_OPERAND_START = {"NUMBER", "NAME", "LPAR", "TRUE", "FALSE", "NOT", "NEXT", "EVENTUALLY",
-                  "ALWAYS", "MINUS"}
+_OPERAND_START = {
+    "NUMBER",
+    "NAME",
+    "LPAR",
+    "TRUE",
+    "FALSE",
+    "NOT",
+    "NEXT",
+    "EVENTUALLY",
+    "ALWAYS",
+    "MINUS",
+}
 _BINARY_OPS = {"AND", "OR", "IMPLIES", "IFF", "UNTIL", "THEN", "CMP", "PLUS", "STAR"}
 _TOKEN_WORDS = {
-    "AND": "'&'", "OR": "'|'", "IMPLIES": "'->'", "IFF": "'<->'", "UNTIL": "'U'", "THEN": "'T'",
-    "CMP": "a comparison", "PLUS": "'+'", "MINUS": "'-'", "STAR": "'*'", "RPAR": "')'",
-    "LPAR": "'('", "COMMA": "','", "DEFINE": "':='", "SPEC": "'spec'", "NAME": "a name",
-    "NUMBER": "a number", "NOT": "'!'", "NEXT": "'X'", "EVENTUALLY": "'F'", "ALWAYS": "'G'",
-    "TRUE": "'true'", "FALSE": "'false'", "$END": "the end of the file",
+    "AND": "'&'",
+    "OR": "'|'",
+    "IMPLIES": "'->'",
+    "IFF": "'<->'",
+    "UNTIL": "'U'",
+    "THEN": "'T'",
+    "CMP": "a comparison",
+    "PLUS": "'+'",
+    "MINUS": "'-'",
+    "STAR": "'*'",
+    "RPAR": "')'",
+    "LPAR": "'('",
+    "COMMA": "','",
+    "DEFINE": "':='",
+    "SPEC": "'spec'",
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "NOT": "'!'",
+    "NEXT": "'X'",
+    "EVENTUALLY": "'F'",
+    "ALWAYS": "'G'",
+    "TRUE": "'true'",
+    "FALSE": "'false'",
+    "$END": "the end of the file",
 }
 
 
@@ -73,9 +102,14 @@ def _check_depth(tree: Tree, text: str, path: str) -> None:
         if isinstance(node, Tree):
             if depth > MAX_DEPTH:
                 sp = _Builder.span(node)
-                raise _error_at(text, path, sp, f"the formula is nested more than {MAX_DEPTH} "
-                                "levels deep", "split it with definitions, or flatten long "
-                                "chains of one operator into smaller groups")
+                raise _error_at(
+                    text,
+                    path,
+                    sp,
+                    f"the formula is nested more than {MAX_DEPTH} levels deep",
+                    "split it with definitions, or flatten long "
+                    "chains of one operator into smaller groups",
+                )
             stack.extend((c, depth + 1) for c in node.children)
 
 
@@ -107,7 +141,9 @@ def _loc(text: str, path: str, line: int, column: int, end_column: int | None = 
     return Location(path, line, column, src, end_column)
 
 
-def _error_at(text: str, path: str, span: S.Span | None, message: str, hint: str | None) -> SpecError:
+def _error_at(
+    text: str, path: str, span: S.Span | None, message: str, hint: str | None
+) -> SpecError:
     if span is None:
         return SpecError(message, location=Location(path), hint=hint)
     end = span.end_column if span.end_line == span.line else None
@@ -123,9 +159,11 @@ def _check_keyword_definitions(text: str, path: str) -> None:
     for lineno, line in enumerate(text.split("\n"), start=1):
         m = _KEYWORD_DEFINITION.search(line.split("#", 1)[0])
         if m:
-            raise SpecError(f"{m.group(1)!r} is a keyword and cannot be defined",
-                            location=_loc(text, path, lineno, m.start(1) + 1, m.end(1) + 1),
-                            hint="choose another name, e.g. phi1")
+            raise SpecError(
+                f"{m.group(1)!r} is a keyword and cannot be defined",
+                location=_loc(text, path, lineno, m.start(1) + 1, m.end(1) + 1),
+                hint="choose another name, e.g. phi1",
+            )
 
 
 def _check_parentheses(text: str, path: str) -> None:
@@ -173,13 +211,19 @@ def _tokens(text: str) -> list[Token]:
 
 
 def _token_loc(text: str, path: str, tok: Token) -> Location:
-    return _loc(text, path, tok.line or 1, tok.column or 1,
-                tok.end_column if tok.end_line == tok.line else None)
+    return _loc(
+        text,
+        path,
+        tok.line or 1,
+        tok.column or 1,
+        tok.end_column if tok.end_line == tok.line else None,
+    )
 
 
 def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
     if isinstance(exc, UnexpectedCharacters):
-        ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else "?"
+        pos = exc.pos_in_stream or 0
+        ch = text[pos] if pos < len(text) else "?"
         hint = (
             "operators are ! & | -> <-> X F G U T (or ¬ ∧ ∨ ⇒ ⇔ ○ ◇ □, or not and or implies "
             "iff next eventually always until then); comparisons are <= and >="
@@ -188,35 +232,54 @@ def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
             hint = "comparisons are written <= or >= (a predicate f >= 0); there is no == < >"
         elif ch in "~":
             hint = "negation is written ! or not"
-        return SpecError(f"unknown operator or character {ch!r}",
-                         location=_loc(text, path, exc.line, exc.column), hint=hint)
+        return SpecError(
+            f"unknown operator or character {ch!r}",
+            location=_loc(text, path, exc.line, exc.column),
+            hint=hint,
+        )
     tokens = _tokens(text)
     expected = set(getattr(exc, "expected", ()) or ())
     operand_expected = "LPAR" in expected
     at_end = isinstance(exc, UnexpectedEOF) or (
-        isinstance(exc, UnexpectedToken) and exc.token.type == "$END")
+        isinstance(exc, UnexpectedToken) and exc.token.type == "$END"
+    )
     if at_end:
         if not tokens:
-            return SpecError("the file is empty", location=Location(path, 1, 1, ""),
-                             hint="write a line `spec <formula>`")
+            return SpecError(
+                "the file is empty",
+                location=Location(path, 1, 1, ""),
+                hint="write a line `spec <formula>`",
+            )
         last = tokens[-1]
         loc = _token_loc(text, path, last)
         if last.type == "SPEC":
-            return SpecError("missing formula after `spec`", location=loc,
-                             hint="write the task after the keyword, e.g. `spec F go(s1)`")
+            return SpecError(
+                "missing formula after `spec`",
+                location=loc,
+                hint="write the task after the keyword, e.g. `spec F go(s1)`",
+            )
         if last.type == "DEFINE":
-            return SpecError("missing formula after ':='", location=loc,
-                             hint="a definition looks like `phi1 := go(s1) T do(s1)`")
+            return SpecError(
+                "missing formula after ':='",
+                location=loc,
+                hint="a definition looks like `phi1 := go(s1) T do(s1)`",
+            )
         if "DEFINE" in expected and last.type == "NAME":
-            return SpecError(f"missing operator before {str(last)!r}", location=loc,
-                             hint="two formulas cannot stand side by side; join them with an "
-                                  "operator such as & or |")
+            return SpecError(
+                f"missing operator before {str(last)!r}",
+                location=loc,
+                hint="two formulas cannot stand side by side; join them with an "
+                "operator such as & or |",
+            )
         if operand_expected:
-            return SpecError(f"missing operand after {_TOKEN_WORDS.get(last.type, repr(str(last)))}"
-                             if last.type in _BINARY_OPS | {"NOT", "NEXT", "EVENTUALLY",
-                                                           "ALWAYS", "MINUS", "LPAR"}
-                             else "missing operand at the end of the formula",
-                             location=loc, hint="an operator needs a formula after it")
+            return SpecError(
+                f"missing operand after {_TOKEN_WORDS.get(last.type, repr(str(last)))}"
+                if last.type
+                in _BINARY_OPS | {"NOT", "NEXT", "EVENTUALLY", "ALWAYS", "MINUS", "LPAR"}
+                else "missing operand at the end of the formula",
+                location=loc,
+                hint="an operator needs a formula after it",
+            )
         return SpecError("unexpected end of file", location=loc, hint="finish the formula")
     assert isinstance(exc, UnexpectedToken)
     tok: Token = exc.token
@@ -226,37 +289,54 @@ def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
     what = _TOKEN_WORDS.get(tok.type, repr(str(tok)))
     if "DEFINE" in expected and prev is not None and prev.type == "NAME":
         # a name followed by something that can only start a statement
-        return SpecError(f"missing operator before {str(prev)!r}",
-                         location=_token_loc(text, path, prev),
-                         hint="two formulas cannot stand side by side; join them with an "
-                              "operator such as & or |")
+        return SpecError(
+            f"missing operator before {str(prev)!r}",
+            location=_token_loc(text, path, prev),
+            hint="two formulas cannot stand side by side; join them with an "
+            "operator such as & or |",
+        )
     if tok.type == "DEFINE":
         if prev is not None and prev.type == "NAME":
-            return SpecError(f"a definition of {str(prev)!r} inside a formula",
-                             location=_token_loc(text, path, prev),
-                             hint="the formula before it is incomplete; finish it first")
-        return SpecError("':=' must follow a name", location=loc,
-                         hint="definitions look like `phi1 := go(s1) T do(s1)`")
+            return SpecError(
+                f"a definition of {str(prev)!r} inside a formula",
+                location=_token_loc(text, path, prev),
+                hint="the formula before it is incomplete; finish it first",
+            )
+        return SpecError(
+            "':=' must follow a name",
+            location=loc,
+            hint="definitions look like `phi1 := go(s1) T do(s1)`",
+        )
     if tok.type == "SPEC" and operand_expected:
-        return SpecError(f"missing operand before {what}", location=loc,
-                         hint="the formula before `spec` is incomplete")
+        return SpecError(
+            f"missing operand before {what}",
+            location=loc,
+            hint="the formula before `spec` is incomplete",
+        )
     if tok.type in _BINARY_OPS | {"RPAR", "COMMA"} and operand_expected:
         hint = "an operator needs a formula on each side"
         if prev is not None and prev.type == tok.type and tok.type in {"AND", "OR"}:
             hint = f"write a single {str(tok)!r}: TLTL has no {str(prev) + str(tok)!r}"
         return SpecError(f"missing operand before {what}", location=loc, hint=hint)
     if tok.type == "CMP":
-        return SpecError("comparisons do not chain", location=loc,
-                         hint="write `a <= b & b <= c`")
-    if tok.type in {"NOT", "NEXT", "EVENTUALLY", "ALWAYS", "TRUE", "FALSE"} and prev is not None \
-            and prev.type in {"PLUS", "MINUS", "STAR", "CMP"}:
-        return SpecError("a formula cannot be used inside an arithmetic term", location=loc,
-                         hint="only numbers, names and predicate calls may appear in + - * "
-                              "and comparisons")
+        return SpecError("comparisons do not chain", location=loc, hint="write `a <= b & b <= c`")
+    if (
+        tok.type in {"NOT", "NEXT", "EVENTUALLY", "ALWAYS", "TRUE", "FALSE"}
+        and prev is not None
+        and prev.type in {"PLUS", "MINUS", "STAR", "CMP"}
+    ):
+        return SpecError(
+            "a formula cannot be used inside an arithmetic term",
+            location=loc,
+            hint="only numbers, names and predicate calls may appear in + - * and comparisons",
+        )
     if tok.type in _OPERAND_START or tok.type == "SPEC":
-        return SpecError(f"unexpected {what}: missing operator before it", location=loc,
-                         hint="join formulas with an operator such as & or |, "
-                              "or start a new statement with `name :=` or `spec`")
+        return SpecError(
+            f"unexpected {what}: missing operator before it",
+            location=loc,
+            hint="join formulas with an operator such as & or |, "
+            "or start a new statement with `name :=` or `spec`",
+        )
     return SpecError(f"unexpected {what}", location=loc, hint="check the formula's syntax")
 
 
@@ -289,8 +369,12 @@ class _Builder:
         if isinstance(node, Token):
             if node.line is None:
                 return None
-            return S.Span(node.line, node.column or 1, node.end_line or node.line,
-                          node.end_column or node.column or 1)
+            return S.Span(
+                node.line,
+                node.column or 1,
+                node.end_line or node.line,
+                node.end_column or node.column or 1,
+            )
         meta = node.meta
         if getattr(meta, "empty", True):
             return None
@@ -305,13 +389,19 @@ class _Builder:
                 name_tok = st.children[0]
                 name = str(name_tok)
                 if name in KEYWORDS:
-                    raise self.fail(name_tok, f"{name!r} is a keyword and cannot be defined",
-                                    "choose another name, e.g. phi1")
+                    raise self.fail(
+                        name_tok,
+                        f"{name!r} is a keyword and cannot be defined",
+                        "choose another name, e.g. phi1",
+                    )
                 if name in self.all_defs:
-                    raise self.fail(name_tok, f"{name!r} is defined twice",
-                                    f"the first definition is on line {self.all_defs[name]}; "
-                                    "rename one of them")
-                self.all_defs[name] = name_tok.line or 0
+                    raise self.fail(
+                        name_tok,
+                        f"{name!r} is defined twice",
+                        f"the first definition is on line {self.all_defs[name]}; "
+                        "rename one of them",
+                    )
+                self.all_defs[name] = getattr(name_tok, "line", 0) or 0
         definitions: list[S.Definition] = []
         formula: S.Formula | None = None
         for st in statements:
@@ -327,16 +417,23 @@ class _Builder:
                 if len(specs) == 1:
                     formula = self.formula(st.children[1])
         if not specs:
-            raise SpecError("no `spec` line: the file does not say which formula is the task",
-                            location=_loc(self.text, self.path, 1, 1),
-                            hint="add a line `spec <formula>`, e.g. `spec F phi1`")
+            raise SpecError(
+                "no `spec` line: the file does not say which formula is the task",
+                location=_loc(self.text, self.path, 1, 1),
+                hint="add a line `spec <formula>`, e.g. `spec F phi1`",
+            )
         if len(specs) > 1:
             first = specs[0].children[0]
-            raise self.fail(specs[1].children[0], "a second `spec` line",
-                            f"a file has exactly one task; the first `spec` is on line {first.line}")
+            raise self.fail(
+                specs[1].children[0],
+                "a second `spec` line",
+                "a file has exactly one task; the first `spec` is on line "
+                f"{getattr(first, 'line', '?')}",
+            )
         assert formula is not None
-        return S.Spec(formula=formula, definitions=tuple(definitions), path=self.path,
-                      source=self.text)
+        return S.Spec(
+            formula=formula, definitions=tuple(definitions), path=self.path, source=self.text
+        )
 
     # -- expressions
     def formula(self, node: Tree | Token) -> S.Formula:
@@ -346,18 +443,26 @@ class _Builder:
         if isinstance(value, (S.Name, S.Call)):
             return S.Atom(value, value.span)
         if isinstance(value, S.Num):
-            raise self.fail(node, "a number is not a formula",
-                            "compare it with a term, e.g. `dist(r1, s1) <= 2`")
-        raise self.fail(node, "an arithmetic term is not a formula",
-                        "compare it to make a predicate, e.g. `0.5 - dist(r2, s3) >= 0`")
+            raise self.fail(
+                node,
+                "a number is not a formula",
+                "compare it with a term, e.g. `dist(r1, s1) <= 2`",
+            )
+        raise self.fail(
+            node,
+            "an arithmetic term is not a formula",
+            "compare it to make a predicate, e.g. `0.5 - dist(r2, s3) >= 0`",
+        )
 
     def term(self, node: Tree | Token) -> S.Term:
         kind, value = self.expr(node)
         if kind == "term":
             return value  # type: ignore[return-value]
-        raise self.fail(node, "a formula cannot be used inside an arithmetic term",
-                        "only numbers, names and predicate calls may appear in + - * and "
-                        "comparisons")
+        raise self.fail(
+            node,
+            "a formula cannot be used inside an arithmetic term",
+            "only numbers, names and predicate calls may appear in + - * and comparisons",
+        )
 
     def expr(self, node: Tree | Token) -> tuple[str, S.Formula | S.Term]:
         if isinstance(node, Token):  # pragma: no cover - every leaf is wrapped by a rule
@@ -374,17 +479,23 @@ class _Builder:
             if name in self.env:
                 return "formula", self.env[name]
             if name == self.current:
-                raise self.fail(node, f"the definition of {name!r} refers to itself",
-                                "a definition cannot be recursive; write the formula out")
+                raise self.fail(
+                    node,
+                    f"the definition of {name!r} refers to itself",
+                    "a definition cannot be recursive; write the formula out",
+                )
             if name in self.all_defs:
-                raise self.fail(node, f"{name!r} is used before its definition "
-                                f"(line {self.all_defs[name]})",
-                                "move the definition above its first use")
+                raise self.fail(
+                    node,
+                    f"{name!r} is used before its definition (line {self.all_defs[name]})",
+                    "move the definition above its first use",
+                )
             return "term", S.Name(name, sp)
         if data == "call":
             name = str(ch[0])
-            args = tuple(self._arg(a) for a in ch[2:-1] if not (isinstance(a, Token)
-                                                                 and a.type == "COMMA"))
+            args = tuple(
+                self._arg(a) for a in ch[2:-1] if not (isinstance(a, Token) and a.type == "COMMA")
+            )
             return "term", S.Call(name, args, sp)
         if data == "group":
             return self.expr(ch[1])
@@ -400,11 +511,22 @@ class _Builder:
         if data == "compare":
             op = {"≤": "<=", "≥": ">="}.get(str(ch[1]), str(ch[1]))
             return "formula", S.Compare(op, self.term(ch[0]), self.term(ch[2]), sp)
-        unary = {"not_": S.Not, "next": S.Next, "eventually": S.Eventually, "always": S.Always}
+        unary: dict[str, type[S.Not | S.Next | S.Eventually | S.Always]] = {
+            "not_": S.Not,
+            "next": S.Next,
+            "eventually": S.Eventually,
+            "always": S.Always,
+        }
         if data in unary:
             return "formula", unary[data](self.formula(ch[1]), sp)
-        binary = {"and_": S.And, "or_": S.Or, "implies": S.Implies, "iff": S.Iff,
-                  "until": S.Until, "then": S.Then}
+        binary: dict[str, type[S.And | S.Or | S.Implies | S.Iff | S.Until | S.Then]] = {
+            "and_": S.And,
+            "or_": S.Or,
+            "implies": S.Implies,
+            "iff": S.Iff,
+            "until": S.Until,
+            "then": S.Then,
+        }
         if data in binary:
             return "formula", binary[data](self.formula(ch[0]), self.formula(ch[2]), sp)
         raise AssertionError(f"unknown parse node {data}")  # pragma: no cover
@@ -415,5 +537,8 @@ class _Builder:
         kind, value = self.expr(node)
         if kind == "term":
             return value  # type: ignore[return-value]
-        raise self.fail(node, "a predicate argument must be a name, a number or a term",
-                        "write e.g. `dist(r1, s3)` or `at(r1, 12)`")
+        raise self.fail(
+            node,
+            "a predicate argument must be a name, a number or a term",
+            "write e.g. `dist(r1, s3)` or `at(r1, 12)`",
+        )

@@ -15,11 +15,34 @@ _LEVEL = {S.Iff: 0, S.Implies: 1, S.Or: 2, S.And: 3, S.Until: 4, S.Then: 4}
 _UNARY_LEVEL = 5
 _ATOM_LEVEL = 6
 
-ASCII = {S.Iff: "<->", S.Implies: "->", S.Or: "|", S.And: "&", S.Until: "U", S.Then: "T",
-         S.Not: "!", S.Next: "X ", S.Eventually: "F ", S.Always: "G ", True: "true",
-         False: "false"}
-UNICODE = {S.Iff: "⇔", S.Implies: "⇒", S.Or: "∨", S.And: "∧", S.Until: "U", S.Then: "T",
-           S.Not: "¬", S.Next: "○", S.Eventually: "◇", S.Always: "□", True: "⊤", False: "⊥"}
+ASCII = {
+    S.Iff: "<->",
+    S.Implies: "->",
+    S.Or: "|",
+    S.And: "&",
+    S.Until: "U",
+    S.Then: "T",
+    S.Not: "!",
+    S.Next: "X ",
+    S.Eventually: "F ",
+    S.Always: "G ",
+    True: "true",
+    False: "false",
+}
+UNICODE = {
+    S.Iff: "⇔",
+    S.Implies: "⇒",
+    S.Or: "∨",
+    S.And: "∧",
+    S.Until: "U",
+    S.Then: "T",
+    S.Not: "¬",
+    S.Next: "○",
+    S.Eventually: "◇",
+    S.Always: "□",
+    True: "⊤",
+    False: "⊥",
+}
 
 
 def _level(f: S.Formula) -> int:

@@ -39,8 +39,10 @@ class _Columns:
         col = self.column(text)
         if col is None:
             if isinstance(p, S.Atom):
-                raise TraceError(f"the trace has no values for the atom {text!r}",
-                                 hint="give a sequence of values for every atom of the formula")
+                raise TraceError(
+                    f"the trace has no values for the atom {text!r}",
+                    hint="give a sequence of values for every atom of the formula",
+                )
             left, right = self.term(p.left), self.term(p.right)
             col = left - right if p.op == ">=" else right - left
         return np.clip(col, -self.rho_max, self.rho_max)
@@ -55,8 +57,10 @@ class _Columns:
             return a + b if t.op == "+" else a - b if t.op == "-" else a * b
         col = self.column(term_text(t))
         if col is None:
-            raise TraceError(f"the trace has no values for the term {term_text(t)!r}",
-                             hint="give values for each comparison or for each term inside it")
+            raise TraceError(
+                f"the trace has no values for the term {term_text(t)!r}",
+                hint="give values for each comparison or for each term inside it",
+            )
         return col
 
 
@@ -119,16 +123,23 @@ def _eval(f: S.Formula, cols: _Columns, memo: dict) -> np.ndarray:
 def _check(values: np.ndarray) -> np.ndarray:
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 3 or values.shape[1] < 1:
-        raise TraceError("a batch of traces must have shape [B, n+1, atoms] with n+1 >= 1",
-                         hint="a trace has at least one position")
+        raise TraceError(
+            "a batch of traces must have shape [B, n+1, atoms] with n+1 >= 1",
+            hint="a trace has at least one position",
+        )
     if np.isnan(values).any():
         raise TraceError("the trace contains NaN", hint="every value must be a number")
     return values
 
 
-def robustness_batch(formula: S.Formula, values: np.ndarray, names: Sequence[str] | None = None,
-                     rho_max: float = DEFAULT_RHO_MAX, *, all_positions: bool = False
-                     ) -> np.ndarray:
+def robustness_batch(
+    formula: S.Formula,
+    values: np.ndarray,
+    names: Sequence[str] | None = None,
+    rho_max: float = DEFAULT_RHO_MAX,
+    *,
+    all_positions: bool = False,
+) -> np.ndarray:
     """Robustness of ``formula`` at position 0 of each trace in a batch.
 
     ``values`` has shape ``[B, n+1, k]``; column ``j`` holds the values of ``names[j]``
@@ -147,8 +158,9 @@ def robustness_batch(formula: S.Formula, values: np.ndarray, names: Sequence[str
     return out if all_positions else out[:, 0].copy()
 
 
-def robustness(formula: S.Formula, trace: Mapping[str, Sequence[float]],
-               rho_max: float = DEFAULT_RHO_MAX) -> float:
+def robustness(
+    formula: S.Formula, trace: Mapping[str, Sequence[float]], rho_max: float = DEFAULT_RHO_MAX
+) -> float:
     """Robustness of ``formula`` at position 0 of one trace (atom text -> values)."""
     names = list(trace)
     lengths = {len(trace[n]) for n in names}

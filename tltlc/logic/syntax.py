@@ -46,21 +46,21 @@ class Name:
 @dataclass(frozen=True, slots=True)
 class Call:
     name: str
-    args: tuple["Term", ...]
+    args: tuple[Term, ...]
     span: Span | None = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Arith:
     op: str  # one of "+", "-", "*"
-    left: "Term"
-    right: "Term"
+    left: Term
+    right: Term
     span: Span | None = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Neg:
-    operand: "Term"
+    operand: Term
     span: Span | None = _span()
 
 
@@ -95,35 +95,35 @@ class Compare:
 
 @dataclass(frozen=True, slots=True)
 class Not:
-    operand: "Formula"
+    operand: Formula
     span: Span | None = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class And:
-    left: "Formula"
-    right: "Formula"
+    left: Formula
+    right: Formula
     span: Span | None = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Or:
-    left: "Formula"
-    right: "Formula"
+    left: Formula
+    right: Formula
     span: Span | None = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Implies:
-    left: "Formula"
-    right: "Formula"
+    left: Formula
+    right: Formula
     span: Span | None = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Iff:
-    left: "Formula"
-    right: "Formula"
+    left: Formula
+    right: Formula
     span: Span | None = _span()
 
 
@@ -131,26 +131,26 @@ class Iff:
 class Next:
     """Strong next: false at the last position of the trace."""
 
-    operand: "Formula"
+    operand: Formula
     span: Span | None = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Eventually:
-    operand: "Formula"
+    operand: Formula
     span: Span | None = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Always:
-    operand: "Formula"
+    operand: Formula
     span: Span | None = _span()
 
 
 @dataclass(frozen=True, slots=True)
 class Until:
-    left: "Formula"
-    right: "Formula"
+    left: Formula
+    right: Formula
     span: Span | None = _span()
 
 
@@ -158,8 +158,8 @@ class Until:
 class Then:
     """``a T b``: ``b`` holds at some later-or-equal position, ``a`` strictly before it."""
 
-    left: "Formula"
-    right: "Formula"
+    left: Formula
+    right: Formula
     span: Span | None = _span()
 
 
