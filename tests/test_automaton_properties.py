@@ -26,13 +26,12 @@ from pathlib import Path
 
 import pytest
 
+from tests.oracles.formulas import holds, random_formula, random_formula_tree, to_tltlc
 from tltlc import compile_formula, parse_formula, parse_spec, to_text
 from tltlc.automata.fspa import Fspa
 from tltlc.errors import SpecError
 from tltlc.logic import syntax as S
 from tltlc.logic.printer import predicate_text
-
-from tests.oracles.formulas import holds, random_formula, random_formula_tree, to_tltlc
 
 ROOT = Path(__file__).resolve().parent.parent
 ATOMS = ("a", "b", "c", "d")
@@ -157,7 +156,7 @@ def check_structure(fspa: Fspa) -> None:
             dnf_set = frozenset().union(*cubes)
             assert dnf_set == guard_set, f"{name}: edge {e}: dnf and guard text differ"
             assert (e.guard == "true") == (e.dnf == ((),)), (name, e)
-            for c, cs in zip(e.dnf, cubes, strict=True):
+            for c in e.dnf:
                 atoms = [a for a, _ in c]
                 assert len(atoms) == len(set(atoms)) and set(atoms) <= set(preds), (name, e)
                 # prime: no literal can be dropped
@@ -434,7 +433,14 @@ def test_operators_and_names(text, expected) -> None:
     assert parse_formula(to_text(f)) == f
 
 
-@pytest.mark.parametrize("text", ["X", "F", "G", "U", "T", "a U", "X U b", "true(a) U b"])
-def test_operator_letters_alone_are_not_atoms(text) -> None:
+@pytest.mark.parametrize("text", [
+    "X", "F", "G", "a U", "X U b", "true(a) U b", "not", "next",
+    # infix keywords in an operand position (where the parser expects a name)
+    "U", "T", "until", "then", "and", "or", "implies", "iff", "spec",
+    "a U T", "F T", "X U", "a & and", "G until", "f(U)",
+])
+def test_keywords_are_never_atoms(text) -> None:
+    """Every word in KEYWORDS is reserved: it may not be an atom or a call name, even
+    where the parser expects an operand (so `a U T` is a missing operand, not `a U (T)`)."""
     with pytest.raises(SpecError):
         parse_formula(text)

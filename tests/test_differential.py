@@ -24,13 +24,12 @@ from pathlib import Path
 
 import pytest
 
+from tests.oracles.formulas import find_difference, random_formula
+from tests.oracles.mona import ExplicitDFA, mona_available, mona_dfa
 from tltlc import compile_formula, parse_formula, parse_spec
 from tltlc.automata.fspa import Fspa
 from tltlc.logic import syntax as S
 from tltlc.logic.printer import predicate_text
-
-from tests.oracles.formulas import find_difference, random_formula
-from tests.oracles.mona import ExplicitDFA, mona_available, mona_dfa
 
 ROOT = Path(__file__).resolve().parent.parent
 ATOMS = ("a", "b", "c", "d")

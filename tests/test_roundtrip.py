@@ -12,18 +12,22 @@ from __future__ import annotations
 
 import string
 
-from hypothesis import HealthCheck, assume, example, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
-from hypothesis.extra.lark import from_lark
+from hypothesis.extra.lark import LarkStrategy, from_lark
 from lark import Lark
+from lark.grammar import NonTerminal, Terminal
 
 from tltlc import parse_formula, to_text
 from tltlc.errors import SpecError
 from tltlc.logic import syntax as S
 from tltlc.logic.parse import KEYWORDS, _lark
 
-SETTINGS = settings(max_examples=300, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+SETTINGS = settings(max_examples=300, deadline=None, derandomize=True, database=None)
+
+# The parser raises the interpreter's recursion limit on first use; do that now, not inside
+# a Hypothesis test (which warns when the limit changes under it).
+parse_formula("a")
 
 
 def _grammar() -> Lark:
@@ -103,7 +107,102 @@ EXPLICIT = {
     "COMMENT": st.just(" # a comment\n"),
 }
 
-grammar_strings = from_lark(_grammar(), start="formula_only", explicit=EXPLICIT)
+_FORMULA_RULES = {"iff", "implies", "or_", "and_", "temporal", "unary", "cmp"}
+_TERM_RULES = {"sum", "product", "neg"}
+
+
+class _TamedLark(LarkStrategy):
+    """``from_lark``'s generator, with the choice between a rule's alternatives steered.
+
+    Plain ``from_lark`` picks a rule's alternatives uniformly. In this grammar that is a
+    supercritical branching process (``or_: and_ | or_ "|" and_`` at each of seven levels):
+    most draws exceed Hypothesis's nesting limit (300 examples took over 7 minutes, with
+    82% of the draws given up). Here a rule's *chain* alternative (a single nonterminal,
+    e.g. ``iff: implies``) is taken with probability ``chain`` and the other alternatives
+    share the rest; past ``max_nesting`` nested rules only chain alternatives or a bare
+    ``NAME`` are taken, so every draw ends. Terminals and the ignored WS/COMMENT tokens are
+    drawn exactly as ``from_lark`` draws them.
+
+    With ``kinds=True`` the generator also follows the parser's kind rule (formulas vs.
+    arithmetic terms; the grammar itself does not separate them): in a term position (the
+    sides of a comparison, predicate arguments) the formula-level rules take their chain
+    alternative and ``true``/``false`` are not drawn; in a formula position ``+ - *`` and
+    bare numbers are not drawn. Otherwise most strings would be grammatical but ill-kinded
+    (``X a + 1``, a bare number) and be thrown away.
+    """
+
+    def __init__(self, grammar: Lark, start: str, explicit: dict, *, kinds: bool,
+                 chain: float = 0.8, max_nesting: int = 45):
+        super().__init__(grammar, start, explicit, st.characters(codec="utf-8"))
+        self.kinds = kinds
+        self.chain = chain
+        self.max_nesting = max_nesting
+        self.nesting = 0
+        self.context = ["formula"]
+        self.options = {}
+        for name, strategy in self.nonterminal_strategies.items():
+            expansions = list(strategy.elements)
+            chains = [x for x in expansions if len(x) == 1 and isinstance(x[0], NonTerminal)]
+            others = [x for x in expansions if x not in chains]
+            self.options[name] = (chains, others)
+
+    def do_draw(self, data):
+        self.nesting = 0
+        self.context = ["formula"]
+        return super().do_draw(data)
+
+    def _allowed(self, name: str, expansion: tuple) -> bool:
+        if not self.kinds:
+            return True
+        term = self.context[-1] == "term"
+        if name in _FORMULA_RULES and term or name in _TERM_RULES and not term:
+            return False  # only the chain alternative
+        if name == "primary" and len(expansion) == 1:
+            return expansion[0].name not in (("TRUE", "FALSE") if term else ("NUMBER",))
+        return True
+
+    def _choose(self, data, name: str) -> tuple:
+        chains, others = self.options[name]
+        if self.nesting > self.max_nesting:
+            if chains:
+                return chains[0]
+            names_ = [x for x in others if [y.name for y in x] == ["NAME"]]
+            return (names_ or others)[0]  # others are sorted by length
+        others = [x for x in others if self._allowed(name, x)]
+        if chains and (not others or data.draw(st.integers(0, 99)) < 100 * self.chain):
+            return chains[0] if len(chains) == 1 else data.draw(st.sampled_from(chains))
+        return data.draw(st.sampled_from(others))
+
+    def draw_symbol(self, data, symbol, draw_state) -> None:
+        if isinstance(symbol, Terminal):
+            super().draw_symbol(data, symbol, draw_state)
+            return
+        data.start_span(self.rule_label(symbol.name))
+        self.nesting += 1
+        try:
+            expansion = self._choose(data, symbol.name)
+            # the sides of a comparison and the arguments of a call are terms
+            term = (symbol.name == "cmp" and len(expansion) == 3) or (
+                symbol.name == "primary" and expansion[0].name == "NAME" and len(expansion) > 1
+            ) or symbol.name == "__primary_star_1"
+            self.context.append("term" if term else self.context[-1])
+            try:
+                for e in expansion:
+                    self.draw_symbol(data, e, draw_state)
+                    self.gen_ignore(data, draw_state)
+            finally:
+                self.context.pop()
+        finally:
+            self.nesting -= 1
+            data.stop_span()
+
+
+GRAMMAR = _grammar()
+# the grammar's rules exactly as from_lark sees them (checks the explicit terminals too)
+from_lark(GRAMMAR, start="formula_only", explicit=EXPLICIT).validate()
+grammar_strings = _TamedLark(GRAMMAR, "formula_only", EXPLICIT, kinds=True)
+any_grammar_strings = _TamedLark(GRAMMAR, "formula_only", EXPLICIT, kinds=False, chain=0.85,
+                                 max_nesting=30)
 
 
 def _check_round_trip(text: str) -> None:
@@ -135,7 +234,7 @@ def test_grammar_strings_round_trip(text: str) -> None:
 
 
 @SETTINGS
-@given(grammar_strings)
+@given(any_grammar_strings)
 def test_grammar_strings_fail_only_kind_checks(text: str) -> None:
     """Every string of the grammar lexes and parses; only the post-parse kind checks may
     reject one."""
@@ -145,7 +244,7 @@ def test_grammar_strings_fail_only_kind_checks(text: str) -> None:
         # only the post-parse kind checks may reject a grammatical string
         assert any(m in exc.message for m in (
             "is not a formula", "cannot be used inside an arithmetic term",
-            "predicate argument must be")), (text, exc.message)
+            "predicate argument must be", "number out of range")), (text, exc.message)
 
 
 def test_huge_integer_literal() -> None:

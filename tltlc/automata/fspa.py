@@ -14,7 +14,7 @@ from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
 from .dfa import minimize
 from .guards import Covers, cube_key, guard_text
-from .nnf import NNF
+from .nnf import NNF, empty_trace_value
 from .progression import explore
 
 DEFAULT_MAX_STATES = 100_000
@@ -95,7 +95,7 @@ def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) ->
     is_cmp = [isinstance(p, S.Compare) for p in preds]
     nnf = NNF({p: i for i, p in enumerate(preds)})
     root = nnf.of(formula)
-    raw = explore(nnf, root, len(preds), max_states)
+    raw = explore(nnf, root, len(preds), max_states, empty_trace_value(formula))
     dfa = minimize(raw)
     b = raw.bdd
 

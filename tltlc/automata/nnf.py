@@ -148,20 +148,28 @@ class NNF:
             return self.always(self.disj([a, self.next_(self.always(b), False)]))
         raise TypeError(f"not a formula: {f!r}")  # pragma: no cover
 
-    def empty_value(self, i: int) -> bool:
-        """Truth on the empty trace, as MONA's ltlf2dfa encoding decides it (docs/semantics.md)."""
-        k = self.kind[i]
-        if k == TRUE:
-            return True
-        if k in (FALSE, X, F, U):
-            return False
-        if k in (N, G, R):
-            return True
-        if k == LIT:
-            return not self.args[i][1]
-        if k == AND:
-            return all(self.empty_value(j) for j in self.args[i])
-        return any(self.empty_value(j) for j in self.args[i])
+
+def empty_trace_value(f: S.Formula) -> bool:
+    """Truth on the empty trace, as MONA's ltlf2dfa encoding decides it (docs/semantics.md):
+    atoms are false, ``X``/``F``/``U``/``T`` false, ``G`` true, and the Boolean connectives
+    as usual. Computed on the formula as written, since NNF simplifications such as
+    ``F true = true`` hold only on non-empty traces."""
+    if isinstance(f, S.Const):
+        return f.value
+    if isinstance(f, (S.Atom, S.Compare, S.Next, S.Eventually, S.Until, S.Then)):
+        return False
+    if isinstance(f, S.Always):
+        return True
+    if isinstance(f, S.Not):
+        return not empty_trace_value(f.operand)
+    a, b = empty_trace_value(f.left), empty_trace_value(f.right)  # type: ignore[union-attr]
+    if isinstance(f, S.And):
+        return a and b
+    if isinstance(f, S.Or):
+        return a or b
+    if isinstance(f, S.Implies):
+        return (not a) or b
+    return a == b  # Iff
 
 
 class Implication:

@@ -262,13 +262,15 @@ class _Progression:
         return s == TRUE
 
 
-def explore(nnf: K.NNF, root: int, num_atoms: int, max_states: int) -> RawDFA:
+def explore(
+    nnf: K.NNF, root: int, num_atoms: int, max_states: int, initial_accepts: bool
+) -> RawDFA:
     """Build the reachable part of the progression DFA of NNF node ``root``."""
     bdd = BDD()
     for _ in range(num_atoms):
         bdd.new_var()
     p = _Progression(nnf, num_atoms, bdd)
-    start = bdd.literal(p.var(root, strong=not nnf.empty_value(root)))
+    start = bdd.literal(p.var(root, strong=not initial_accepts))
     index = {start: 0}
     order = [start]
     edges: list[list[tuple[int, int]]] = []

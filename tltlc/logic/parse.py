@@ -9,6 +9,7 @@ file, line, column, the source line and a hint.
 from __future__ import annotations
 
 import functools
+import math
 import re
 from dataclasses import dataclass
 from importlib import resources
@@ -472,7 +473,16 @@ class _Builder:
         ch = node.children
         if data == "number":
             txt = str(ch[0])
-            val: int | float = int(txt) if txt.isdigit() else float(txt)
+            try:
+                val: int | float = int(txt) if txt.isdigit() else float(txt)
+            except ValueError:
+                val = math.inf
+            if not math.isfinite(val) or (isinstance(val, int) and val.bit_length() > 1000):
+                raise self.fail(
+                    node,
+                    "number out of range",
+                    "write numbers smaller than 1e300 in absolute value",
+                )
             return "term", S.Num(val, sp)
         if data == "name":
             name = str(ch[0])
