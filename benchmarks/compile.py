@@ -12,9 +12,11 @@ For every point (a formula family at a given size n, plus the paper spec) it mea
    *tltlc ms* column is the best of ``--reps`` further calls.  The whole point is
    bounded by ``--tltlc-timeout`` seconds (default 60): past it the child is killed
    and the point is recorded as a timeout, so a blow-up never hangs the benchmark.
+   If the cold call finished but no warm one did, the ratios use the cold time and
+   say ``(cold)``.
 2. **tltlc CLI**: ``tltlc compile - -o TMPDIR --json`` with ``spec <formula>`` on
    stdin, wall time of the whole subprocess (interpreter start included), best of
-   ``--cli-reps`` runs.  Skipped where the in-process measurement timed out.
+   ``--cli-reps`` runs.  Skipped where not even the cold in-process call finished.
 3. **ltlf2dfa + MONA end to end**: ltlf2dfa parse + MONA program generation + running
    ``mona -q -u -w`` (what ``formula.to_dfa(mona_dfa_out=True)`` does; ltlf2dfa's
    optional sympy-based DOT conversion is not included), in a persistent child
@@ -451,7 +453,14 @@ def _num(r: float) -> str:
 
 
 def _ratio(a: Measure, a_limit: float, b: Measure, b_limit: float) -> str:
-    """``a / b``; a bound (``<`` or ``>``) when exactly one side timed out."""
+    """``a / b``; a bound (``<`` or ``>``) when exactly one side timed out.
+
+    When no warm tltlc call finished but the cold one did, the cold time is used
+    and the ratio is marked ``(cold)``.
+    """
+    if a.best_ms is None and a.cold_ms is not None:
+        warm = dataclasses.replace(a, best_ms=a.cold_ms, status="ok")
+        return _ratio(warm, a_limit, b, b_limit) + " (cold)"
     if a.best_ms is not None and b.best_ms is not None:
         return _num(a.best_ms / b.best_ms)
     if a.best_ms is not None and b.status == "timeout":
@@ -500,10 +509,11 @@ def markdown(
     out = ["# tltlc compile benchmark", "", "```", *header, "```", ""]
     out += [
         f"Settings: tltlc in process = best of up to {args.reps} warm calls after one cold "
-        f"call (the first call in a fresh child process: it builds or loads the Lark parser), {args.tltlc_timeout:g} s per point; tltlc CLI = "
-        f"best of up to {args.cli_reps} subprocess runs (wall time); MONA = ltlf2dfa parse "
-        f"+ MONA program + `mona -q -u -w`, best of up to {args.mona_reps}, "
-        f"{args.timeout:g} s per point; repetitions stop early after {args.rep_budget:g} s.",
+        f"call (the first call in a fresh child process: it builds or loads the Lark "
+        f"parser), {args.tltlc_timeout:g} s per point; tltlc CLI = best of up to "
+        f"{args.cli_reps} subprocess runs (wall time); MONA = ltlf2dfa parse + MONA program "
+        f"+ `mona -q -u -w`, best of up to {args.mona_reps}, {args.timeout:g} s per point; "
+        f"repetitions stop early after {args.rep_budget:g} s.",
         "",
         "| " + " | ".join(HEADERS) + " |",
         "|" + "|".join("---" if i < 2 else "---:" for i in range(len(HEADERS))) + "|",
@@ -556,7 +566,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for p in points:
             t = measure_tltlc(ctx, p, args)
-            if t.best_ms is not None:
+            if t.best_ms is not None or t.cold_ms is not None:
                 c = measure_cli(p, args, args.tltlc_timeout)
             else:
                 c = Measure(status="skipped")

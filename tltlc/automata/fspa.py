@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
 from .dfa import minimize
-from .guards import Covers, cube_key, guard_text
+from .guards import Covers, decode, guard_text
 from .nnf import NNF, empty_trace_value
 from .progression import explore
 
@@ -105,7 +105,7 @@ def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) ->
     def guard_key(g: int) -> tuple:
         k = keys.get(g)
         if k is None:
-            k = keys[g] = tuple(cube_key(x) for x in cover(g))
+            k = keys[g] = tuple((len(x), x) for x in cover(g))
         return k
 
     # number states breadth-first; each state's edges ordered by their guard's DNF
@@ -143,7 +143,7 @@ def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) ->
         states.append(State(sid, final, c not in reach_final, absorbing))
         for t, g in ordered_edges[c]:
             cv = cover(g)
-            dnf = tuple(tuple((names[v], p) for v, p in cube) for cube in cv)
+            dnf = tuple(tuple((names[v], p) for v, p in decode(cube)) for cube in cv)
             edges.append(Edge(sid, number[t], guard_text(cv, names, is_cmp), dnf))
     return Fspa(
         formula=to_text(formula),

@@ -12,11 +12,17 @@ from __future__ import annotations
 
 from .bdd import BDD, FALSE, TRUE
 
-Cube = tuple[tuple[int, bool], ...]
+# A cube is a tuple of literal codes in variable order: 2*v for v, 2*v + 1 for !v.
+Cube = tuple[int, ...]
 
 
-def cube_key(c: Cube) -> tuple:
-    return (len(c), tuple((v, not p) for v, p in c))
+def cube_key(c: Cube) -> tuple[int, Cube]:
+    return (len(c), c)
+
+
+def decode(c: Cube) -> tuple[tuple[int, bool], ...]:
+    """The cube as (variable, polarity) pairs."""
+    return tuple((code >> 1, not code & 1) for code in c)
 
 
 class Covers:
@@ -56,7 +62,8 @@ class Covers:
         c1, f1 = self._run(b.and_(l1, b.neg(u0)), u1)
         rest = b.or_(b.and_(l0, b.neg(f0)), b.and_(l1, b.neg(f1)))
         cs, fs = self._run(rest, b.and_(u0, u1))
-        cover = tuple(((v, False),) + c for c in c0) + tuple(((v, True),) + c for c in c1) + cs
+        neg, pos = 2 * v + 1, 2 * v
+        cover = tuple((neg,) + c for c in c0) + tuple((pos,) + c for c in c1) + cs
         func = b.or_(b.mk(v, f0, f1), fs)
         self._isop[key] = (cover, func)
         return cover, func
@@ -75,5 +82,5 @@ def guard_text(cover: list[Cube], names: list[str], comparison: list[bool]) -> s
     if cover == [()]:
         return "true"
     return " | ".join(
-        " & ".join(literal_text(names[v], p, comparison[v]) for v, p in c) for c in cover
+        " & ".join(literal_text(names[v], p, comparison[v]) for v, p in decode(c)) for c in cover
     )
