@@ -41,9 +41,25 @@ class Covers:
             elif f == TRUE:
                 r = [()]
             else:
-                r = sorted(self._run(f, f)[0], key=cube_key)
+                single = self._as_cube(f)
+                r = [single] if single is not None else sorted(self._run(f, f)[0], key=cube_key)
             self._covers[f] = r
         return r
+
+    def _as_cube(self, f: int) -> Cube | None:
+        """The cube ``f`` is, if it is one (each node has a false child): its own cover."""
+        b = self.b
+        out = []
+        while f > 1:
+            if b.lo[f] == FALSE:
+                out.append(2 * b.var[f])
+                f = b.hi[f]
+            elif b.hi[f] == FALSE:
+                out.append(2 * b.var[f] + 1)
+                f = b.lo[f]
+            else:
+                return None
+        return tuple(out) if f == TRUE else None
 
     def _run(self, lower: int, upper: int) -> tuple[tuple[Cube, ...], int]:
         if lower == FALSE:
