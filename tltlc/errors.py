@@ -75,3 +75,12 @@ class ArtifactError(TltlcError):
 
 class TraceError(TltlcError):
     """A trace given to the robustness functions does not fit the formula."""
+
+
+class WorldError(TltlcError):
+    """A malformed world file, or a spec predicate that a world cannot evaluate."""
+
+
+class PlanError(TltlcError):
+    """A world search (planner, world energy, world checks) exceeded ``--max-states``, or a
+    world and an automaton that the search cannot combine."""

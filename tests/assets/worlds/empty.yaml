@@ -1,0 +1,1 @@
+# malformed world: empty (only comments)

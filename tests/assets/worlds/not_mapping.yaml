@@ -1,0 +1,3 @@
+# malformed world: not_mapping
+- format: tltlc.world
+- version: 1

@@ -1,0 +1,1 @@
+"""Worlds: the graph, heterogeneous agents and their service requests (paper, Section 3)."""
