@@ -1,0 +1,270 @@
+"""A naive FSPA-POSG: one episode, one step, one agent at a time, in plain Python.
+
+It is the test oracle of ``tltlc.game`` (every reward term must agree to 1e-12) and the
+baseline of ``benchmarks/env.py``. It is written from the paper (Def. 4.1, Eqs. 1-8) and
+docs/rewards.md alone and shares no code with ``tltlc.game`` or ``tltlc.world``'s
+predicates: distances are its own breadth-first searches, predicates are evaluated from
+their definitions, the automaton is stepped with ``Fspa.step`` (a loop over the guards),
+``D_q`` is read edge by edge from ``Fspa.outgoing``. Only the formula's robustness for the
+``robustness`` term comes from ``tltlc.robustness`` (checked against its own oracle elsewhere).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping
+
+import tltlc
+from tltlc.automata.energy import Energy
+from tltlc.automata.fspa import Fspa
+from tltlc.logic import syntax as S
+from tltlc.world.model import World
+
+RHO_MAX = 1.0e6
+TERMS = ("original", "robustness", "rho", "J", "Jw", "phi")
+
+
+def bfs(world: World, agent: int, source: int) -> dict[int, int]:
+    """Hop distances from ``source`` inside the agent's reach (edges with both ends in it)."""
+    reach = set(world.agents[agent].reach)
+    dist = {source: 0}
+    todo = deque([source])
+    while todo:
+        u = todo.popleft()
+        for w in world.graph.neighbors[u]:
+            if w is not None and w in reach and w not in dist:
+                dist[w] = dist[u] + 1
+                todo.append(w)
+    return dist
+
+
+class NaiveEnv:
+    def __init__(self, world: World, fspa: Fspa, energy: Energy,
+                 reward: str = "original+rho+J",
+                 energy_world: Mapping[int, float | None] | None = None, *,
+                 gamma: float = 0.995, kappa: float = 0.3, phi_g: str = "go",
+                 go_range: float | None = None, C: float = 1.0,
+                 robustness_scale: float = 1.0, robustness_clip: float = 10.0):
+        self.world, self.fspa = world, fspa
+        self.terms = [t.strip() for t in reward.split("+")]
+        for t in self.terms:
+            if t not in TERMS:
+                raise ValueError(f"unknown term {t}")
+        self.gamma, self.kappa, self.phi_g, self.C = gamma, kappa, phi_g, C
+        self.rscale, self.rclip = robustness_scale, robustness_clip
+        self.n = len(world.agents)
+        self.V = world.graph.num_vertices
+        self._dist: dict[tuple[int, int], dict[int, int]] = {}
+        self._parsed: dict[str, object] = {}
+        if go_range is None:
+            go_range = 1
+            for i, a in enumerate(world.agents):
+                for u in a.reach:
+                    go_range = max(go_range, max(self.d(i, u, v) for v in a.reach
+                                                 if self.d(i, u, v) < self.V))
+        self.L = float(go_range)
+        self.J = {q: (energy.trap_value if v is None else v) for q, v in energy.J.items()}
+        self.Jw = None
+        if energy_world is not None:
+            finite = [v for v in energy_world.values() if v is not None]
+            top = 1.0 + (max(finite) if finite else 0.0)
+            self.Jw = {q: (top if v is None else v) for q, v in energy_world.items()}
+        self.formula = tltlc.parse_formula(fspa.formula)
+
+    # ---------------------------------------------------------------- the world
+
+    def d(self, i: int, u: int, v: int) -> int:
+        """Agent i's distance from u to v; V when v cannot be reached."""
+        if (i, u) not in self._dist:
+            self._dist[(i, u)] = bfs(self.world, i, u)
+        return self._dist[(i, u)].get(v, self.V)
+
+    def base(self) -> int:
+        if self.world.actions == "neighbors":
+            return max(len(nb) for nb in self.world.graph.neighbors)
+        return self.V
+
+    def move(self, i: int, v: int, a: int) -> int:
+        g, reach = self.world.graph, self.world.agents[i].reach
+        if a >= self.base():
+            return v
+        if self.world.actions == "neighbors":
+            w = g.neighbors[v][a] if a < len(g.neighbors[v]) else None
+        else:
+            w = a if a in g.neighbors[v] else None
+        return w if (w is not None and w in reach and g.present[w]) else v
+
+    def served(self, i: int, v: int, a: int) -> int | None:
+        """The request agent i tries to serve with action a at v, if it is served there."""
+        j = a - self.base() - 1
+        if j < 0:
+            return None
+        s = self.world.agents[i].services[j]
+        return s if v in self.world.requests[s].at else None
+
+    def value(self, pred: str, pos: list[int], fin: set[int]) -> float:
+        """A predicate's value (docs/predicates.md), from its parsed text."""
+        if pred not in self._parsed:
+            self._parsed[pred] = tltlc.parse_formula(pred)
+        node = self._parsed[pred]
+        if isinstance(node, S.Compare):
+            a, b = self.term(node.left, pos, fin), self.term(node.right, pos, fin)
+            v = a - b if node.op == ">=" else b - a
+        else:
+            v = self.term(node.term, pos, fin)
+        return max(-RHO_MAX, min(RHO_MAX, v))
+
+    def term(self, t, pos: list[int], fin: set[int]) -> float:
+        w = self.world
+        if isinstance(t, S.Num):
+            return float(t.value)
+        if isinstance(t, S.Neg):
+            return -self.term(t.operand, pos, fin)
+        if isinstance(t, S.Arith):
+            a, b = self.term(t.left, pos, fin), self.term(t.right, pos, fin)
+            return a + b if t.op == "+" else a - b if t.op == "-" else a * b
+        assert isinstance(t, S.Call), t
+        args = [a.id if isinstance(a, S.Name) else str(a.value) for a in t.args]
+        if t.name in ("go", "do"):
+            s = w.request_index(args[0])
+            req = w.requests[s]
+            if t.name == "do":  # Eq. 7, do: +C2 iff s was finished at this step
+                return w.do if s in fin else -w.do
+            best = math.inf  # Eqs. 7-8: C - min over l(s) of max over the owners
+            for v in req.at:
+                best = min(best, max(self.d(i, pos[i], v) for i in req.owners))
+            return w.go - best
+        i = w.agent_index(args[0])
+        if t.name == "at":
+            return 1.0 if pos[i] == w.graph.index(args[1]) else -1.0
+        assert t.name == "dist", t.name
+        s = w.request_index(args[1])
+        targets = w.requests[s].at if s is not None else (w.graph.index(args[1]),)
+        return float(min(self.d(i, pos[i], v) for v in targets))
+
+    def values(self, pos: list[int], fin: set[int]) -> dict[str, float]:
+        return {p: self.value(p, pos, fin) for p in self.fspa.predicates}
+
+    # ---------------------------------------------------------------- the automaton
+
+    def delta(self, q: int, vals: dict[str, float]) -> int:
+        return self.fspa.step(q, {p: v > 0 for p, v in vals.items()})
+
+    def guard_rho(self, dnf, vals: dict[str, float]) -> float:
+        best = -RHO_MAX
+        for cube in dnf:
+            worst = RHO_MAX
+            for p, pol in cube:
+                worst = min(worst, vals[p] if pol else -vals[p])
+            best = max(best, worst)
+        return best
+
+    def rho_D(self, q: int, vals: dict[str, float]) -> float:
+        trap = self.fspa.trap
+        cubes = [c for e in self.fspa.outgoing(q) if e.target not in (q, trap) for c in e.dnf]
+        return self.guard_rho(cubes, vals) if cubes else 0.0
+
+    def g(self, q: int, vals: dict[str, float]) -> float:
+        if self.phi_g == "rho":
+            return self.rho_D(q, vals)
+        best = None
+        for e in self.fspa.outgoing(q):
+            if e.target == q or not self.Jw[e.target] < self.Jw[q]:
+                continue
+            need = sorted({p for c in e.dnf for p, pol in c if pol and self.is_go(p)})
+            if need:
+                parts = [min(1.0, max(0.0, (vals[p] - self.world.go + self.L) / self.L))
+                         for p in need]
+                val = sum(parts) / len(parts)
+            else:
+                val = 1.0
+            best = val if best is None else max(best, val)
+        return 0.0 if best is None else best
+
+    def is_go(self, pred: str) -> bool:
+        """A plain ``go(s)`` atom (not a comparison that mentions go)."""
+        if pred not in self._parsed:
+            self._parsed[pred] = tltlc.parse_formula(pred)
+        node = self._parsed[pred]
+        return isinstance(node, S.Atom) and isinstance(node.term, S.Call) and \
+            node.term.name == "go"
+
+    def Phi(self, q: int, vals: dict[str, float]) -> float:
+        return -self.Jw[q] + self.kappa * self.g(q, vals)
+
+    def terminal(self, q: int) -> bool:
+        return self.fspa.states[q].final or self.fspa.states[q].trap
+
+    # ---------------------------------------------------------------- the episode
+
+    def reset(self) -> list[int]:
+        self.pos = [a.start for a in self.world.agents]
+        self.fin: set[int] = set()
+        vals = self.values(self.pos, self.fin)
+        self.q = self.delta(self.fspa.initial, vals)
+        self.t = 0
+        self.done = self.terminal(self.q)
+        self.trace = [vals]
+        self.phi = 0.0 if (self.done or "phi" not in self.terms) else self.Phi(self.q, vals)
+        return list(self.pos)
+
+    def step(self, actions: list[int]):
+        n, w = self.n, self.world
+        if self.done:
+            return list(self.pos), [0.0] * n, True, {"q": self.q, "t": self.t,
+                                                      "finished": set(self.fin), "terms": {}}
+        old = list(self.pos)
+        new = [self.move(i, old[i], actions[i]) for i in range(n)]
+        fin = set()
+        for s, req in enumerate(w.requests):
+            tries = [self.served(i, old[i], actions[i]) == s for i in req.owners]
+            same = len({old[i] for i in req.owners}) == 1
+            if all(tries) and same:
+                fin.add(s)
+        vals = self.values(new, fin)
+        q, qn = self.q, self.delta(self.q, vals)
+        t1 = self.t + 1
+        ended = self.terminal(qn) or t1 >= w.horizon
+        terms: dict[str, list[float]] = {}
+        for term in self.terms:
+            if term == "original":
+                r = 0.0
+                if self.fspa.states[qn].final and not self.fspa.states[q].final:
+                    r = self.C
+                elif self.fspa.states[qn].trap and not self.fspa.states[q].trap:
+                    r = -self.C
+                terms[term] = [r] * n
+            elif term == "J":
+                terms[term] = [self.J[q] - self.J[qn]] * n
+            elif term == "Jw":
+                terms[term] = [self.Jw[q] - self.Jw[qn]] * n
+            elif term == "rho":
+                here = self.rho_D(qn, vals)
+                out = []
+                for i in range(n):
+                    pos_hat = list(new)
+                    pos_hat[i] = old[i]
+                    fin_hat = {s for s in fin if i not in w.requests[s].owners}
+                    v_hat = self.values(pos_hat, fin_hat)
+                    out.append(here - self.rho_D(self.delta(q, v_hat), v_hat))
+                terms[term] = out
+            elif term == "phi":
+                nxt = 0.0 if ended else self.Phi(qn, vals)
+                terms[term] = [self.gamma * nxt - self.phi] * n
+                self.phi = nxt
+            elif term == "robustness":
+                r = 0.0
+                if ended:
+                    trace = self.trace + [vals]
+                    rho = tltlc.robustness(self.formula, {p: [x[p] for x in trace]
+                                                          for p in self.fspa.predicates})
+                    r = self.rscale * max(-self.rclip, min(self.rclip, rho))
+                terms[term] = [r] * n
+        self.trace.append(vals)
+        self.pos, self.fin, self.q, self.t, self.done = new, fin, qn, t1, ended
+        rewards = [sum(terms[k][i] for k in terms) for i in range(n)]
+        return list(new), rewards, ended, {"q": qn, "t": t1, "finished": fin, "terms": terms}
+
+    def random_action(self, rng, i: int) -> int:
+        return rng.randrange(self.base() + 1 + len(self.world.agents[i].services))

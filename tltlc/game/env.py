@@ -1,0 +1,483 @@
+"""The FSPA-augmented POSG (paper, Def. 4.1) as a vectorized environment.
+
+:class:`VecEnv` runs ``B`` independent episodes of ``n`` agents as numpy arrays. A step is a
+handful of array operations, with no Python loop over the batch:
+
+1. the move and serve tables of :mod:`tltlc.game.dynamics` give ``x_{t+1}`` (positions and
+   the bitmask of the requests finished in this step);
+2. the automaton reads the letter of ``x_{t+1}``: ``q_{t+1} = δ(q_t, x_{t+1})``;
+3. the reward terms of :mod:`tltlc.game.rewards` are table look-ups, the counterfactual
+   states ``x̂^i`` of ``rho`` (Eq. 2) being evaluated together with ``x_{t+1}``.
+
+Two ways to evaluate predicates (``tables=``):
+
+- ``"joint"``: every joint state (positions inside each agent's reach × finished set) is
+  numbered, and the predicate values, ``δ(q, ·)``, ``rho(·, D_q)`` and ``Phi`` are tabulated
+  for all of them once; a step is then a few gathers. Chosen by ``"auto"`` when the table
+  has at most ``MAX_JOINT_ENTRIES`` entries.
+- ``"direct"``: the bound predicates are evaluated on the batch each step (with the ``n``
+  counterfactuals stacked into one call), the transition is a ``δ[q, letter]`` look-up (or a
+  vectorized DNF evaluation for more than 16 predicates).
+
+Both give the same numbers (the tests check both against ``benchmarks/naive_env.py``).
+:class:`Episode` is the single-episode API for deployment and rendering.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..automata.energy import Energy
+from ..automata.fspa import Fspa
+from ..logic.robustness import robustness_batch
+from ..world.model import World
+from .dynamics import Dynamics, GameError, describe_action, num_actions
+from .rewards import (
+    NEEDS_ENERGY_WORLD,
+    TERMS,
+    FspaTables,
+    RewardParams,
+    parse_reward,
+)
+
+MAX_JOINT_ENTRIES = 1 << 22   # joint states × (3 FSPA states + predicates) in "auto" mode
+JOINT_CHUNK = 4096            # joint states tabulated at a time
+TEAM_TERMS = tuple(t for t in TERMS if t != "rho")
+
+
+class VecEnv:
+    """``B`` episodes of the FSPA-POSG of ``world`` and ``fspa``.
+
+    ``reset(seeds)`` -> ``obs [B, n]``; ``step(actions [B, n])`` ->
+    ``(obs [B, n], rewards [B, n], done [B], info)``. Observations are the agents' own vertex
+    indices (the trainer reads the full state from ``info`` or the attributes ``pos``, ``q``,
+    ``t``, ``finished``). Episodes that are done stay done, with zero rewards, until the next
+    ``reset``; with ``auto_reset=True`` a finished episode restarts in the same step (its
+    returned observation is the new start; ``info["final_obs"]`` holds the last one).
+    """
+
+    def __init__(self, world: World, fspa: Fspa, energy: Energy,
+                 reward: str = "original+rho+J",
+                 energy_world: Mapping[int, float | None] | None = None, *,
+                 gamma: float = 0.995, kappa: float = 0.3, phi_g: str = "go",
+                 go_range: float | None = None, C: float = 1.0,
+                 robustness_scale: float = 1.0, robustness_clip: float = 10.0,
+                 auto_reset: bool = False, tables: str = "auto", predicates: Any = None):
+        self.world, self.fspa, self.energy = world, fspa, energy
+        self.terms = parse_reward(reward)
+        self.reward = "+".join(self.terms)
+        needs = [t for t in self.terms if t in NEEDS_ENERGY_WORLD]
+        if needs and energy_world is None:
+            raise GameError(f"the reward term(s) {', '.join(needs)} need an energy table over "
+                            "the edges the world can take: pass energy_world={state: J or None}",
+                            hint="energy_world maps every FSPA state to its energy (None: the "
+                                 "world cannot reach a final state from it)")
+        self.params = RewardParams(C=C, gamma=gamma, kappa=kappa, phi_g=phi_g,
+                                   go_range=go_range, robustness_scale=robustness_scale,
+                                   robustness_clip=robustness_clip)
+        self.params.check()
+        self.auto_reset = bool(auto_reset)
+        self.dyn = Dynamics.of(world)
+        self.n = self.dyn.n
+        self.horizon = int(world.horizon)
+        if predicates is None:
+            from ..world.predicates import bind_predicates
+            predicates = bind_predicates(list(fspa.predicates), world)
+        self.predicates = predicates
+        if go_range is None:
+            go_range = _largest_distance(world)
+        self.fs = FspaTables(fspa, energy, energy_world, self.params, world.go, go_range)
+        self._want_rho = "rho" in self.terms
+        self._want_phi = "phi" in self.terms
+        self._want_rob = "robustness" in self.terms
+        self._pair_terms = [t for t in self.terms if t in ("original", "J", "Jw")]
+        if self._want_rob:
+            from ..logic.parse import parse_formula
+            self._formula = parse_formula(fspa.formula)
+        self._agents = np.arange(self.n)
+        self._build_joint(tables)
+        # x_0 and q_0 = δ(q_init, x_0), the same for every episode (the starts are fixed)
+        start, none = self.dyn.starts[None, :], np.zeros(1, dtype=np.int64)
+        v0 = self._values(start, none)
+        j0 = self._joint_of(start, none)
+        self._q0 = int(self.fs.next_state(np.array([fspa.initial]), v0)[0])
+        self._phi0 = (float(self._potential(np.array([self._q0]), v0, j0)[0])
+                      if self._want_phi and not self.fs.terminal[self._q0] else 0.0)
+        # x_0 as the history stores it: a joint index, or the predicate values
+        self._x0 = v0[0] if j0 is None else int(j0[0])
+        self.B = 0
+
+    # ------------------------------------------------------------------ tables
+
+    def _build_joint(self, tables: str) -> None:
+        if tables not in ("auto", "joint", "direct"):
+            raise GameError(f"tables must be 'auto', 'joint' or 'direct', got {tables!r}")
+        w = self.world
+        sizes = [len(a.reach) for a in w.agents]
+        n_pos = math.prod(sizes)
+        n_joint = n_pos << len(w.requests)
+        entries = n_joint * (self.fs.Q * 3 + self.fs.k)
+        self.joint = tables == "joint" or (tables == "auto" and entries <= MAX_JOINT_ENTRIES)
+        if not self.joint:
+            return
+        V = w.graph.num_vertices
+        posw = np.zeros((self.n, V), dtype=np.int64)
+        stride = 1
+        for i, a in enumerate(w.agents):
+            posw[i, list(a.reach)] = np.arange(len(a.reach), dtype=np.int64) * stride
+            stride *= len(a.reach)
+        self._posw, self._npos, self._nj = posw.reshape(-1), n_pos, n_joint
+        self._vrow = (np.arange(self.n, dtype=np.int64) * V)[None, :]
+        # enumerate every joint state: local indices -> vertices, then bits
+        j = np.arange(n_joint, dtype=np.int64)
+        pj, bits = j % n_pos, j // n_pos
+        pos = np.empty((n_joint, self.n), dtype=np.int64)
+        rest = pj
+        for i, a in enumerate(w.agents):
+            pos[:, i] = np.asarray(a.reach, dtype=np.int64)[rest % sizes[i]]
+            rest = rest // sizes[i]
+        vals = self.fs.clip(np.asarray(self.predicates.values(pos, self.dyn.finished_bool(bits)),
+                                       dtype=np.float64))
+        self._jvals = vals
+        Q = self.fs.Q
+        trans = np.empty((Q, n_joint), dtype=np.int64)
+        rho = np.empty((Q, n_joint))
+        phi = np.empty((Q, n_joint)) if self._want_phi else None
+        for lo in range(0, n_joint, JOINT_CHUNK):  # chunks bound the [rows, cubes, ...] temps
+            v = vals[lo:lo + JOINT_CHUNK]
+            for q in range(Q):
+                trans[q, lo:lo + len(v)] = self.fs.next_state(np.full(len(v), q), v)
+                rho[q, lo:lo + len(v)] = self.fs.exit_robustness_of_state(q, v)
+                if phi is not None:
+                    phi[q, lo:lo + len(v)] = self.fs.potential_of_state(q, v)
+        self._jtrans, self._jrho = trans.reshape(-1), rho.reshape(-1)
+        if phi is not None:
+            self._jphi = phi.reshape(-1)
+
+    def _joint_of(self, pos: np.ndarray, bits: np.ndarray) -> np.ndarray | None:
+        if not self.joint:
+            return None
+        return self._posw.take(pos + self._vrow).sum(axis=1) + self._npos * bits
+
+    def _values(self, pos: np.ndarray, bits: np.ndarray) -> np.ndarray:
+        vals = self.predicates.values(pos, self.dyn.finished_bool(bits))
+        return self.fs.clip(np.asarray(vals, dtype=np.float64))
+
+    def _potential(self, q: np.ndarray, vals: np.ndarray | None, joint: np.ndarray | None
+                   ) -> np.ndarray:
+        if joint is not None:
+            return self._jphi[q * self._nj + joint]
+        assert vals is not None
+        return self.fs.potential(q, vals)
+
+    # ------------------------------------------------------------------ API
+
+    def num_actions(self, i: int) -> int:
+        return num_actions(self.world, i)
+
+    def describe_action(self, i: int, a: int) -> str:
+        return describe_action(self.world, i, a)
+
+    def sample_actions(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Uniform random valid actions ``[B, n]`` (from ``self.rng``, seeded by ``reset``)."""
+        if self.B == 0:
+            raise GameError("call reset before sample_actions")
+        rng = self.rng if rng is None else rng
+        return (rng.random((self.B, self.n)) * self.dyn.num_actions).astype(np.int64)
+
+    def reset(self, seeds: Sequence[int] | int) -> np.ndarray:
+        """Start ``B`` episodes: ``seeds`` is ``B`` or one seed per episode. The dynamics are
+        deterministic (every episode starts at the world's starts); the seeds seed
+        ``self.rng``, which :meth:`sample_actions` uses."""
+        if isinstance(seeds, (int, np.integer)):
+            if seeds < 1:
+                raise GameError(f"reset needs B >= 1 episodes, got {seeds}")
+            self.seeds = np.arange(int(seeds), dtype=np.int64)
+        else:
+            self.seeds = np.asarray(list(seeds), dtype=np.int64)
+            if self.seeds.ndim != 1 or len(self.seeds) == 0:
+                raise GameError("reset takes B or a non-empty sequence of integer seeds")
+        B = self.B = len(self.seeds)
+        self.rng = np.random.default_rng([int(s) & 0xFFFFFFFF for s in self.seeds])
+        self.pos = np.tile(self.dyn.starts, (B, 1))
+        self.bits = np.zeros(B, dtype=np.int64)
+        self.q = np.full(B, self._q0, dtype=np.int64)
+        self.t = np.zeros(B, dtype=np.int64)
+        self.done = np.full(B, bool(self.fs.terminal[self._q0]))
+        self.phi = np.full(B, self._phi0)
+        if self.joint:
+            self._jpos = np.full(B, self._x0, dtype=np.int64)
+        if self._want_rob:
+            shape = (B, self.horizon + 1) if self.joint else (B, self.horizon + 1, self.fs.k)
+            self._hist = np.zeros(shape, dtype=np.int64 if self.joint else np.float64)
+            self._hist[:, 0] = self._x0
+        return self.pos.copy()
+
+    @property
+    def finished(self) -> np.ndarray:
+        """The requests finished in the last step, ``bool [B, R]``."""
+        return self.dyn.finished_bool(self.bits)
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        if self.B == 0:
+            raise GameError("call reset before step")
+        B, n = self.B, self.n
+        act = self.dyn.check_actions(actions, B)
+        pos, q = self.pos, self.q
+        new, bits = self.dyn.step(pos, act)
+        terms: dict[str, np.ndarray] = {}
+        fs = self.fs
+
+        # ---- x_{t+1}, q_{t+1} and the counterfactuals x̂^i (Eq. 2) together
+        if self.joint:
+            pw_new = self._posw.take(new + self._vrow)
+            jpos = pw_new.sum(axis=1)
+            jn = jpos + self._npos * bits
+            if self._want_rho:
+                pw_old = self._posw.take(pos + self._vrow)
+                jhat = (jpos[:, None] - pw_new + pw_old
+                        + self._npos * (bits[:, None] & ~self.dyn.needs))
+                jall = np.concatenate([jn[:, None], jhat], axis=1)        # [B, n+1]
+                qall = self._jtrans[q[:, None] * self._nj + jall]
+                rall = self._jrho[qall * self._nj + jall]
+                qn = qall[:, 0]
+                terms["rho"] = rall[:, :1] - rall[:, 1:]
+            else:
+                qn = self._jtrans[q * self._nj + jn]
+            vals = None
+        else:
+            jn = None
+            if self._want_rho:
+                P = np.repeat(new[None], n + 1, axis=0)                  # [n+1, B, n]
+                P[1 + self._agents, :, self._agents] = pos.T
+                bb = np.concatenate([bits[None], bits[None] & ~self.dyn.needs[:, None]])
+                vall = self._values(P.reshape(-1, n), bb.reshape(-1))
+                qall = fs.next_state(np.tile(q, n + 1), vall)
+                rall = fs.exit_robustness(qall, vall).reshape(n + 1, B)
+                vals, qn = vall[:B], qall[:B]
+                terms["rho"] = (rall[:1] - rall[1:]).T
+            else:
+                vals = self._values(new, bits)
+                qn = fs.next_state(q, vals)
+
+        t1 = self.t + 1
+        ended = fs.terminal[qn] | (t1 >= self.horizon)
+
+        # ---- team terms
+        for term in self._pair_terms:
+            terms[term] = fs.team_term(term, q, qn)
+        if self._want_phi:
+            phin = self._potential(qn, vals, jn)
+            phin = np.where(ended, 0.0, phin)
+            terms["phi"] = self.params.gamma * phin - self.phi
+        if self._want_rob:
+            terms["robustness"] = np.zeros(B)
+
+        # ---- episodes already done do not move and get nothing
+        active = ~self.done
+        if not active.all():
+            new = np.where(active[:, None], new, pos)
+            bits = np.where(active, bits, self.bits)
+            qn = np.where(active, qn, q)
+            t1 = np.where(active, t1, self.t)
+            ended = ended & active
+            for key in terms:
+                v = terms[key]
+                terms[key] = v * (active[:, None] if v.ndim == 2 else active)
+            if self.joint:
+                jpos = np.where(active, jpos, self._jpos)
+            if self._want_phi:
+                phin = np.where(active, phin, self.phi)
+        if self._want_rob:
+            rows = np.flatnonzero(active)
+            now = jn if jn is not None else vals
+            assert now is not None
+            self._hist[rows, t1[rows]] = now[rows]
+            if ended.any():
+                terms["robustness"] = self._end_robustness(ended, t1)
+
+        rewards = np.zeros((B, n))
+        for v in terms.values():
+            rewards += v if v.ndim == 2 else v[:, None]
+
+        self.pos, self.bits, self.q, self.t = new, bits, qn, t1
+        self.done = self.done | ended
+        if self.joint:
+            self._jpos = jpos
+        if self._want_phi:
+            self.phi = phin
+        info = {"q": qn.copy(), "t": t1.copy(), "finished": self.dyn.finished_bool(bits), "terms": terms,
+                "success": fs.final[qn], "trapped": fs.trap[qn]}
+        obs = new.copy()
+        if self.auto_reset and ended.any():
+            info["final_obs"] = new.copy()
+            info["reset"] = ended
+            self._reset_rows(ended)
+            obs = self.pos.copy()
+        return obs, rewards, ended, info
+
+    def _end_robustness(self, ended: np.ndarray, t1: np.ndarray) -> np.ndarray:
+        """``scale * clip(rho(x_{0:T}, phi))`` for the episodes ending now, grouped by T."""
+        out = np.zeros(self.B)
+        rows = np.flatnonzero(ended)
+        p = self.params
+        for T in np.unique(t1[rows]):
+            r = rows[t1[rows] == T]
+            hist = self._hist[r, :T + 1]
+            vals = self._jvals[hist] if self.joint else hist
+            rho = robustness_batch(self._formula, vals, list(self.fspa.predicates))
+            out[r] = p.robustness_scale * np.clip(rho, -p.robustness_clip, p.robustness_clip)
+        return out
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        self.pos = np.where(rows[:, None], self.dyn.starts, self.pos)
+        self.bits = np.where(rows, 0, self.bits)
+        self.q = np.where(rows, self._q0, self.q)
+        self.t = np.where(rows, 0, self.t)
+        self.done = np.where(rows, bool(self.fs.terminal[self._q0]), self.done)
+        self.phi = np.where(rows, self._phi0, self.phi)
+        if self.joint:
+            self._jpos = np.where(rows, self._x0, self._jpos)
+        if self._want_rob:
+            self._hist[rows, 0] = self._x0
+
+
+def _largest_distance(world: World) -> float:
+    """The largest finite hop distance inside any agent's reach (at least 1)."""
+    from ..world.graph import distances
+
+    d = distances(world)
+    finite = d[np.isfinite(d)]
+    return float(max(1.0, finite.max())) if finite.size else 1.0
+
+
+class Episode:
+    """One episode, with Python values, for deployment and rendering.
+
+    ``policy(obs_i, i)`` or an explicit ``step(actions)``: each agent observes only its own
+    vertex. ``trajectory`` keeps ``(positions, finished request names, q)`` per time step,
+    starting with ``x_0``.
+    """
+
+    def __init__(self, world: World, fspa: Fspa, energy: Energy,
+                 reward: str = "original+rho+J", **kwargs: Any):
+        kwargs.pop("auto_reset", None)
+        self.env = VecEnv(world, fspa, energy, reward, **kwargs)
+        self.world = world
+        self.reset()
+
+    def reset(self) -> tuple[int, ...]:
+        obs = self.env.reset([0])
+        self.done = bool(self.env.done[0])
+        self.trajectory: list[tuple[tuple[int, ...], tuple[str, ...], int]] = [
+            (tuple(int(v) for v in obs[0]), (), int(self.env.q[0]))]
+        self.returns = [0.0] * self.env.n
+        return tuple(int(v) for v in obs[0])
+
+    def step(self, actions: Sequence[int]) -> tuple[tuple[int, ...], tuple[float, ...], bool,
+                                                    dict]:
+        if self.done:
+            raise GameError("the episode is over; call reset")
+        obs, rew, done, info = self.env.step(np.asarray([list(actions)], dtype=np.int64))
+        names = tuple(r.name for r, f in zip(self.world.requests, info["finished"][0],
+                                             strict=True) if f)
+        q = int(info["q"][0])
+        self.trajectory.append((tuple(int(v) for v in obs[0]), names, q))
+        self.done = bool(done[0])
+        rewards = tuple(float(r) for r in rew[0])
+        self.returns = [a + b for a, b in zip(self.returns, rewards, strict=True)]
+        out = {"q": q, "t": int(info["t"][0]), "finished": names,
+               "terms": {k: (tuple(float(x) for x in v[0]) if v.ndim == 2 else float(v[0]))
+                         for k, v in info["terms"].items()},
+               "success": bool(info["success"][0]), "trapped": bool(info["trapped"][0])}
+        return tuple(int(v) for v in obs[0]), rewards, self.done, out
+
+    def run(self, policy: Callable[[int, int, int], int]) -> list:
+        """Play to the end with ``policy(agent, observation, t) -> action``."""
+        obs = self.reset()
+        t = 0
+        while not self.done:
+            obs = self.step([policy(i, o, t) for i, o in enumerate(obs)])[0]
+            t += 1
+        return self.trajectory
+
+    def render(self) -> str:
+        """The current state as text: a grid (agents by index, requests by initial)."""
+        pos, names, q = self.trajectory[-1]
+        g = self.world.graph
+        head = f"t={len(self.trajectory) - 1} q={q} finished={list(names)}"
+        if g.grid is None:
+            where = ", ".join(f"{a.name}@{g.labels[v]}" for a, v in
+                              zip(self.world.agents, pos, strict=True))
+            return head + "\n" + where
+        rows, cols = g.grid
+        cells = []
+        for v in range(rows * cols):
+            here = [str(i) for i, p in enumerate(pos) if p == v]
+            if not g.present[v]:
+                cells.append("##")
+            elif here:
+                cells.append("".join(here)[:2].ljust(2))
+            else:
+                req = [r.name for r in self.world.requests if v in r.at]
+                cells.append(req[0][:2].ljust(2) if req else " .")
+        lines = [" ".join(cells[r * cols:(r + 1) * cols]) for r in range(rows)]
+        return head + "\n" + "\n".join(lines)
+
+
+# ------------------------------------------------------------------ entry points for the CLI
+
+
+def make_env(world_path: str, spec_path: str, reward: str = "original+rho+J", *,
+             weights_path: str | None = None,
+             energy_world: Mapping[int, float | None] | None = None, **kwargs: Any) -> VecEnv:
+    """World file + spec file -> :class:`VecEnv` (compiles the spec in memory).
+
+    A spec predicate that the world cannot evaluate is a :class:`~tltlc.errors.SpecError`
+    located in the spec; a bad world file a :class:`~tltlc.errors.WorldError`.
+    """
+    from ..automata.energy import Weights, energy, load_weights
+    from ..automata.fspa import compile_formula
+    from ..compile import read_source
+    from ..logic.parse import parse_spec
+    from ..world.load import load_world
+    from ..world.predicates import bind_predicates, check_spec_against_world
+
+    world = load_world(world_path)
+    text, shown = read_source(spec_path)
+    spec = parse_spec(text, shown)
+    bound = check_spec_against_world(spec, world, spec_path=shown)
+    fspa = compile_formula(spec.formula)
+    if tuple(bound.names) != tuple(fspa.predicates):  # pragma: no cover - same order
+        bound = bind_predicates(list(fspa.predicates), world)
+    weights = load_weights(Path(weights_path), fspa) if weights_path else Weights()
+    return VecEnv(world, fspa, energy(fspa, weights), reward, energy_world,
+                  predicates=bound, **kwargs)
+
+
+def simulate(env: VecEnv, episodes: int, seed: int = 0) -> dict:
+    """Run ``episodes`` episodes with uniformly random actions; a JSON-ready summary."""
+    if episodes < 1:
+        raise GameError(f"episodes must be >= 1, got {episodes}")
+    env.reset(list(range(seed, seed + episodes)))
+    returns = np.zeros((episodes, env.n))
+    length = np.zeros(episodes, dtype=np.int64)
+    success = np.zeros(episodes, dtype=bool)
+    trapped = np.zeros(episodes, dtype=bool)
+    while not env.done.all():
+        active = ~env.done
+        _, r, done, info = env.step(env.sample_actions())
+        returns += r
+        length += active
+        success |= done & info["success"]
+        trapped |= done & info["trapped"]
+    return {"episodes": episodes, "reward": env.reward, "seed": seed,
+            "success_rate": float(success.mean()), "trap_rate": float(trapped.mean()),
+            "mean_length": float(length.mean()),
+            "mean_return": {a.name: float(returns[:, i].mean())
+                            for i, a in enumerate(env.world.agents)}}

@@ -1,0 +1,324 @@
+"""Rewards of the FSPA-POSG (paper, Eqs. 1-6) and potential-based shaping, as array tables.
+
+The terms (``reward="original+rho+J"`` sums them, per agent and per step; docs/rewards.md):
+
+``original``    Eq. 1: +C on entering a final state, -C on entering the trap, else 0.
+``robustness``  0 until the episode ends, then ``scale * clip(rho(x_{0:T}, phi), -clip, clip)``.
+``rho``         Eq. 2: ``rho(x_{t+1}, D_{q_{t+1}}) - rho(x̂^i_{t+1}, D_{q̂_{t+1}})`` (per agent).
+``J``           Eq. 6: ``J(q_t) - J(q_{t+1})``, the trap counting as ``trap_value``.
+``Jw``          the same with a caller's energy table (over the edges the world can take).
+``phi``         ``gamma * Phi(s_{t+1}) - Phi(s_t)``, ``Phi = -Jw(q) + kappa * g(x, q)``,
+                ``Phi = 0`` at the end of an episode (Ng, Harada and Russell 1999).
+
+All terms except ``rho`` are the same for every agent. :class:`FspaTables` turns the automaton
+into arrays once: the transition ``δ[q, letter]`` (letter = bitmask of the predicate truths),
+the exit guards ``D_q`` as literal tables for a vectorized max-min, the energies, and the
+progress term ``g`` of ``phi``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..automata.energy import Energy
+from ..automata.fspa import Fspa
+from ..logic.robustness import DEFAULT_RHO_MAX
+from .dynamics import GameError
+
+TERMS = ("original", "robustness", "rho", "J", "Jw", "phi")
+NEEDS_ENERGY_WORLD = ("Jw", "phi")
+PHI_PROGRESS = ("go", "rho")
+MAX_LETTER_BITS = 16  # up to 2^16 letters the transition is one table look-up
+
+_GO = re.compile(r"^go\(\s*([^(),\s]+)\s*\)$")
+
+
+def parse_reward(text: str) -> tuple[str, ...]:
+    """``"original+rho+J"`` -> ``("original", "rho", "J")``; unknown or repeated terms fail."""
+    if not isinstance(text, str):
+        raise GameError(f"the reward must be a string like 'original+rho+J', got {text!r}")
+    parts = [p.strip() for p in text.split("+")]
+    if not text.strip() or any(not p for p in parts):
+        raise GameError(f"malformed reward {text!r}: write terms joined by '+'",
+                        hint="terms: " + ", ".join(TERMS))
+    seen: list[str] = []
+    for p in parts:
+        if p not in TERMS:
+            raise GameError(f"unknown reward term {p!r} in {text!r}",
+                            hint="terms: " + ", ".join(TERMS) + " (case matters)")
+        if p in seen:
+            raise GameError(f"reward term {p!r} appears twice in {text!r}")
+        seen.append(p)
+    return tuple(seen)
+
+
+@dataclass(frozen=True)
+class RewardParams:
+    """Constants of the reward terms (docs/rewards.md gives their meaning)."""
+
+    C: float = 1.0                   # Eq. 1
+    gamma: float = 0.995             # discount of the phi shaping term (paper, Sec. 5)
+    kappa: float = 0.3               # weight of g in Phi
+    phi_g: str = "go"                # progress term g of Phi: "go" or "rho"
+    go_range: float | None = None    # L of phi_g="go"; None: the world's largest distance
+    robustness_scale: float = 1.0
+    robustness_clip: float = 10.0
+    rho_max: float = DEFAULT_RHO_MAX  # predicate values are clipped to +-rho_max
+
+    def check(self) -> None:
+        for name in ("C", "kappa", "robustness_scale", "robustness_clip", "rho_max"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise GameError(f"{name} must be a finite number >= 0, got {v!r}")
+        if not (0 < self.gamma <= 1):
+            raise GameError(f"gamma must lie in (0, 1], got {self.gamma!r}")
+        if self.phi_g not in PHI_PROGRESS:
+            raise GameError(f"unknown phi_g {self.phi_g!r}",
+                            hint="phi_g is one of: " + ", ".join(PHI_PROGRESS))
+        if self.go_range is not None and not (math.isfinite(self.go_range)
+                                              and self.go_range > 0):
+            raise GameError(f"go_range must be a positive number, got {self.go_range!r}")
+
+
+def energy_vector(J: Mapping[int, float | None], num_states: int, what: str,
+                  none_value: float | None = None) -> np.ndarray:
+    """``J`` as ``float64[Q]``; ``None`` (no final state reachable) counts as ``none_value``,
+    by default 1 + the largest finite value (the convention of ``Energy.trap_value``)."""
+    missing = [q for q in range(num_states) if q not in J]
+    if missing:
+        raise GameError(f"{what} has no value for FSPA state(s) {missing}",
+                        hint="give one value (or None) per FSPA state")
+    given = [J[q] for q in range(num_states)]
+    finite = [float(v) for v in given if v is not None]
+    if any(not math.isfinite(v) for v in finite):
+        raise GameError(f"{what} holds a non-finite value; write None for unreachable states")
+    if none_value is None:
+        none_value = 1.0 + (max(finite) if finite else 0.0)
+    return np.array([none_value if v is None else float(v) for v in given])
+
+
+def _pad(rows: list[list[list[int]]], fill_lit: int, fill_cube: int) -> np.ndarray:
+    """Pad a ragged [Q][cubes][literals] list to an array; pad literals are ``fill_lit``, pad
+    cubes hold one literal ``fill_cube``."""
+    C = max(1, max((len(r) for r in rows), default=1))
+    L = max(1, max((len(c) for r in rows for c in r), default=1))
+    out = np.full((len(rows), C, L), fill_lit, dtype=np.int64)
+    for q, cubes in enumerate(rows):
+        for c in range(C):
+            if c < len(cubes):
+                out[q, c, :len(cubes[c])] = cubes[c]
+            else:
+                out[q, c, :] = fill_lit
+                out[q, c, 0] = fill_cube
+    return out
+
+
+class FspaTables:
+    """The automaton as arrays.
+
+    Values of a batch of states come as ``vals[N, k]`` (the FSPA's predicates, in order);
+    truths are ``vals > 0``. The exit robustness reads the extended row
+    ``[vals, -vals, +rho_max, -rho_max, 0]`` so that a literal is one column index.
+    """
+
+    def __init__(self, fspa: Fspa, energy: Energy, energy_world: Mapping[int, float | None]
+                 | None, params: RewardParams, go_constant: float, go_range: float):
+        self.fspa = fspa
+        self.params = params
+        Q, k = fspa.num_states, len(fspa.predicates)
+        self.Q, self.k = Q, k
+        col = {p: j for j, p in enumerate(fspa.predicates)}
+        trap = fspa.trap
+        self.final = np.array([s.final for s in fspa.states])
+        self.trap = np.array([s.trap for s in fspa.states])
+        self.terminal = self.final | self.trap
+        self.J = energy_vector(energy.J, Q, "the energy table", energy.trap_value)
+        self.Jw = None if energy_world is None else energy_vector(energy_world, Q,
+                                                                  "energy_world")
+        # the team terms as [Q * Q] tables over (q_t, q_{t+1}), flat index q_t * Q + q_{t+1}
+        C = params.C
+        entered = lambda m: (~m[:, None] & m[None, :]).astype(np.float64)  # noqa: E731
+        self.pair = {"original": (C * (entered(self.final) - entered(self.trap))).reshape(-1),
+                     "J": (self.J[:, None] - self.J[None, :]).reshape(-1)}
+        if self.Jw is not None:
+            self.pair["Jw"] = (self.Jw[:, None] - self.Jw[None, :]).reshape(-1)
+
+        # transition: δ[q, letter] for k <= 16, else padded DNF tables over truths
+        self.letter_weights = (1 << np.arange(min(k, 62), dtype=np.int64))
+        self.use_letters = k <= MAX_LETTER_BITS
+        if self.use_letters:
+            self.delta = self._delta_table()
+            self._delta_flat = self.delta.reshape(-1)
+        else:
+            self._build_dnf_step(col)
+
+        # exit guards D_q: edges q -> q', q' != q, q' not the trap
+        K = 2 * k
+        exits: list[list[list[int]]] = []
+        for q in range(Q):
+            cubes = []
+            for e in fspa.outgoing(q):
+                if e.target == q or e.target == trap:
+                    continue
+                for cube in e.dnf:
+                    cubes.append([col[a] if v else k + col[a] for a, v in cube] or [K])
+            exits.append(cubes if cubes else [[K + 2]])  # no exit: rho(., D_q) = 0
+        self.exit_lits = _pad(exits, fill_lit=K, fill_cube=K + 1)
+        self._exit_lits_T = np.ascontiguousarray(self.exit_lits.transpose(2, 1, 0))  # [L, C, Q]
+        self._exit_of_state = [_pad([c], fill_lit=K, fill_cube=K + 1)[0] for c in exits]
+
+        # progress term g of phi (go mode): downhill edges by Jw and the requests they need
+        self.go_constant, self.go_range = float(go_constant), float(go_range)
+        self.go_cols = np.array([j for j, p in enumerate(fspa.predicates) if _GO.match(p)],
+                                dtype=np.int64)
+        if self.Jw is not None:
+            self._build_progress(col)
+
+    # ------------------------------------------------------------------ construction
+
+    def _delta_table(self) -> np.ndarray:
+        Q, k = self.Q, self.k
+        letters = np.arange(1 << k, dtype=np.int64)
+        bits = ((letters[:, None] >> np.arange(k, dtype=np.int64)) & 1).astype(bool)
+        col = {p: j for j, p in enumerate(self.fspa.predicates)}
+        delta = np.full((Q, 1 << k), -1, dtype=np.int64)
+        for e in self.fspa.edges:
+            for cube in e.dnf:
+                m = np.ones(1 << k, dtype=bool)
+                for a, v in cube:
+                    m &= bits[:, col[a]] == v
+                delta[e.source, m] = e.target
+        if (delta < 0).any():  # pragma: no cover - compiled FSPAs are complete
+            q = int(np.argwhere(delta < 0)[0, 0])
+            raise GameError(f"the guards of FSPA state {q} do not cover every letter")
+        return delta
+
+    def _build_dnf_step(self, col: dict[str, int]) -> None:
+        k = self.k
+        T, F = 2 * k, 2 * k + 1  # always-true and always-false columns of the truth row
+        per_state: list[list[list[list[int]]]] = []
+        targets: list[list[int]] = []
+        for q in range(self.Q):
+            es = self.fspa.outgoing(q)
+            per_state.append([[[col[a] if v else k + col[a] for a, v in cube] or [T]
+                               for cube in e.dnf] for e in es])
+            targets.append([e.target for e in es])
+        E = max(len(t) for t in targets)
+        C = max(len(c) for s in per_state for c in s)
+        L = max(max((len(x) for s in per_state for c in s for x in c), default=1), 1)
+        lits = np.full((self.Q, E, C, L), T, dtype=np.int64)
+        lits[..., 0] = F
+        tgt = np.zeros((self.Q, E), dtype=np.int64)
+        for q, edges in enumerate(per_state):
+            for e, cubes in enumerate(edges):
+                tgt[q, e] = targets[q][e]
+                for c, lit in enumerate(cubes):
+                    lits[q, e, c, :] = T
+                    lits[q, e, c, :len(lit)] = lit
+        self._dnf_lits, self._dnf_targets = lits, tgt
+
+    def _build_progress(self, col: dict[str, int]) -> None:
+        Jw, k = self.Jw, self.k
+        assert Jw is not None
+        rows: list[list[tuple[list[int], float]]] = []
+        for q in range(self.Q):
+            edges = []
+            for e in self.fspa.outgoing(q):
+                if e.target == q or not Jw[e.target] < Jw[q]:
+                    continue
+                need = sorted({col[a] for cube in e.dnf for a, v in cube
+                               if v and _GO.match(a)})
+                edges.append((need, 0.0 if need else 1.0))
+            rows.append(edges)
+        E = max(1, max(len(r) for r in rows))
+        W = np.zeros((self.Q, E, k))
+        bias = np.full((self.Q, E), -np.inf)
+        for q, edges in enumerate(rows):
+            if not edges:
+                bias[q, 0] = 0.0  # no way down: g = 0
+            for j, (need, b) in enumerate(edges):
+                bias[q, j] = b
+                if need:
+                    W[q, j, need] = 1.0 / len(need)
+        self._prog_W, self._prog_bias = W, bias
+
+    # ------------------------------------------------------------------ batch evaluation
+
+    def clip(self, vals: np.ndarray) -> np.ndarray:
+        r = self.params.rho_max
+        return np.clip(vals, -r, r)
+
+    def letters(self, vals: np.ndarray) -> np.ndarray:
+        """Bitmask of the predicate truths (``value > 0``), ``[N]`` (only for k <= 16)."""
+        return (vals > 0) @ self.letter_weights
+
+    def next_state(self, q: np.ndarray, vals: np.ndarray) -> np.ndarray:
+        """δ(q, x) for rows ``q[N]``, ``vals[N, k]``."""
+        if self.use_letters:
+            return self._delta_flat[(q << self.k) + self.letters(vals)]
+        truth = vals > 0
+        row = np.concatenate([truth, ~truth, np.ones((len(q), 1), bool),
+                              np.zeros((len(q), 1), bool)], axis=1)
+        lits = self._dnf_lits[q]                       # [N, E, C, L]
+        N, E, C, L = lits.shape
+        hold = np.take_along_axis(row, lits.reshape(N, -1), axis=1).reshape(N, E, C, L)
+        edge = np.any(np.all(hold, axis=3), axis=2)
+        return self._dnf_targets[q, edge.argmax(axis=1)]
+
+    def _exit_row(self, vals: np.ndarray) -> np.ndarray:
+        r = self.params.rho_max
+        const = np.broadcast_to(np.array([r, -r, 0.0]), (len(vals), 3))
+        return np.concatenate([vals, -vals, const], axis=1)
+
+    def exit_robustness(self, q: np.ndarray, vals: np.ndarray) -> np.ndarray:
+        """rho(x, D_q) = max over exit cubes of min over literals; 0 where q has no exit.
+
+        The gathered literal values are laid out ``[L, C, N]`` so that both reductions run
+        over whole rows of the batch."""
+        N = len(q)
+        k = self.k
+        r = self.params.rho_max
+        cols = np.empty((2 * k + 3, N))                # the extended row, transposed
+        cols[:k] = vals.T
+        np.negative(cols[:k], out=cols[k:2 * k])
+        cols[2 * k], cols[2 * k + 1], cols[2 * k + 2] = r, -r, 0.0
+        idx = self._exit_lits_T[:, :, q] * N + np.arange(N)   # [L, C, N]
+        return cols.reshape(-1).take(idx).min(axis=0).max(axis=0)
+
+    def exit_robustness_of_state(self, q: int, vals: np.ndarray) -> np.ndarray:
+        """:meth:`exit_robustness` for one state ``q`` and many rows (table building)."""
+        return self._exit_row(vals)[:, self._exit_of_state[q]].min(axis=2).max(axis=1)
+
+    def progress(self, q: np.ndarray, vals: np.ndarray) -> np.ndarray:
+        """g(x, q) of ``phi`` (docs/rewards.md): "go" or "rho" mode."""
+        if self.params.phi_g == "rho":
+            return self.exit_robustness(q, vals)
+        c, L = self.go_constant, self.go_range
+        gs = np.zeros_like(vals)
+        if len(self.go_cols):
+            gs[:, self.go_cols] = np.clip((vals[:, self.go_cols] - c + L) / L, 0.0, 1.0)
+        per_edge = np.einsum("nk,nek->ne", gs, self._prog_W[q]) + self._prog_bias[q]
+        return per_edge.max(axis=1)
+
+    def potential(self, q: np.ndarray, vals: np.ndarray) -> np.ndarray:
+        """Phi(x, q) = -Jw(q) + kappa * g(x, q) (before the terminal convention)."""
+        assert self.Jw is not None
+        return -self.Jw[q] + self.params.kappa * self.progress(q, vals)
+
+    def potential_of_state(self, q: int, vals: np.ndarray) -> np.ndarray:
+        """:meth:`potential` for one state ``q`` and many rows (table building)."""
+        assert self.Jw is not None
+        if self.params.phi_g == "rho":
+            g = self.exit_robustness_of_state(q, vals)
+        else:
+            g = self.progress(np.full(len(vals), q, dtype=np.int64), vals)
+        return -self.Jw[q] + self.params.kappa * g
+
+    def team_term(self, term: str, q: np.ndarray, qn: np.ndarray) -> np.ndarray:
+        """``original`` (Eq. 1), ``J`` or ``Jw`` (Eq. 6) of the transitions ``q -> qn``."""
+        return self.pair[term].take(q * self.Q + qn)
