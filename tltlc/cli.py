@@ -69,6 +69,14 @@ def compile_cmd(
     weights: Annotated[
         Optional[str], typer.Option("--weights", help="YAML file of FSPA edge weights for J.")
     ] = None,
+    world: Annotated[
+        Optional[str],
+        typer.Option(
+            "--world",
+            help="Check every atom against this world and write "
+            "energy.world.json (J over the edges the world can take).",
+        ),
+    ] = None,
 ) -> None:
     """Compile SPEC into fspa.json, energy.json and fspa.dot."""
     from .compile import compile_text, read_source
@@ -76,7 +84,12 @@ def compile_cmd(
     try:
         text, display = read_source(spec, sys.stdin.read() if spec == "-" else None)
         result = compile_text(
-            text, display, Path(out) if out else None, max_states=max_states, weights_path=weights
+            text,
+            display,
+            Path(out) if out else None,
+            max_states=max_states,
+            weights_path=weights,
+            world_path=world,
         )
     except TltlcError as err:
         raise _fail(err) from None
@@ -100,3 +113,74 @@ def _print_summary(summary: dict) -> None:
     table.add_row("time", f"{summary['seconds'] * 1000:.1f} ms")
     table.add_row("wrote", ", ".join(summary["files"].values()))
     console.print(table)
+
+
+@app.command("plan")
+def plan_cmd(
+    spec: Annotated[str, typer.Argument(help="The spec file (.tltl), or - for stdin.")],
+    world: Annotated[str, typer.Option("--world", help="The world file (YAML).")],
+    json_out: Annotated[bool, typer.Option("--json", help="Print the plan as JSON.")] = False,
+    max_states: Annotated[
+        int, typer.Option("--max-states", min=1, help="Bound on the search's product states.")
+    ] = 2_000_000,
+) -> None:
+    """The minimum-makespan team plan (breadth-first search over positions x FSPA state)."""
+    from .automata.fspa import compile_formula
+    from .compile import read_source
+    from .game.planner import format_plan, plan
+    from .logic.parse import parse_spec
+    from .world.load import load_world
+    from .world.predicates import check_spec_against_world
+
+    try:
+        text, display = read_source(spec, sys.stdin.read() if spec == "-" else None)
+        parsed = parse_spec(text, display)
+        w = load_world(world)
+        check_spec_against_world(parsed, w, spec_path=display)
+        result = plan(w, compile_formula(parsed.formula), max_states=max_states)
+    except TltlcError as err:
+        raise _fail(err) from None
+    if json_out:
+        sys.stdout.write(json.dumps(result.to_json(), indent=2, ensure_ascii=False) + "\n")
+    else:
+        sys.stdout.write(format_plan(result) + "\n")
+    if not result.realizable:
+        raise typer.Exit(1)
+
+
+@app.command("check")
+def check_cmd(
+    spec: Annotated[str, typer.Argument(help="The spec file (.tltl), or - for stdin.")],
+    world: Annotated[str, typer.Option("--world", help="The world file (YAML).")],
+    json_out: Annotated[bool, typer.Option("--json", help="Same as --format json.")] = False,
+    fmt: Annotated[
+        str, typer.Option("--format", help="text, json or github (workflow annotations).")
+    ] = "text",
+    strict: Annotated[bool, typer.Option("--strict", help="Warnings fail too (exit 1).")] = False,
+    max_states: Annotated[
+        int, typer.Option("--max-states", min=1, help="Bound on each world search.")
+    ] = 2_000_000,
+) -> None:
+    """Check a spec against a world for CI: exit 0 clean, 1 on findings, 2 on bad input."""
+    from .game.check import check_files, exit_code, format_github, format_json, format_text
+
+    if json_out:
+        fmt = "json"
+    if fmt not in ("text", "json", "github"):
+        raise _fail(TltlcError(f"unknown --format {fmt!r}", hint="use text, json or github"))
+    try:
+        report = check_files(
+            spec, world, max_states=max_states, stdin_text=sys.stdin.read() if spec == "-" else None
+        )
+    except TltlcError as err:
+        raise _fail(err) from None
+    findings = report.findings
+    if fmt == "json":
+        out = format_json(findings, spec_path=report.spec.path, world_path=world)
+    elif fmt == "github":
+        out = format_github(findings)
+    else:
+        out = format_text(findings, report.spec.source)
+    if out:
+        sys.stdout.write(out if out.endswith("\n") else out + "\n")
+    raise typer.Exit(exit_code(findings, strict))

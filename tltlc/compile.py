@@ -71,6 +71,7 @@ def compile_text(
     *,
     max_states: int = DEFAULT_MAX_STATES,
     weights_path: str | None = None,
+    world_path: str | None = None,
     write: bool = True,
 ) -> CompileResult:
     """Parse, compile and (with ``write``) store the artifacts atomically in ``out_dir``."""
@@ -84,8 +85,26 @@ def compile_text(
     energy_data = json_bytes(energy_json(en, sha256_bytes(fspa_data)))
     dot_data = fspa_dot(fspa, en).encode("utf-8")
     files = {"fspa": out / "fspa.json", "energy": out / "energy.json", "dot": out / "fspa.dot"}
+    world_data = None
+    if world_path is not None:
+        # every atom must mean something in the world (errors point into the spec), and J is
+        # recomputed over the FSPA edges the world can take (energy.world.json, the Jw reward)
+        from .game.planner import energy_world_json, world_energy
+        from .world.load import load_world
+        from .world.predicates import check_spec_against_world
+
+        world = load_world(world_path)
+        check_spec_against_world(spec, world, spec_path=display_path)
+        world_bytes = Path(world_path).read_bytes()
+        en_w = world_energy(world, fspa, weights, max_states=max_states)
+        world_data = json_bytes(
+            energy_world_json(en_w, sha256_bytes(fspa_data), world_path, sha256_bytes(world_bytes))
+        )
+        files["energy_world"] = out / "energy.world.json"
     if write:
         write_atomic(files["fspa"], fspa_data)
         write_atomic(files["energy"], energy_data)
         write_atomic(files["dot"], dot_data)
+        if world_data is not None:
+            write_atomic(files["energy_world"], world_data)
     return CompileResult(spec, fspa, en, out, files, time.perf_counter() - t0)
