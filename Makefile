@@ -18,12 +18,15 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)
-	$(BIN)/tltlc compile specs/paper/spec.tltl -o build/paper/spec
+	$(BIN)/tltlc compile specs/paper/spec.tltl --world specs/paper/world.yaml -o build/paper/spec
 	$(BIN)/tltlc compile specs/paper/literal.tltl -o build/paper/literal
+	$(BIN)/tltlc check specs/paper/spec.tltl --world specs/paper/world.yaml
+	$(BIN)/tltlc plan specs/paper/spec.tltl --world specs/paper/world.yaml
 	@echo "demo: artifacts in build/paper/spec/ and build/paper/literal/"
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/compile.py
+	$(BIN)/python benchmarks/env.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check tltlc tests benchmarks
