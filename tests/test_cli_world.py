@@ -104,3 +104,12 @@ def test_bad_world_exit_2_no_traceback(name: str) -> None:
 def test_unknown_format_is_bad_input() -> None:
     r = run("check", str(SPEC), "--world", str(WORLD), "--format", "xml")
     assert r.exit_code == 2
+
+
+def test_world_energy_validates_against_schema(tmp_path: Path) -> None:
+    import jsonschema
+    from importlib.resources import files
+
+    run("compile", str(SPEC), "--world", str(WORLD), "-o", str(tmp_path))
+    schema = json.loads((files("tltlc") / "schemas" / "energy.schema.json").read_text())
+    jsonschema.validate(json.loads((tmp_path / "energy.world.json").read_text()), schema)

@@ -96,7 +96,7 @@ def compile_text(
         world = load_world(world_path)
         check_spec_against_world(spec, world, spec_path=display_path)
         world_bytes = Path(world_path).read_bytes()
-        en_w = world_energy(world, fspa, weights, max_states=max_states)
+        en_w = world_energy(world, fspa, weights)  # the planner's own search bound
         world_data = json_bytes(
             energy_world_json(en_w, sha256_bytes(fspa_data), world_path, sha256_bytes(world_bytes))
         )

@@ -1,0 +1,734 @@
+"""``tltlc check``: static findings about a spec, alone and in a world (docs/check.md).
+
+Errors: the task is unsatisfiable (no final state is reachable in the FSPA), or the world
+cannot realize it within the horizon (:func:`tltlc.game.planner.plan`).
+
+Warnings: the task holds on every trace; a *vacuous* sub-formula — replacing it by a
+constant leaves the language unchanged (minimal DFAs compared by a product search); a
+non-atomic sub-formula that is vacuous *in the world* — no trajectory the world can produce
+within the horizon is judged differently with it replaced (a search over (positions,
+q_original, q_replaced)).
+
+Infos: an atom that is vacuous in the world (guidance atoms such as ``go(s)`` are redundant
+by design), atoms no trajectory makes true (or false), FSPA states no run reaches, no trap
+(or none the world reaches), and the optimal makespan.
+
+Each sub-formula is judged once per source position: a definition used twice is one
+position, and all its uses are replaced together. Both constants are tried, the classical
+one first (``false`` where the sub-formula occurs positively, ``true`` where negatively;
+both under ``<->`` or with uses of both polarities), then the other (the sub-formula is
+implied wherever it matters, e.g. a conjunct that always holds). Sub-formulas inside a
+reported one are judged, but a replacement with the same effect as one already reported
+(the same formula after negation normal form: the operand of a reported negation, the
+inside of a reported ``G``) is not reported again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..automata.fspa import DEFAULT_MAX_STATES as DEFAULT_FSPA_MAX_STATES
+from ..automata.fspa import Fspa, compile_formula
+from ..errors import CompileLimitError, PlanError
+from ..logic import syntax as S
+from ..logic.printer import predicate_text, to_text
+from ..world.model import World
+from .planner import DEFAULT_MAX_STATES, DeltaTable, ProductSearch, WorldGraph, plan, world_reach
+
+SEVERITIES = ("error", "warning", "info")
+ENUMERATE_LETTERS_UP_TO = 12  # language equality: all 2^k letters up to here, else symbolic
+MAX_SITES = 10_000            # occurrences walked in the expanded formula
+
+
+@dataclass(frozen=True)
+class Finding:
+    severity: str          # "error" | "warning" | "info"
+    code: str              # e.g. "vacuous-in-world"
+    message: str
+    file: str
+    line: int | None = None
+    column: int | None = None
+    end_line: int | None = None
+    end_column: int | None = None
+    subformula: str | None = None    # the source text of the sub-formula
+    replacement: bool | None = None  # the constant that replaces it without a change
+
+    def to_json(self) -> dict:
+        return {"severity": self.severity, "code": self.code, "message": self.message,
+                "file": self.file, "line": self.line, "column": self.column,
+                "end_line": self.end_line, "end_column": self.end_column,
+                "subformula": self.subformula, "replacement": self.replacement}
+
+
+# ------------------------------------------------------------------------ sites
+
+
+@dataclass
+class _Site:
+    key: tuple
+    node: S.Formula
+    paths: list[tuple[int, ...]]
+    polarity: set[bool]
+    depth: int
+    order: int
+
+
+def _key(f: S.Formula, path: tuple[int, ...]) -> tuple:
+    sp = f.span
+    if sp is None:
+        return ("path", path)
+    return (sp.line, sp.column, sp.end_line, sp.end_column, type(f).__name__)
+
+
+def _sites(formula: S.Formula) -> list[_Site]:
+    """Every source position of a sub-formula (the root excluded), with all its
+    occurrences in the expanded formula and the polarities they have."""
+    out: dict[tuple, _Site] = {}
+    stack: list[tuple[S.Formula, tuple[int, ...], frozenset[bool]]] = [
+        (formula, (), frozenset([True]))]
+    count = 0
+    while stack:
+        f, path, pol = stack.pop()
+        count += 1
+        if count > MAX_SITES:
+            raise PlanError(f"the expanded formula has more than {MAX_SITES} sub-formula "
+                            "occurrences; the vacuity check gives up",
+                            hint="definitions used many times multiply occurrences")
+        if path:
+            k = _key(f, path)
+            site = out.get(k)
+            if site is None:
+                site = out[k] = _Site(k, f, [], set(), len(path), len(out))
+            site.paths.append(path)
+            site.polarity |= pol
+            site.depth = min(site.depth, len(path))
+        kids = S.children(f)
+        flipped = frozenset(not p for p in pol)
+        both = frozenset([True, False])
+        for i in range(len(kids) - 1, -1, -1):
+            if isinstance(f, S.Not) or (isinstance(f, S.Implies) and i == 0):
+                p = flipped
+            elif isinstance(f, S.Iff):
+                p = both
+            else:
+                p = pol
+            stack.append((kids[i], path + (i,), p))
+    return sorted((s for s in out.values() if not isinstance(s.node, S.Const)),
+                  key=lambda s: (s.depth, s.order))
+
+
+def _replace(formula: S.Formula, key: tuple, value: bool) -> S.Formula:
+    """``formula`` with every occurrence of the sub-formula at ``key`` replaced by a constant."""
+    from ..logic.parse import deep_recursion
+
+    deep_recursion()
+    memo: dict[tuple[int, tuple[int, ...] | None], S.Formula] = {}
+    by_path = key[0] == "path"
+
+    def go(f: S.Formula, path: tuple[int, ...]) -> S.Formula:
+        mk = (id(f), path if by_path else None)
+        r = memo.get(mk)
+        if r is not None:
+            return r
+        if _key(f, path) == key:
+            r = S.Const(value, f.span)
+        else:
+            kids = S.children(f)
+            new = [go(c, path + (i,)) for i, c in enumerate(kids)]
+            if all(a is b for a, b in zip(new, kids, strict=True)):
+                r = f
+            elif isinstance(f, S.UNARY):
+                r = dataclasses.replace(f, operand=new[0])  # type: ignore[arg-type]
+            else:
+                r = dataclasses.replace(f, left=new[0], right=new[1])  # type: ignore[arg-type]
+        memo[mk] = r
+        return r
+
+    return go(formula, ())
+
+
+# ------------------------------------------------------------- language equality
+
+
+def _reach_after_one(fspa: Fspa) -> set[int]:
+    out = {e.target for e in fspa.outgoing(fspa.initial)}
+    todo = list(out)
+    while todo:
+        q = todo.pop()
+        for e in fspa.outgoing(q):
+            if e.target not in out:
+                out.add(e.target)
+                todo.append(e.target)
+    return out
+
+
+def equivalent(a: Fspa, b: Fspa) -> bool:
+    """Do two FSPAs accept the same non-empty traces? A product search from the initial
+    pair; by all letters when there are at most 12 predicates, else symbolically by
+    compatible guard cubes."""
+    names = list(a.predicates) + [p for p in b.predicates if p not in a.predicates]
+    if len(names) <= ENUMERATE_LETTERS_UP_TO:
+        return _equivalent_letters(a, b, names)
+    return _equivalent_cubes(a, b, names)
+
+
+def _equivalent_letters(a: Fspa, b: Fspa, names: list[str]) -> bool:
+    k = len(names)
+    letters = ((np.arange(1 << k)[:, None] >> np.arange(k)) & 1).astype(bool)
+    ta, tb = DeltaTable(a, names), DeltaTable(b, names)
+    ta.extend(letters)
+    tb.extend(letters)
+    Qb = tb.Q
+    q1 = np.array([a.initial])
+    q2 = np.array([b.initial])
+    seen = np.zeros(ta.Q * Qb, dtype=bool)
+    while len(q1):
+        n1 = ta.table[q1].reshape(-1)
+        n2 = tb.table[q2].reshape(-1)
+        if np.any(ta.final[n1] != tb.final[n2]):
+            return False
+        code = np.unique(n1 * Qb + n2)
+        code = code[~seen[code]]
+        seen[code] = True
+        q1, q2 = np.divmod(code, Qb)
+    return True
+
+
+def _cubes(fspa: Fspa, col: dict[str, int]) -> list[list[tuple[int, list[tuple[int, int]]]]]:
+    out: list[list[tuple[int, list[tuple[int, int]]]]] = [[] for _ in fspa.states]
+    for e in fspa.edges:
+        cs = []
+        for cube in e.dnf:
+            care = val = 0
+            for p, v in cube:
+                care |= 1 << col[p]
+                if v:
+                    val |= 1 << col[p]
+            cs.append((care, val))
+        out[e.source].append((e.target, cs))
+    return out
+
+
+def _equivalent_cubes(a: Fspa, b: Fspa, names: list[str]) -> bool:
+    col = {p: i for i, p in enumerate(names)}
+    ea, eb = _cubes(a, col), _cubes(b, col)
+    fa = [s.final for s in a.states]
+    fb = [s.final for s in b.states]
+    seen = {(a.initial, b.initial)}
+    todo = [(a.initial, b.initial)]
+    while todo:
+        q1, q2 = todo.pop()
+        for t1, c1 in ea[q1]:
+            for t2, c2 in eb[q2]:
+                if (t1, t2) in seen:
+                    continue
+                if any(((v1 ^ v2) & k1 & k2) == 0 for k1, v1 in c1 for k2, v2 in c2):
+                    if fa[t1] != fb[t2]:
+                        return False
+                    seen.add((t1, t2))
+                    todo.append((t1, t2))
+    return True
+
+
+def world_equivalent(graph: WorldGraph, ta: DeltaTable, tb: DeltaTable, horizon: int,
+                     max_states: int) -> bool:
+    """Do two FSPAs judge every world trajectory ``x_0 .. x_t`` (t <= horizon) alike?"""
+    ps = ProductSearch(graph, [ta, tb], max_states)
+    pid, (q1, q2) = ps.initial()
+    if ta.final[q1[0]] != tb.final[q2[0]]:
+        return False
+    for t in range(horizon):
+        # pairs that can never disagree again: both in the trap, both absorbing-final
+        live = ~((ta.trap[q1] & tb.trap[q2]) | (ta.absorbing[q1] & tb.absorbing[q2]))
+        pid, q1, q2 = pid[live], q1[live], q2[live]
+        if len(pid) == 0:
+            return True
+        _, _, nid, (n1, n2) = ps.successors(t, pid, [q1, q2])
+        if np.any(ta.final[n1] != tb.final[n2]):
+            return False
+        first, _ = ps.new_states(ps.encode(nid, [n1, n2]))
+        pid, q1, q2 = nid[first], n1[first], n2[first]
+    return True
+
+
+# --------------------------------------------------------- screening by samples
+
+
+def prefix_verdicts(formula: S.Formula, truth: np.ndarray, names: Sequence[str]) -> np.ndarray:
+    """``bool [B, N]``: does the trace ``b`` cut after position ``e`` satisfy ``formula``?
+    ``truth`` is ``bool [B, N, k]`` (atom ``names[j]`` at each position). Standard LTLf
+    semantics (docs/semantics.md), all prefixes at once: every sub-formula is an array
+    ``[B, e, t]`` (its truth at position ``t`` of the prefix ending at ``e``), False where
+    ``t > e``."""
+    from ..logic.parse import deep_recursion
+
+    deep_recursion()
+    B, N, _ = truth.shape
+    col = {p: i for i, p in enumerate(names)}
+    tt = np.arange(N)
+    valid = tt[None, :] <= tt[:, None]                     # [e, t]
+    big = N + 1
+    memo: dict[int, np.ndarray] = {}
+
+    def first_at_or_after(x: np.ndarray) -> np.ndarray:   # min t' >= t with x (else big)
+        idx = np.where(x, tt, big)
+        return np.minimum.accumulate(idx[..., ::-1], axis=-1)[..., ::-1]
+
+    def ev(f: S.Formula) -> np.ndarray:
+        r = memo.get(id(f))
+        if r is not None:
+            return r
+        if isinstance(f, S.Const):
+            r = np.broadcast_to(valid if f.value else np.zeros_like(valid), (B, N, N))
+        elif isinstance(f, (S.Atom, S.Compare)):
+            r = truth[:, None, :, col[predicate_text(f)]] & valid
+        elif isinstance(f, S.Not):
+            r = ~ev(f.operand) & valid
+        elif isinstance(f, S.And):
+            r = ev(f.left) & ev(f.right)
+        elif isinstance(f, S.Or):
+            r = ev(f.left) | ev(f.right)
+        elif isinstance(f, S.Implies):
+            r = (~ev(f.left) | ev(f.right)) & valid
+        elif isinstance(f, S.Iff):
+            r = ~(ev(f.left) ^ ev(f.right)) & valid
+        elif isinstance(f, S.Next):  # strong: false at the last position
+            a = ev(f.operand)
+            r = np.zeros((B, N, N), dtype=bool)
+            r[..., :-1] = a[..., 1:]
+        elif isinstance(f, S.Eventually):
+            a = ev(f.operand)
+            r = np.logical_or.accumulate(a[..., ::-1], axis=-1)[..., ::-1] & valid
+        elif isinstance(f, S.Always):
+            na = ~ev(f.operand) & valid
+            r = ~np.logical_or.accumulate(na[..., ::-1], axis=-1)[..., ::-1] & valid
+        elif isinstance(f, S.Until):
+            # the first b at or after t comes before (or at) the first !a
+            nb = first_at_or_after(ev(f.right))
+            nna = first_at_or_after(~ev(f.left) & valid)
+            r = (nb < big) & (nb <= nna) & valid
+        elif isinstance(f, S.Then):
+            # some a at t'' >= t and some b at t' > t'' (t' <= e): the first a before the last b
+            fa = first_at_or_after(ev(f.left))
+            lb = np.where(ev(f.right), tt, -1).max(axis=-1)  # [B, e]
+            r = (fa < lb[..., None]) & valid
+        else:  # pragma: no cover
+            raise TypeError(f"not a formula: {f!r}")
+        memo[id(f)] = r
+        return r
+
+    return ev(formula)[:, tt, 0]
+
+
+def sample_world_traces(graph: WorldGraph, table: DeltaTable, horizon: int, *,
+                        per_state: int = 6, random_walks: int = 48, max_states: int,
+                        seed: int = 0) -> np.ndarray:
+    """Letter ids ``[B, min(horizon, 31) + 1]`` of world trajectories: for every automaton
+    state the world reaches, shortest trajectories to a few (position, state) pairs that
+    have it, and random walks; each is continued by a random walk to full length."""
+    rng = np.random.default_rng(seed)
+    N = min(horizon, 31) + 1
+    ps = ProductSearch(graph, [table], max_states)
+    pid, (q,) = ps.initial()
+    levels = [(pid, q, np.full(1, -1), np.full(1, -1))]
+    for t in range(N - 1):
+        rep, eidx, nid, (nq,) = ps.successors(t, pid, [q])
+        first, _ = ps.new_states(ps.encode(nid, [nq]))
+        if len(first) == 0:
+            break
+        pid, q = nid[first], nq[first]
+        levels.append((pid, q, rep[first], eidx[first]))
+    graph.ensure_level(N - 1)
+    # choose targets: per automaton state, a few (level, index) pairs at random
+    picks: dict[int, list[tuple[int, int]]] = {}
+    for t, (_, q, _, _) in enumerate(levels):
+        for i in rng.permutation(len(q)):
+            lst = picks.setdefault(int(q[i]), [])
+            if len(lst) < per_state * 4:
+                lst.append((t, int(i)))
+    chosen = [(0, 0)] * random_walks
+    for lst in picks.values():
+        for j in rng.permutation(len(lst))[:per_state]:
+            chosen.append(lst[j])
+    B = len(chosen)
+    letters = np.empty((B, N), dtype=np.int64)
+    letters[:, 0] = graph.initial_letter
+    end_pid = np.empty(B, dtype=np.int64)
+    for b, (t, i) in enumerate(chosen):
+        for s in range(t, 0, -1):
+            pid_s, _, parent, eidx = levels[s]
+            if s == t:
+                end_pid[b] = pid_s[i]
+            letters[b, s] = graph.e_letter[eidx[i]]
+            i = int(parent[i])
+        if t == 0:
+            end_pid[b] = 0
+    depth = np.array([t for t, _ in chosen])
+    cur = end_pid.copy()
+    for s in range(1, N):
+        walk = depth < s
+        if not walk.any():
+            continue
+        p = cur[walk]
+        lo, hi = graph.indptr[p], graph.indptr[p + 1]
+        e = lo + (rng.random(len(p)) * (hi - lo)).astype(np.int64)
+        letters[walk, s] = graph.e_letter[e]
+        cur[walk] = graph.e_next[e]
+    return letters
+
+
+def _run_table(table: DeltaTable, letters: np.ndarray) -> np.ndarray:
+    """``bool [B, N]``: acceptance of every prefix, by the automaton."""
+    q = table.table[np.full(letters.shape[0], table.initial), letters[:, 0]]
+    out = np.empty(letters.shape, dtype=bool)
+    out[:, 0] = table.final[q]
+    for s in range(1, letters.shape[1]):
+        q = table.table[q, letters[:, s]]
+        out[:, s] = table.final[q]
+    return out
+
+
+# ------------------------------------------------------------------------- check
+
+
+def _text_of(spec: S.Spec, f: S.Formula) -> str:
+    sp = f.span
+    if sp is not None and spec.source and sp.line == sp.end_line:
+        lines = spec.source.split("\n")
+        if 0 < sp.line <= len(lines):
+            return lines[sp.line - 1][sp.column - 1: sp.end_column - 1]
+    text = to_text(f)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _where(f: S.Formula | None) -> dict:
+    sp = f.span if f is not None else None
+    if sp is None:
+        return {}
+    return {"line": sp.line, "column": sp.column, "end_line": sp.end_line,
+            "end_column": sp.end_column}
+
+
+def check(spec: S.Spec, world: World, fspa: Fspa | None = None, *,
+          max_states: int = DEFAULT_MAX_STATES,
+          fspa_max_states: int = DEFAULT_FSPA_MAX_STATES) -> list[Finding]:
+    """All findings about ``spec`` (parsed, definitions expanded) in ``world``, errors first.
+    ``max_states`` bounds each world search (:class:`~tltlc.errors.PlanError` when the
+    planner or the world graph exceeds it); ``fspa_max_states`` each automaton built."""
+    fspa = fspa if fspa is not None else compile_formula(spec.formula, fspa_max_states)
+    path = spec.path
+    wname = f"world {world.name!r}"
+    H = world.horizon
+    findings: list[Finding] = []
+    top = _where(spec.formula)
+
+    def add(severity: str, code: str, message: str, where: dict | None = None, **kw) -> None:
+        findings.append(Finding(severity, code, message, path,
+                                **(top if where is None else where), **kw))
+
+    # ---- the automaton alone
+    after = _reach_after_one(fspa)
+    unsat = not any(fspa.states[q].final for q in after)
+    valid = all(fspa.states[q].final for q in after)
+    if unsat:
+        add("error", "unsatisfiable", "the task is unsatisfiable: no trace reaches a final "
+            "state of its automaton")
+    elif valid:
+        add("warning", "valid", "the task holds on every trace: its automaton accepts "
+            "whatever happens")
+
+    # ---- the world
+    graph = WorldGraph(world, fspa.predicates, max_states=max_states)
+    realizable = False
+    if not unsat:
+        p = plan(world, fspa, max_states=max_states, graph=graph)
+        realizable = p.realizable
+        if not p.realizable:
+            add("error", "unrealizable", f"the task is not realizable in {wname} within the "
+                f"horizon ({H} steps): {p.reason}")
+        else:
+            add("info", "makespan", f"{wname} realizes the task in {p.makespan} steps at best "
+                f"(horizon {H})")
+    reach = world_reach(world, fspa, max_states=max_states, graph=graph)
+    unreached = [s.id for s in fspa.states if s.id not in reach.states]
+    if unreached:
+        add("info", "unreached-states", f"{len(unreached)} of {fspa.num_states} automaton "
+            f"states are reached by no run in {wname} within the horizon: "
+            + ", ".join(map(str, unreached)))
+    if fspa.trap is None:
+        add("info", "no-trap", "the automaton has no trap: no trace is rejected for good "
+            "before it ends, so the trap penalty of the rewards never applies")
+    elif fspa.trap not in reach.states:
+        add("info", "trap-unreachable", f"no run in {wname} reaches the trap (state "
+            f"{fspa.trap}) within the horizon")
+
+    # atoms the world never makes true (or never false)
+    constant_atoms: dict[str, bool] = {}
+    letters = reach.letters
+    for j, name in enumerate(graph.predicates):
+        col = letters[:, j]
+        if not col.any():
+            constant_atoms[name] = False
+        elif col.all():
+            constant_atoms[name] = True
+    sites = _sites(spec.formula)
+    for s in sites:
+        if isinstance(s.node, (S.Atom, S.Compare)):
+            name = predicate_text(s.node)
+            if name in constant_atoms:
+                v = constant_atoms[name]
+                add("info", "atom-never-true" if not v else "atom-always-true",
+                    f"`{_text_of(spec, s.node)}` is {'never' if not v else 'always'} true on "
+                    f"the trajectories of {wname} within the horizon", _where(s.node),
+                    subformula=_text_of(spec, s.node), replacement=v)
+
+    # ---- vacuity
+    if unsat or valid:
+        return _sorted(findings)
+    world_checks = realizable
+    if not world_checks:
+        add("info", "world-vacuity-skipped", f"the world vacuity checks are skipped: the task "
+            f"is not realizable in {wname}")
+    from ..automata.nnf import NNF
+
+    nnf = NNF({a: i for i, a in enumerate(S.predicates(spec.formula))})
+    root_id = nnf.of(spec.formula)
+    compiled: dict[int, Fspa | None] = {}      # NNF id -> automaton (None: over the limit)
+    logic_same: dict[int, bool] = {}           # NNF id -> same language as the task
+    world_same: dict[int, bool | None] = {}    # NNF id -> same verdicts on the world
+    reported: set[int] = set()                 # NNF ids of replacements already reported
+    limit_hit = 0
+    base_table = DeltaTable(fspa, graph.predicates)
+
+    # world trajectories on which the task's verdicts are known: a replacement that changes
+    # one of them is neither vacuous in logic nor in the world, without building its DFA
+    samples = None
+    if world_checks:
+        try:
+            letters_ids = sample_world_traces(graph, base_table, H, max_states=max_states)
+            base_table.extend(graph.letter_truth)
+            samples = (graph.letter_truth[letters_ids], _run_table(base_table, letters_ids))
+        except PlanError:
+            samples = None
+
+    def refuted(g: S.Formula) -> bool:
+        if samples is None:
+            return False
+        return bool(np.any(prefix_verdicts(g, samples[0], graph.predicates) != samples[1]))
+
+    def automaton(nid: int, g: S.Formula) -> Fspa | None:
+        nonlocal limit_hit
+        if nid not in compiled:
+            try:
+                compiled[nid] = compile_formula(g, fspa_max_states)
+            except CompileLimitError:
+                compiled[nid] = None
+                limit_hit += 1
+        return compiled[nid]
+
+    screened: dict[int, bool] = {}
+
+    def refuted_by_samples(nid: int, g: S.Formula) -> bool:
+        if nid not in screened:
+            screened[nid] = refuted(g)
+        return screened[nid]
+
+    def same_language(nid: int, g: S.Formula) -> bool:
+        if nid not in logic_same:
+            a = automaton(nid, g)
+            logic_same[nid] = nid == root_id or (a is not None and equivalent(fspa, a))
+        return logic_same[nid]
+
+    def same_in_world(nid: int, g: S.Formula) -> bool:
+        nonlocal limit_hit
+        if nid not in world_same:
+            a = automaton(nid, g)
+            r: bool | None = None
+            if a is not None:
+                try:
+                    r = world_equivalent(graph, base_table, DeltaTable(a, graph.predicates),
+                                         H, max_states)
+                except PlanError:
+                    limit_hit += 1
+            world_same[nid] = r
+        return bool(world_same[nid])
+
+    for s in sites:
+        if s.polarity == {True}:
+            order = (False, True)
+        elif s.polarity == {False}:
+            order = (True, False)
+        else:
+            order = (False, True)
+        # a replacement with the same effect as one already reported adds nothing (the
+        # operand of a reported negation, the inside of a reported `G`, ...)
+        variants = []
+        for c in order:
+            g = _replace(spec.formula, s.key, c)
+            nid = nnf.of(g)
+            if nid not in reported:
+                variants.append((c, g, nid))
+        variants = [v for v in variants if not refuted_by_samples(v[2], v[1])]
+        if not variants:
+            continue
+        text = _text_of(spec, s.node)
+        is_atom = isinstance(s.node, (S.Atom, S.Compare))
+        hit = next(((c, nid) for c, g, nid in variants if same_language(nid, g)), None)
+        if hit is not None:
+            add("warning", "vacuous", f"`{text}` is vacuous: replacing it by "
+                f"{str(hit[0]).lower()} leaves the language of the task unchanged",
+                _where(s.node), subformula=text, replacement=hit[0])
+            reported.add(hit[1])
+            continue
+        if not world_checks:
+            continue
+        if is_atom and predicate_text(s.node) in constant_atoms:  # type: ignore[arg-type]
+            continue  # already reported as never / always true
+        hit = next(((c, nid) for c, g, nid in variants if same_in_world(nid, g)), None)
+        if hit is None:
+            continue
+        word = str(hit[0]).lower()
+        reported.add(hit[1])
+        if is_atom:
+            add("info", "vacuous-atom-in-world", f"`{text}` is redundant in {wname}: "
+                f"replacing it by {word} changes the verdict on no trajectory within the "
+                "horizon", _where(s.node), subformula=text, replacement=hit[0])
+        else:
+            add("warning", "vacuous-in-world", f"`{text}` is vacuous in {wname}: replacing "
+                f"it by {word} changes the verdict on no trajectory within the horizon "
+                f"({H} steps)", _where(s.node), subformula=text, replacement=hit[0])
+    if limit_hit:
+        add("info", "search-limit", f"{limit_hit} vacuity checks were left undecided: their "
+            "automaton or world search exceeded the state limit (--max-states)")
+    return _sorted(findings)
+
+
+def _sorted(findings: list[Finding]) -> list[Finding]:
+    rank = {s: i for i, s in enumerate(SEVERITIES)}
+    return sorted(findings, key=lambda f: (rank[f.severity], f.line or 0, f.column or 0,
+                                           f.end_line or 0, f.end_column or 0, f.code))
+
+
+# -------------------------------------------------------------------- formatting
+
+
+def summary(findings: Sequence[Finding]) -> dict[str, int]:
+    return {"errors": sum(f.severity == "error" for f in findings),
+            "warnings": sum(f.severity == "warning" for f in findings),
+            "infos": sum(f.severity == "info" for f in findings)}
+
+
+def format_text(findings: Sequence[Finding], source: str | None = None) -> str:
+    """``file:line:col: severity: message [code]``, the source line with carets when
+    ``source`` (the spec text) is given, then a count line."""
+    lines_of = source.split("\n") if source else []
+    out = []
+    for f in findings:
+        where = f.file + (f":{f.line}:{f.column}" if f.line is not None else "")
+        out.append(f"{where}: {f.severity}: {f.message} [{f.code}]")
+        if f.line is not None and f.column is not None and 0 < f.line <= len(lines_of):
+            src = lines_of[f.line - 1].rstrip("\r")
+            width = 1
+            if f.end_line == f.line and f.end_column and f.end_column > f.column:
+                width = f.end_column - f.column
+            pad = "".join(ch if ch == "\t" else " " for ch in src[: f.column - 1])
+            out.append("    " + src)
+            out.append("    " + pad + "^" * width)
+    n = summary(findings)
+    out.append(f"{n['errors']} error{'s' * (n['errors'] != 1)}, "
+               f"{n['warnings']} warning{'s' * (n['warnings'] != 1)}, "
+               f"{n['infos']} info{'s' * (n['infos'] != 1)}")
+    return "\n".join(out) + "\n"
+
+
+def format_json(findings: Sequence[Finding], *, spec_path: str | None = None,
+                world_path: str | None = None) -> str:
+    obj = {"format": "tltlc.check", "version": 1, "spec": spec_path, "world": world_path,
+           "summary": summary(findings), "findings": [f.to_json() for f in findings]}
+    return json.dumps(obj, indent=2, ensure_ascii=False) + "\n"
+
+
+def _gh_escape(text: str, prop: bool = False) -> str:
+    text = text.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
+    if prop:
+        text = text.replace(":", "%3A").replace(",", "%2C")
+    return text
+
+
+def format_github(findings: Sequence[Finding]) -> str:
+    """GitHub Actions workflow commands: ``::error file=F,line=L,col=C,...::message``."""
+    kind = {"error": "error", "warning": "warning", "info": "notice"}
+    out = []
+    for f in findings:
+        props = [f"file={_gh_escape(f.file, True)}"]
+        if f.line is not None:
+            props.append(f"line={f.line}")
+            if f.column is not None:
+                props.append(f"col={f.column}")
+            if f.end_line is not None:
+                props.append(f"endLine={f.end_line}")
+            if f.end_column is not None:
+                props.append(f"endColumn={f.end_column}")
+        props.append(f"title={_gh_escape('tltlc ' + f.code, True)}")
+        out.append(f"::{kind[f.severity]} {','.join(props)}::{_gh_escape(f.message)}")
+    return "\n".join(out) + ("\n" if out else "")
+
+
+def exit_code(findings: Sequence[Finding], strict: bool = False) -> int:
+    """0 when clean; 1 on errors, or with ``strict`` on warnings too."""
+    if any(f.severity == "error" for f in findings):
+        return 1
+    if strict and any(f.severity == "warning" for f in findings):
+        return 1
+    return 0
+
+
+FORMATS = ("text", "json", "github")
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    spec: S.Spec
+    world: World
+    fspa: Fspa
+    findings: tuple[Finding, ...]
+    seconds: float
+
+    def render(self, fmt: str = "text") -> str:
+        if fmt == "text":
+            return format_text(self.findings, self.spec.source)
+        if fmt == "json":
+            return format_json(self.findings, spec_path=self.spec.path,
+                               world_path=self.world.path)
+        if fmt == "github":
+            return format_github(self.findings)
+        raise ValueError(f"unknown format {fmt!r}; expected one of {', '.join(FORMATS)}")
+
+    def exit_code(self, strict: bool = False) -> int:
+        return exit_code(self.findings, strict)
+
+
+def check_files(spec_path: str, world_path: str, *, max_states: int = DEFAULT_MAX_STATES,
+                fspa_max_states: int = DEFAULT_FSPA_MAX_STATES,
+                stdin_text: str | None = None) -> CheckReport:
+    """Read, parse, compile and check; every input problem is a TltlcError (exit code 2)."""
+    from ..compile import read_source
+    from ..logic.parse import parse_spec
+    from ..world.load import load_world
+
+    t0 = time.perf_counter()
+    text, display = read_source(spec_path, stdin_text)
+    spec = parse_spec(text, display)
+    world = load_world(world_path)
+    from ..world.predicates import check_spec_against_world
+
+    check_spec_against_world(spec, world)  # unknown predicates: SpecError at their position
+    fspa = compile_formula(spec.formula, fspa_max_states)
+    findings = check(spec, world, fspa, max_states=max_states, fspa_max_states=fspa_max_states)
+    return CheckReport(spec, world, fspa, tuple(findings), time.perf_counter() - t0)
