@@ -184,3 +184,72 @@ def check_cmd(
     if out:
         sys.stdout.write(out if out.endswith("\n") else out + "\n")
     raise typer.Exit(exit_code(findings, strict))
+
+
+@app.command("train")
+def train_cmd(
+    spec: Annotated[Optional[str], typer.Option("--spec", help="The spec file (.tltl).")] = None,
+    world: Annotated[Optional[str], typer.Option("--world", help="The world file.")] = None,
+    out: Annotated[Optional[str], typer.Option("--out", "-o", help="The run folder.")] = None,
+    config: Annotated[
+        Optional[str], typer.Option("--config", help="train.yaml; flags override it.")
+    ] = None,
+    algo: Annotated[Optional[str], typer.Option("--algo", help="gaps or qlearning.")] = None,
+    reward: Annotated[
+        Optional[str], typer.Option("--reward", help="A sum of terms, e.g. original+rho+J.")
+    ] = None,
+    episodes: Annotated[Optional[int], typer.Option("--episodes", min=1)] = None,
+    seeds: Annotated[Optional[int], typer.Option("--seeds", min=1, help="How many seeds.")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="The first seed.")] = None,
+    memory: Annotated[
+        Optional[int], typer.Option("--memory", min=1, help="Memory nodes M.")
+    ] = None,
+    alpha: Annotated[Optional[float], typer.Option("--alpha")] = None,
+    gamma: Annotated[Optional[float], typer.Option("--gamma")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+) -> None:
+    """Train one finite policy graph per agent, all seeds in one vectorized batch."""
+    from .learn.train import train_main
+
+    try:
+        result = train_main(
+            config,
+            out,
+            resume=resume,
+            progress=not quiet,
+            spec=spec,
+            world=world,
+            algo=algo,
+            reward=reward,
+            episodes=episodes,
+            seeds=seeds,
+            seed=seed,
+            memory=memory,
+            alpha=alpha,
+            gamma=gamma,
+        )
+    except TltlcError as err:
+        raise _fail(err) from None
+    sys.stdout.write(json.dumps(result.summary(), indent=2, ensure_ascii=False) + "\n")
+
+
+@app.command("evaluate")
+def evaluate_cmd(
+    runs: Annotated[list[str], typer.Argument(help="One or more run folders.")],
+    episodes: Annotated[
+        int, typer.Option("--episodes", min=1, help="Stochastic rollouts per seed.")
+    ] = 100,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the reports as JSON.")] = False,
+) -> None:
+    """Evaluate trained runs as deployed (own vertex and memory only) against the optimum."""
+    from .learn.evaluate import evaluate_main
+
+    try:
+        reports, table = evaluate_main(runs, episodes)
+    except TltlcError as err:
+        raise _fail(err) from None
+    if json_out:
+        sys.stdout.write(json.dumps(reports, indent=2, ensure_ascii=False) + "\n")
+    else:
+        sys.stdout.write(table + "\n")

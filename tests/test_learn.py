@@ -1,0 +1,555 @@
+"""tltlc.learn: configuration, GAPS against a naive reference, seeds, checkpoints and resume,
+deployment-mode evaluation on hand-built policy graphs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tltlc
+from tltlc.errors import ArtifactError, TltlcError
+from tltlc.game.env import Episode, VecEnv
+from tltlc.game.planner import plan
+from tltlc.learn import ConfigError, TrainConfig, TrainingInterrupted, load_config
+from tltlc.learn import train as train_module
+from tltlc.learn.config import field_doc
+from tltlc.learn.evaluate import evaluate, format_reports, wilson
+from tltlc.learn.gaps import Gaps
+from tltlc.learn.train import (
+    generator,
+    load_game,
+    make_learner,
+    read_checkpoint,
+    run_metadata,
+    seed_sequences,
+    train,
+    write_run_files,
+)
+from tltlc.world.load import load_world
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_SPEC = str(ROOT / "specs" / "paper" / "spec.tltl")
+PAPER_WORLD = str(ROOT / "specs" / "paper" / "world.yaml")
+
+CORRIDOR = """\
+format: tltlc.world
+version: 1
+name: corridor
+graph: {grid: {rows: 1, cols: 5}}
+requests: {s1: {at: [0]}}
+agents:
+  r1: {start: 3, services: [s1]}
+horizon: 12
+"""
+
+
+def paper(**kw) -> TrainConfig:
+    base = dict(spec=PAPER_SPEC, world=PAPER_WORLD, checkpoint_every=0)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+@pytest.fixture
+def corridor(tmp_path: Path) -> TrainConfig:
+    (tmp_path / "world.yaml").write_text(CORRIDOR)
+    (tmp_path / "spec.tltl").write_text("spec F do(s1)\n")
+    return TrainConfig(spec=str(tmp_path / "spec.tltl"), world=str(tmp_path / "world.yaml"),
+                       reward="original", checkpoint_every=0)
+
+
+def npz(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def assert_same_arrays(a: dict, b: dict) -> None:
+    assert sorted(a) == sorted(b)
+    for k in a:
+        assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, k
+        assert a[k].tobytes() == b[k].tobytes(), k
+
+
+# ------------------------------------------------------------------------- config
+
+
+def test_every_config_field_is_documented():
+    for f in dataclasses.fields(TrainConfig):
+        assert len(field_doc(f.name)) > 10, f.name
+
+
+def test_config_from_yaml_and_flags(tmp_path: Path):
+    (tmp_path / "w.yaml").write_text(CORRIDOR)
+    (tmp_path / "s.tltl").write_text("spec F do(s1)\n")
+    cfg_file = tmp_path / "sub" / "train.yaml"
+    cfg_file.parent.mkdir()
+    cfg_file.write_text("spec: ../s.tltl\nworld: ../w.yaml\nalgo: qlearning\nepisodes: 30\n"
+                        "alpha: 1\n")
+    cfg = load_config(cfg_file, {"episodes": 7, "seeds": None})
+    assert cfg.algo == "qlearning" and cfg.episodes == 7 and cfg.seeds == 1
+    assert cfg.alpha == 1.0 and isinstance(cfg.alpha, float)
+    assert cfg.spec == str((tmp_path / "s.tltl").resolve())   # relative to the YAML file
+    assert cfg.world == str((tmp_path / "w.yaml").resolve())
+
+
+@pytest.mark.parametrize(("text", "key", "line", "words"), [
+    ("spec: a\nworld: b\nepisodez: 3\n", "episodez", 3, "did you mean 'episodes'"),
+    ("spec: a\nworld: b\nepisodes: many\n", "episodes", 3, "expected an integer"),
+    ("spec: a\nworld: b\nepisodes: true\n", "episodes", 3, "expected an integer"),
+    ("spec: a\nworld: b\nalgo: ppo\n", "algo", 3, "unknown learner"),
+    ("spec: a\nworld: b\ngamma: 1.5\n", "gamma", 3, "(0, 1]"),
+    ("spec: a\nworld: b\nreward: original+foo\n", "reward", 3, "unknown reward term"),
+    ("spec: a\nworld: b\nseeds: 2\nseeds: 3\n", "seeds", 4, "given twice"),
+    ("spec: a\nworld: b\nseeds: [1, 2]\n", "seeds", 3, "single value"),
+    ("world: b\n", "spec", None, "required"),
+])
+def test_config_errors_name_file_line_and_key(tmp_path: Path, text, key, line, words):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    err = info.value
+    assert isinstance(err, TltlcError) and err.exit_code == 2
+    assert err.key == key and err.path == str(path) and err.line == line
+    assert words in err.render() and err.render().startswith(str(path))
+
+
+def test_config_file_must_be_a_mapping(tmp_path: Path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("- spec\n")
+    with pytest.raises(ConfigError, match="mapping"):
+        load_config(path)
+    path.write_text("spec: [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(path)
+    with pytest.raises(ConfigError, match="no such"):
+        load_config(tmp_path / "missing.yaml")
+
+
+def test_flag_errors():
+    with pytest.raises(ConfigError, match="tau: must be > 0"):
+        load_config(None, {"spec": "a", "world": "b", "tau": 0.0})
+    with pytest.raises(ConfigError, match="unknown setting"):
+        load_config(None, {"spec": "a", "world": "b", "lr": 0.1})
+
+
+# ------------------------------------------------------------------ GAPS itself
+
+
+def naive_gaps(cfg: TrainConfig, episodes: int) -> list[np.ndarray]:
+    """A step-by-step GAPS from the formulas of docs/learning.md: one seed, one agent at a
+    time, Python loops, the single-episode environment. Returns [theta_a, theta_n] per seed."""
+    game = load_game(cfg)
+    world, n = game.world, len(game.world.agents)
+    V, M, H = world.graph.num_vertices, cfg.memory, world.horizon
+    nA = game.num_actions
+    A = int(nA.max())
+    out = []
+    for seed in cfg.seed_list:
+        ta = np.zeros((n, M, V, A))
+        for i in range(n):
+            ta[i, :, :, nA[i]:] = -np.inf
+        tn = np.zeros((n, M, V, M))
+        g = generator(seed_sequences(seed)[0])
+        for _ in range(episodes):
+            u = g.random((H, 2, n))
+            ep = Episode(world, game.fspa, game.energy, cfg.reward, gamma=cfg.gamma)
+            obs = ep.reset()
+            node = [0] * n
+            trace = []  # (t, i, kind, row, choice, probs)
+            rewards = []
+            t = 0
+            while not ep.done:
+                acts = []
+                for i in range(n):
+                    if t > 0:
+                        p = _softmax(tn[i, node[i], obs[i]] / cfg.tau)
+                        new = _inverse_cdf(p, u[t, 0, i])
+                        trace.append((t, i, "node", (node[i], obs[i]), new, p))
+                        node[i] = new
+                    p = _softmax(ta[i, node[i], obs[i]] / cfg.tau)
+                    a = _inverse_cdf(p, u[t, 1, i])
+                    trace.append((t, i, "act", (node[i], obs[i]), a, p))
+                    acts.append(a)
+                obs, r, _, _ = ep.step(acts)
+                rewards.append(r)
+                t += 1
+            R = np.array(rewards)                     # [T, n]
+            T = len(R)
+            G = np.zeros((T, n))
+            for k in range(T - 1, -1, -1):
+                G[k] = R[k] + (cfg.gamma * G[k + 1] if k + 1 < T else 0.0)
+            for (k, i, kind, (nd, o), choice, p) in trace:
+                grad = -p
+                grad[choice] += 1.0
+                step = cfg.alpha / cfg.tau * cfg.gamma ** k * G[k, i] * grad
+                if kind == "act":
+                    ta[i, nd, o] += step
+                else:
+                    tn[i, nd, o] += step
+        out.append((ta, tn))
+    return out
+
+
+def _softmax(x: np.ndarray) -> np.ndarray:
+    e = np.exp(x - x.max())
+    return e / e.sum()
+
+
+def _inverse_cdf(p: np.ndarray, u: float) -> int:
+    return int(np.searchsorted(np.cumsum(p), u * np.cumsum(p)[-1], side="right"))
+
+
+def test_gaps_equals_a_naive_step_by_step_reference(tmp_path: Path):
+    cfg = paper(seeds=3, seed=5, episodes=6, alpha=0.5, tau=0.7, gamma=0.9, memory=3)
+    train(cfg, tmp_path / "run", progress=False)
+    got = npz(tmp_path / "run" / "policy.npz")
+    want = naive_gaps(cfg, cfg.episodes)
+    for s, (ta, tn) in enumerate(want):
+        np.testing.assert_allclose(got["theta_action"][s], ta, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(got["theta_node"][s], tn, rtol=1e-10, atol=1e-12)
+    assert np.abs(got["theta_node"]).max() > 0.01  # the nodes did learn something
+
+
+def test_the_update_of_a_few_columns_equals_the_update_of_all():
+    # late in an episode most seeds are over and only their columns are updated
+    from tltlc.learn.gaps import _add
+
+    rng = np.random.default_rng(1)
+    theta = rng.random((40, 7))
+    rows = rng.choice(40, 6, replace=False)
+    weights = rng.random((7, 6))
+    choice = rng.integers(0, 7, 6)
+    cw = np.array([0.3, 0.0, 0.0, 0.2, 0.0, 0.0])
+    live = np.flatnonzero(cw)
+    every, few = theta.copy(), theta.copy()
+    _add(every, rows, weights, weights.sum(0), choice, cw, np.arange(6))
+    _add(few, rows[live], weights[:, live], weights.sum(0)[live], choice[live], cw[live])
+    assert every.tobytes() == few.tobytes()
+    want = theta.copy()
+    for j in live:
+        want[rows[j]] += cw[j] * (np.eye(7)[choice[j]] - weights[:, j] / weights[:, j].sum())
+    np.testing.assert_allclose(every, want, rtol=1e-14)
+
+
+def test_computing_only_the_live_columns_changes_nothing(tmp_path: Path, monkeypatch):
+    from tltlc.learn import gaps
+
+    # starting on s1, episodes end at very different times: within one episode the steps
+    # switch from all columns to the live ones
+    (tmp_path / "world.yaml").write_text(CORRIDOR.replace("start: 3", "start: 0"))
+    (tmp_path / "spec.tltl").write_text("spec F do(s1)\n")
+    cfg = TrainConfig(spec=str(tmp_path / "spec.tltl"), world=str(tmp_path / "world.yaml"),
+                      reward="original", checkpoint_every=0, seeds=10, episodes=20,
+                      alpha=0.5, memory=3)
+    out = {}
+    for name, share in (("never", 0.0), ("mixed", 0.5), ("always", 2.0)):
+        monkeypatch.setattr(gaps, "COMPACT_BELOW", share)
+        train(cfg, tmp_path / name, progress=False)
+        out[name] = npz(tmp_path / name / "policy.npz"), npz(tmp_path / name / "curves.npz")
+    for name in ("mixed", "always"):
+        for a, b in zip(out["never"], out[name], strict=True):
+            assert_same_arrays(a, b)
+    length = out["never"][1]["length"]
+    assert ((np.sort(length, axis=1)[:, 4] < np.sort(length, axis=1)[:, -1]) &
+            (np.sort(length, axis=1)[:, 4] > 1)).any()   # a mixed episode happened
+
+
+def test_parameters_start_at_zero_and_missing_actions_are_minus_inf():
+    g = Gaps(2, 2, 3, 4, np.array([5, 3]), 7, tau=1.0, alpha=0.1, gamma=0.9)
+    arr = g.arrays()
+    assert arr["theta_action"].shape == (2, 2, 3, 4, 5)
+    assert arr["theta_node"].shape == (2, 2, 3, 4, 3)
+    assert (arr["theta_node"] == 0).all()
+    assert (arr["theta_action"][:, 0] == 0).all()
+    assert (arr["theta_action"][:, 1, ..., :3] == 0).all()
+    assert np.isneginf(arr["theta_action"][:, 1, ..., 3:]).all()
+
+
+@pytest.mark.parametrize("algo", ["gaps", "qlearning"])
+def test_learners_learn_an_easy_task(corridor: TrainConfig, tmp_path: Path, algo: str):
+    cfg = dataclasses.replace(corridor, algo=algo, seeds=10, episodes=150, alpha=0.5,
+                              memory=2, q_alpha=0.5)
+    train(cfg, tmp_path / algo, progress=False)
+    curves = npz(tmp_path / algo / "curves.npz")
+    assert curves["outcome"].shape == (150, 10)
+    first, last = (curves["outcome"][:30] == 1).mean(), (curves["outcome"][-30:] == 1).mean()
+    assert last > max(0.5, first)
+    report = evaluate(tmp_path / algo, episodes=10)
+    assert report["greedy_success_rate"]["value"] >= 0.8
+    assert report["optimal_makespan"] == 4
+
+
+# ------------------------------------------------------------------------ seeds
+
+
+@pytest.mark.parametrize("algo", ["gaps", "qlearning"])
+def test_a_seed_alone_equals_the_same_seed_in_a_batch(tmp_path: Path, algo: str):
+    alone = paper(algo=algo, seeds=1, seed=7, episodes=12, alpha=0.3)
+    batch = paper(algo=algo, seeds=20, seed=0, episodes=12, alpha=0.3)
+    train(alone, tmp_path / "alone", progress=False)
+    train(batch, tmp_path / "batch", progress=False)
+    a, b = npz(tmp_path / "alone" / "policy.npz"), npz(tmp_path / "batch" / "policy.npz")
+    keys = ["theta_action", "theta_node"] if algo == "gaps" else ["q"]
+    for k in keys:
+        assert a[k][0].tobytes() == b[k][7].tobytes()
+        assert not np.array_equal(b[k][7], b[k][8])       # seeds differ
+    ca, cb = npz(tmp_path / "alone" / "curves.npz"), npz(tmp_path / "batch" / "curves.npz")
+    for k in ("outcome", "length", "last_q"):
+        assert ca[k][:, 0].tobytes() == cb[k][:, 7].tobytes()
+    assert list(b["seeds"]) == list(range(20)) and list(a["seeds"]) == [7]
+
+
+# ---------------------------------------------------------- checkpoints and resume
+
+
+@pytest.mark.parametrize("algo", ["gaps", "qlearning"])
+def test_resume_after_an_interrupt_is_bit_identical(tmp_path: Path, algo: str):
+    cfg = paper(algo=algo, seeds=4, episodes=40, checkpoint_every=7, alpha=0.2)
+    full = train(cfg, tmp_path / "full", progress=False)
+    assert full.episodes == 40 and full.resumed_from is None
+
+    def stop_at_19(e: int) -> None:
+        if e == 19:
+            raise KeyboardInterrupt
+
+    run = tmp_path / "cut"
+    with pytest.raises(TrainingInterrupted) as info:
+        train(cfg, run, progress=False, on_episode=stop_at_19)
+    assert info.value.exit_code == 130 and info.value.episode == 19
+    ck = read_checkpoint(run / "checkpoint.npz")
+    assert ck.episode == 19 and len(ck.rng_states) == 4
+    assert ck.rng_states[0]["bit_generator"] == "PCG64"
+    assert ck.curves["outcome"].shape == (19, 4)
+    assert not (run / "policy.npz").exists()
+
+    resumed = train(cfg, run, resume=True, progress=False)
+    assert resumed.resumed_from == 19 and resumed.episodes == 40
+    for name in ("policy.npz", "curves.npz"):
+        assert_same_arrays(npz(tmp_path / "full" / name), npz(run / name))
+
+
+def test_an_interrupt_inside_an_episode_keeps_a_consistent_checkpoint(tmp_path: Path,
+                                                                     monkeypatch):
+    cfg = paper(seeds=3, episodes=20, checkpoint_every=5, alpha=0.2)
+    train(cfg, tmp_path / "full", progress=False)
+    armed = {"on": False, "steps": 0}
+    step = VecEnv.step
+
+    def arm(e: int) -> None:
+        armed["on"] = e == 11
+
+    def flaky(self, actions):
+        if armed["on"]:
+            armed["steps"] += 1
+            if armed["steps"] == 17:  # in the middle of the rollout of episode 12
+                raise KeyboardInterrupt
+        return step(self, actions)
+
+    monkeypatch.setattr(VecEnv, "step", flaky)
+    run = tmp_path / "cut"
+    with pytest.raises(TrainingInterrupted) as info:
+        train(cfg, run, progress=False, on_episode=arm)
+    assert info.value.episode == 11  # the boundary before the interrupted episode
+    assert read_checkpoint(run / "checkpoint.npz").episode == 11
+    monkeypatch.setattr(VecEnv, "step", step)
+    train(cfg, run, resume=True, progress=False)
+    for name in ("policy.npz", "curves.npz"):
+        assert_same_arrays(npz(tmp_path / "full" / name), npz(run / name))
+
+
+def test_ctrl_c_stops_at_the_end_of_the_episode(tmp_path: Path):
+    import os
+    import signal
+
+    cfg = paper(seeds=2, episodes=10)
+    full = tmp_path / "full"
+    train(cfg, full, progress=False)
+
+    def ctrl_c(e: int) -> None:
+        if e == 4:
+            os.kill(os.getpid(), signal.SIGINT)   # what Ctrl-C sends
+
+    run = tmp_path / "cut"
+    with pytest.raises(TrainingInterrupted) as info:
+        train(cfg, run, progress=False, on_episode=ctrl_c)
+    assert info.value.episode == 4 and info.value.checkpoint == run / "checkpoint.npz"
+    assert "interrupted after episode 4 of 10" in str(info.value)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    train(cfg, run, resume=True, progress=False)
+    assert_same_arrays(npz(full / "policy.npz"), npz(run / "policy.npz"))
+
+
+def test_run_folder_contents_and_guards(tmp_path: Path):
+    cfg = paper(seeds=2, episodes=3)
+    run = tmp_path / "run"
+    result = train(cfg, run, progress=False)
+    meta = json.loads((run / "config.json").read_text())
+    assert meta["format"] == "tltlc.run" and meta["config"]["episodes"] == 3
+    assert meta["config"]["spec"] == PAPER_SPEC and meta["tltlc_version"] == tltlc.__version__
+    assert meta["numpy_version"] == np.__version__
+    assert set(meta["sha256"]) == {"spec", "world", "fspa"}
+    assert all(len(v) == 64 for v in meta["sha256"].values())
+    pol = npz(run / "policy.npz")
+    assert pol["theta_action"].shape == (2, 2, 10, 25, 7)
+    assert pol["theta_node"].shape == (2, 2, 10, 25, 10)
+    assert list(pol["agents"]) == ["r1", "r2"]
+    curves = npz(run / "curves.npz")
+    assert set(curves["outcome"].ravel()) <= {-1, 0, 1}
+    assert ((curves["length"] >= 1) & (curves["length"] <= 50)).all()
+    assert set(result.summary()) >= {"agent_steps_per_second", "episodes_per_second"}
+    with pytest.raises(ArtifactError, match="already holds a training run"):
+        train(cfg, run, progress=False)
+    with pytest.raises(ArtifactError, match="another configuration.*alpha"):
+        train(dataclasses.replace(cfg, alpha=0.5), run, resume=True, progress=False)
+    with pytest.raises(ArtifactError, match="no checkpoint"):
+        (tmp_path / "empty").mkdir()
+        (tmp_path / "empty" / "config.json").write_text((run / "config.json").read_text())
+        train(cfg, tmp_path / "empty", resume=True, progress=False)
+
+
+def test_train_main_resumes_from_the_runs_own_config(tmp_path: Path):
+    cfg = paper(seeds=2, episodes=6, checkpoint_every=2)
+    run = tmp_path / "run"
+
+    def stop(e: int) -> None:
+        if e == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(TrainingInterrupted):
+        train(cfg, run, progress=False, on_episode=stop)
+    result = train_module.train_main(out=str(run), resume=True, progress=False)
+    assert result.episodes == 6 and result.resumed_from == 3
+
+
+# ------------------------------------------------------------------- evaluation
+
+
+def plan_policy(cfg: TrainConfig, *, serve: bool = True) -> dict[str, np.ndarray]:
+    """Policy graphs that follow the planner's optimal plan: node t is the step counter
+    (node t -> t + 1 whatever the observation), and node t takes the plan's action t.
+    With ``serve=False`` every agent always stays."""
+    world = load_world(cfg.world)
+    game = load_game(cfg)
+    p = plan(world, game.fspa)
+    n, M, V = len(world.agents), cfg.memory, world.graph.num_vertices
+    A = int(game.num_actions.max())
+    D = world.graph.max_degree
+    ta = np.zeros((cfg.seeds, n, M, V, A))
+    tn = np.zeros((cfg.seeds, n, M, V, M))
+    assert p.makespan is not None and p.makespan <= M
+    for i, ag in enumerate(p.agents):
+        for t in range(p.makespan):
+            here, nxt = ag.steps[t], ag.steps[t + 1]
+            if nxt.service is not None:
+                req = world.request_index(nxt.service)
+                a = D + 1 + world.agents[i].services.index(req)
+            elif nxt.vertex != here.vertex:
+                a = world.graph.neighbors[here.vertex].index(nxt.vertex)
+            else:
+                a = D
+            ta[:, i, t, :, a if serve else D] = 20.0
+            if t + 1 < M:
+                tn[:, i, t, :, t + 1] = 20.0
+    return {"theta_action": ta, "theta_node": tn}
+
+
+@pytest.mark.parametrize(("serve", "rate"), [(True, 1.0), (False, 0.0)])
+def test_evaluate_a_hand_built_policy_graph(tmp_path: Path, serve: bool, rate: float):
+    cfg = train_module.resolve(paper(seeds=3, episodes=1))
+    game = load_game(cfg)
+    run = tmp_path / "run"
+    write_run_files(run, run_metadata(cfg, game), plan_policy(cfg, serve=serve))
+    report = evaluate(run, episodes=20)
+    assert report["optimal_makespan"] == 10
+    assert report["optimal_rate"]["value"] == rate
+    assert report["greedy_success_rate"]["value"] == rate
+    assert report["stochastic_success_rate"] == pytest.approx(rate)
+    if serve:
+        assert report["greedy_mean_steps_success"] == 10
+        assert report["robustness"]["min"] > 0 and report["robustness"]["positive"] == 1.0
+        lo, hi = report["optimal_rate"]["wilson95"]
+        assert lo == pytest.approx(wilson(3, 3)[0]) and hi == 1.0
+    else:
+        assert report["greedy_mean_steps"] == 50 and report["robustness"]["max"] < 0
+    on_disk = json.loads((run / "report.json").read_text())
+    assert on_disk["optimal_rate"] == report["optimal_rate"]
+    assert len(on_disk["per_seed"]) == 3
+
+
+def test_greedy_rollout_matches_the_single_episode_api(tmp_path: Path):
+    # train a little, then replay seed 1's greedy policy graph agent by agent
+    cfg = paper(seeds=2, episodes=30, alpha=1.0)
+    run = tmp_path / "run"
+    train(cfg, run, progress=False)
+    report = evaluate(run, episodes=0)
+    pol = npz(run / "policy.npz")
+    game = load_game(train_module.resolve(cfg))
+    ep = Episode(game.world, game.fspa, game.energy, "original")
+    ta, tn = pol["theta_action"][1], pol["theta_node"][1]
+    node = [0, 0]
+
+    def policy(i: int, o: int, t: int) -> int:
+        if t > 0:
+            node[i] = int(tn[i, node[i], o].argmax())
+        return int(ta[i, node[i], o].argmax())
+
+    traj = ep.run(policy)
+    assert len(traj) - 1 == report["per_seed"][1]["greedy_steps"]
+    assert game.final[traj[-1][2]] == report["per_seed"][1]["greedy_success"]
+    assert report["stochastic_success_rate"] is None
+
+
+def test_format_reports_side_by_side(tmp_path: Path):
+    cfg = train_module.resolve(paper(seeds=2, episodes=1))
+    game = load_game(cfg)
+    for name, serve in (("good", True), ("idle", False)):
+        write_run_files(tmp_path / name, run_metadata(cfg, game), plan_policy(cfg, serve=serve))
+    reports = [evaluate(tmp_path / name, episodes=2) for name in ("good", "idle")]
+    text = format_reports(reports)
+    lines = text.splitlines()
+    assert "good" in lines[0] and "idle" in lines[0]
+    row = next(line for line in lines if line.startswith("optimal rate"))
+    assert row.split()[-2:] == ["100.0%", "0.0%"]
+
+
+def test_command_line_entry_points(tmp_path: Path, corridor: TrainConfig):
+    from tltlc.learn.evaluate import evaluate_main
+
+    cfg_file = tmp_path / "train.yaml"
+    cfg_file.write_text(f"spec: {corridor.spec}\nworld: {corridor.world}\nreward: original\n"
+                        "episodes: 50\nmemory: 2\n")
+    result = train_module.train_main(str(cfg_file), str(tmp_path / "a"), progress=False,
+                                     seeds=3, alpha=0.5, algo=None)
+    assert result.config.seeds == 3 and result.config.alpha == 0.5
+    assert result.config.algo == "gaps" and result.episodes == 50
+    reports, table = evaluate_main([str(tmp_path / "a")], episodes=3)
+    assert reports[0]["seeds"] == 3 and (tmp_path / "a" / "report.json").exists()
+    assert table.splitlines()[0].split() == ["a"]
+    with pytest.raises(ConfigError, match="episodez"):
+        cfg_file.write_text("episodez: 3\n")
+        train_module.train_main(str(cfg_file), str(tmp_path / "b"), progress=False)
+
+
+def test_wilson_interval():
+    lo, hi = wilson(83, 100)
+    # the roots of (p - 0.83)^2 = z^2 p (1 - p) / 100
+    assert lo == pytest.approx(0.744520, abs=1e-6) and hi == pytest.approx(0.891064, abs=1e-6)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+
+
+def test_evaluate_refuses_changed_files(tmp_path: Path, corridor: TrainConfig):
+    run = tmp_path / "run"
+    train(dataclasses.replace(corridor, episodes=2), run, progress=False)
+    Path(corridor.world).write_text(CORRIDOR.replace("horizon: 12", "horizon: 13"))
+    with pytest.raises(ArtifactError, match="world file changed"):
+        evaluate(run, episodes=1)
+
+
+def test_learner_shapes_for_qlearning():
+    cfg = train_module.resolve(paper(algo="qlearning", seeds=3, episodes=1))
+    learner = make_learner(cfg, load_game(cfg))
+    assert learner.arrays()["q"].shape == (3, 2, 25, 7)

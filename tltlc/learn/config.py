@@ -1,0 +1,290 @@
+"""The one configuration of a training run, filled from a YAML file and from flags.
+
+:class:`TrainConfig` is frozen; every field has a docstring (read by ``docs/learning.md`` and
+by the command line's help). :func:`load_config` merges, in this order, the defaults, a YAML
+file (unknown keys, duplicate keys and wrong types are :class:`ConfigError` located at the
+file and line) and explicit overrides (flags win; ``None`` means "not given"). Paths in a
+YAML file are relative to the file's folder, paths given as flags to the working directory;
+the resolved configuration holds absolute paths.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from ..errors import Location, TltlcError
+
+ALGOS = ("gaps", "qlearning")
+PATH_FIELDS = ("spec", "world", "weights")
+
+
+class ConfigError(TltlcError):
+    """A training configuration that cannot be used: unknown key, wrong type, bad value."""
+
+    def __init__(self, message: str, *, key: str | None = None, path: str | None = None,
+                 line: int | None = None, hint: str | None = None):
+        if key is not None:
+            message = f"{key}: {message}"
+        super().__init__(message, location=Location(path, line) if path else None, hint=hint)
+        self.key = key
+        self.path = path
+        self.line = line
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Settings of one training run (docs/learning.md). Everything a run depends on is here."""
+
+    spec: str
+    """Path of the TLTL specification (``.tltl``)."""
+    world: str
+    """Path of the world file (YAML, docs/world.md)."""
+    algo: str = "gaps"
+    """Learner: ``gaps`` (policy graphs with memory, the paper's method) or ``qlearning``
+    (independent memoryless Q-learning, the paper's baseline)."""
+    reward: str = "original+rho+J"
+    """Reward terms summed per agent and step (docs/rewards.md), e.g. ``original``,
+    ``original+rho``, ``original+rho+J``."""
+    episodes: int = 10_000
+    """Training episodes per seed (the paper: 10 000)."""
+    seeds: int = 1
+    """Number of independent training runs S (the paper: 500); they advance together as one
+    vectorized batch."""
+    seed: int = 0
+    """First seed: the runs use the seeds ``seed, seed + 1, ..., seed + seeds - 1``. Seed s
+    gives the same result alone or in any batch."""
+    memory: int = 10
+    """Memory nodes M of each agent's policy graph (the paper: 10). Node 0 is the first."""
+    tau: float = 1.0
+    """Boltzmann temperature of the policy graphs: probabilities are softmax(theta / tau)
+    (the paper: 1)."""
+    alpha: float = 0.01
+    """GAPS learning rate (the paper: 0.01)."""
+    gamma: float = 0.995
+    """GAPS discount factor (the paper: 0.995); also the gamma of the ``phi`` reward term."""
+    C: float = 1.0
+    """The constant C of the original reward, Eq. 1 (the paper: 1)."""
+    checkpoint_every: int = 1000
+    """Write ``checkpoint.npz`` every this many episodes (0: only at the end and on Ctrl-C)."""
+    q_epsilon: float = 0.1
+    """Q-learning: probability of a uniformly random action (epsilon-greedy exploration)."""
+    q_alpha: float = 0.1
+    """Q-learning: learning rate."""
+    q_gamma: float = 0.995
+    """Q-learning: discount factor; also the gamma of the ``phi`` reward term."""
+    weights: str | None = None
+    """Optional YAML file of FSPA edge weights for the energy J (docs/formats.md)."""
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @property
+    def seed_list(self) -> list[int]:
+        return list(range(self.seed, self.seed + self.seeds))
+
+    @property
+    def discount(self) -> float:
+        """The discount of the chosen learner."""
+        return self.gamma if self.algo == "gaps" else self.q_gamma
+
+
+FIELD_DOCS: dict[str, str] = {}  # filled below from the attribute docstrings
+
+
+def _field_docs() -> dict[str, str]:
+    """The docstring under each field, read from this module's source."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(TrainConfig))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    out: dict[str, str] = {}
+    for a, b in zip(body, body[1:], strict=False):
+        if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
+                and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)):
+            out[a.target.id] = " ".join(str(b.value.value).split())
+    return out
+
+
+def field_doc(name: str) -> str:
+    """The documentation of one field (for command-line help)."""
+    if not FIELD_DOCS:
+        FIELD_DOCS.update(_field_docs())
+    return FIELD_DOCS.get(name, "")
+
+
+_TYPES = {f.name: f.type for f in fields(TrainConfig)}
+_REQUIRED = tuple(f.name for f in fields(TrainConfig)
+                  if f.default is dataclasses.MISSING)
+
+
+def _check_type(key: str, value: Any, where: dict) -> Any:
+    kind = _TYPES[key]
+    if kind in ("str", "str | None"):
+        if value is None and kind == "str | None":
+            return None
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"expected a non-empty string, got {value!r}", key=key, **where)
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"expected an integer, got {value!r}", key=key, **where)
+        return value
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"expected a number, got {value!r}", key=key, **where)
+        if not math.isfinite(value):
+            raise ConfigError(f"expected a finite number, got {value!r}", key=key, **where)
+        return float(value)
+    raise AssertionError(kind)  # pragma: no cover
+
+
+def _check_values(cfg: TrainConfig, where_of) -> None:
+    def bad(key: str, message: str, hint: str | None = None) -> ConfigError:
+        return ConfigError(message, key=key, hint=hint, **where_of(key))
+
+    if cfg.algo not in ALGOS:
+        raise bad("algo", f"unknown learner {cfg.algo!r}", "algo is one of: " + ", ".join(ALGOS))
+    from ..game.rewards import parse_reward
+
+    try:
+        parse_reward(cfg.reward)
+    except TltlcError as exc:
+        raise bad("reward", exc.message, exc.hint) from None
+    for key in ("episodes", "seeds", "memory"):
+        if getattr(cfg, key) < 1:
+            raise bad(key, f"must be at least 1, got {getattr(cfg, key)}")
+    if cfg.seed < 0:
+        raise bad("seed", f"must be >= 0, got {cfg.seed}")
+    if cfg.checkpoint_every < 0:
+        raise bad("checkpoint_every", f"must be >= 0, got {cfg.checkpoint_every}")
+    for key in ("tau", "alpha", "q_alpha"):
+        if not getattr(cfg, key) > 0:
+            raise bad(key, f"must be > 0, got {getattr(cfg, key)}")
+    for key in ("gamma", "q_gamma"):
+        if not 0 < getattr(cfg, key) <= 1:
+            raise bad(key, f"must lie in (0, 1], got {getattr(cfg, key)}")
+    if not 0 <= cfg.q_epsilon <= 1:
+        raise bad("q_epsilon", f"must lie in [0, 1], got {cfg.q_epsilon}")
+    if cfg.C < 0:
+        raise bad("C", f"must be >= 0, got {cfg.C}")
+
+
+def _read_yaml(path: Path) -> tuple[dict[str, Any], dict[str, int]]:
+    """The top-level mapping of a YAML file and the line of each key."""
+    import yaml
+
+    shown = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError("no such configuration file", path=shown) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read the configuration file ({exc})", path=shown) from None
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        raise ConfigError(f"not valid YAML: {exc.problem or exc.context}", path=shown,
+                          line=mark.line + 1 if mark else None) from None
+    if node is None:
+        return {}, {}
+    if not isinstance(node, yaml.MappingNode):
+        raise ConfigError("a configuration file is a mapping of settings (key: value)",
+                          path=shown, line=node.start_mark.line + 1)
+    from yaml.constructor import SafeConstructor
+
+    constructor = SafeConstructor()
+    values: dict[str, Any] = {}
+    lines: dict[str, int] = {}
+    known = [f.name for f in fields(TrainConfig)]
+    for knode, vnode in node.value:
+        key = constructor.construct_object(knode, deep=True)
+        line = knode.start_mark.line + 1
+        if not isinstance(key, str):
+            raise ConfigError(f"setting names are strings, got {key!r}", path=shown, line=line)
+        if key not in known:
+            import difflib
+
+            close = difflib.get_close_matches(key, known, n=1)
+            hint = (f"did you mean {close[0]!r}? " if close else "") + "settings: " + \
+                ", ".join(known)
+            raise ConfigError("unknown setting", key=key, path=shown, line=line, hint=hint)
+        if key in values:
+            raise ConfigError(f"given twice (first on line {lines[key]})", key=key, path=shown,
+                              line=line)
+        if not isinstance(vnode, yaml.ScalarNode):
+            raise ConfigError("expected a single value, not a list or mapping", key=key,
+                              path=shown, line=vnode.start_mark.line + 1)
+        values[key] = constructor.construct_object(vnode, deep=True)
+        lines[key] = line
+    return values, lines
+
+
+def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
+                ) -> TrainConfig:
+    """Defaults < the YAML file at ``path`` < ``overrides`` (``None`` values are ignored).
+
+    Returns the resolved configuration (absolute paths). Every problem is a
+    :class:`ConfigError` that names the key (and, for the file, its path and line)."""
+    merged: dict[str, Any] = {}
+    origin: dict[str, dict] = {}
+    base: dict[str, Path] = {}
+    if path is not None:
+        p = Path(path)
+        values, lines = _read_yaml(p)
+        for key, value in values.items():
+            origin[key] = {"path": str(p), "line": lines[key]}
+            merged[key] = _check_type(key, value, origin[key])
+            base[key] = p.parent
+    known = {f.name for f in fields(TrainConfig)}
+    for key, value in (overrides or {}).items():
+        if key not in known:
+            raise ConfigError("unknown setting", key=key,
+                              hint="settings: " + ", ".join(sorted(known)))
+        if value is None:
+            continue
+        if key in PATH_FIELDS and isinstance(value, Path):
+            value = str(value)
+        origin[key] = {}
+        merged[key] = _check_type(key, value, {})
+        base[key] = Path.cwd()
+    missing = [k for k in _REQUIRED if k not in merged]
+    if missing:
+        raise ConfigError("required, give it in the configuration file or as a flag",
+                          key=missing[0], path=str(path) if path is not None else None)
+    for key in PATH_FIELDS:
+        if merged.get(key) is not None:
+            merged[key] = str((base[key] / merged[key]).resolve())
+    cfg = TrainConfig(**merged)
+    _check_values(cfg, lambda key: origin.get(key, {}))
+    return cfg
+
+
+def resolve(cfg: TrainConfig) -> TrainConfig:
+    """``cfg`` with absolute paths (relative ones against the working directory), checked."""
+    changes: dict[str, Any] = {k: str(Path(getattr(cfg, k)).resolve()) for k in PATH_FIELDS
+                               if getattr(cfg, k) is not None}
+    out = dataclasses.replace(cfg, **changes)
+    for key in _TYPES:
+        _check_type(key, getattr(out, key), {})
+    _check_values(out, lambda key: {})
+    return out
+
+
+def config_from_json(obj: Mapping[str, Any], where: str) -> TrainConfig:
+    """A :class:`TrainConfig` from the ``config`` object of a run's ``config.json``."""
+    known = {f.name for f in fields(TrainConfig)}
+    unknown = sorted(set(obj) - known)
+    if unknown:
+        raise ConfigError("unknown setting in a run's configuration", key=unknown[0],
+                          path=where, hint="the run was written by another tltlc version")
+    try:
+        return TrainConfig(**dict(obj))
+    except TypeError as exc:
+        raise ConfigError(f"incomplete configuration ({exc})", path=where) from None

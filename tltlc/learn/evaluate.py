@@ -1,0 +1,229 @@
+"""Deployment-mode evaluation of a training run, and reports side by side.
+
+In deployment every agent acts from its own vertex and its own memory node only
+(docs/learning.md, "Evaluation"). Per seed:
+
+- the **greedy** rollout: argmax node, argmax action. Success (the FSPA reaches a final
+  state), steps, and **optimal**: success within the planner's optimal makespan
+  (:func:`tltlc.game.planner.plan`), and the robustness of its trajectory (the spec's
+  formula on the predicate values of ``x_0 .. x_T``, :func:`tltlc.robustness_batch`);
+- ``K`` **stochastic** rollouts (the trained distributions: Boltzmann at ``tau`` for policy
+  graphs, epsilon-greedy for Q-learning), from the seed's evaluation stream: the success
+  probability.
+
+Aggregates: the rate of convergence to the optimal policy (the paper's Table 1: the share
+of seeds whose greedy rollout is optimal) with a Wilson 95 % interval, the greedy and
+stochastic success rates, mean steps, robustness.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..artifacts import json_bytes, write_atomic
+from ..errors import ArtifactError
+from .config import config_from_json
+from .policy_graph import Controllers
+from .train import POLICY_FORMAT, _load_npz, generator, load_game, read_run, seed_sequences
+
+REPORT_FORMAT = "tltlc.report"
+Z95 = 1.959963984540054
+MAX_BATCH_ROWS = 20_000   # episodes stepped together in the stochastic rollouts
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``k / n`` (95 % by default)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    d = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / d
+    half = z / d * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return (lo, hi)
+
+
+def controllers_of(policy: dict[str, np.ndarray]) -> Controllers:
+    algo = str(policy["algo"])
+    if algo == "gaps":
+        return Controllers.from_policy_graphs(policy["theta_action"], policy["theta_node"],
+                                              float(policy["tau"]))
+    if algo == "qlearning":
+        return Controllers.from_q(policy["q"], policy["num_actions"], float(policy["epsilon"]))
+    raise ArtifactError(f"unknown learner {algo!r} in a policy file")
+
+
+def rollout(ctrl: Controllers, env, seed_index: np.ndarray, u: np.ndarray | None = None,
+            record: bool = False):
+    """Run one episode per entry of ``seed_index`` (indices into the controllers' seeds).
+
+    ``u`` is ``None`` for the greedy rollout, else the uniforms ``[H, 2, B * n]`` (node,
+    action). Returns ``(q_end [B], steps [B], trajectory)``; with ``record`` the trajectory
+    is ``(positions [B, H+1, n], finished [B, H+1, R])`` (rows frozen after their end)."""
+    B, n, V = len(seed_index), env.n, ctrl.V
+    base = ((np.asarray(seed_index)[:, None] * n + np.arange(n)) * (ctrl.M * V)).reshape(-1)
+    obs = env.reset(B).reshape(-1)
+    node = np.zeros(B * n, dtype=np.int64)
+    H = env.horizon
+    pos = fin = None
+    if record:
+        pos = np.repeat(env.pos[:, None, :], H + 1, axis=1)
+        fin = np.zeros((B, H + 1, len(env.world.requests)), dtype=bool)
+    for t in range(H):
+        if env.done.all():
+            break
+        if t > 0:
+            rn = base + node * V + obs
+            node = (ctrl.greedy_node.take(rn) if u is None
+                    else ctrl.node_cdf.sample(rn, u[t, 0]))
+        ra = base + node * V + obs
+        a = ctrl.greedy_action.take(ra) if u is None else ctrl.action_cdf.sample(ra, u[t, 1])
+        obs = env.step(a.reshape(B, n))[0].reshape(-1)
+        if record:
+            assert pos is not None and fin is not None
+            pos[:, t + 1:] = env.pos[:, None, :]
+            fin[:, t + 1:] = env.finished[:, None, :]
+    return env.q.copy(), env.t.copy(), (pos, fin)
+
+
+def trajectory_robustness(game, pos: np.ndarray, fin: np.ndarray, steps: np.ndarray
+                          ) -> np.ndarray:
+    """rho(x_{0:T}, phi) of each row's trajectory (its own length ``T = steps``)."""
+    from ..logic.robustness import DEFAULT_RHO_MAX, robustness_batch
+
+    B, H1, n = pos.shape
+    vals = game.predicates.values(pos.reshape(-1, n), fin.reshape(B * H1, -1))
+    vals = np.clip(vals, -DEFAULT_RHO_MAX, DEFAULT_RHO_MAX).reshape(B, H1, -1)
+    out = np.zeros(B)
+    names = list(game.fspa.predicates)
+    for T in np.unique(steps):
+        rows = np.flatnonzero(steps == T)
+        out[rows] = robustness_batch(game.spec.formula, vals[rows, :T + 1], names)
+    return out
+
+
+def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True) -> dict:
+    """Evaluate the run in ``run_dir`` in deployment mode; writes ``report.json``.
+
+    ``episodes`` is the number ``K`` of stochastic rollouts per seed (0: greedy only)."""
+    from ..game.env import VecEnv
+    from ..game.planner import plan
+
+    run = Path(run_dir)
+    if episodes < 0:
+        raise ArtifactError(f"the number of evaluation episodes must be >= 0, got {episodes}")
+    meta = read_run(run)
+    cfg = config_from_json(meta["config"], str(run / "config.json"))
+    game = load_game(cfg)
+    for what, sha in meta["sha256"].items():
+        if game.sha256.get(what) != sha:
+            raise ArtifactError(f"{run}: the {what} file changed since the run was trained",
+                                hint=f"restore {getattr(cfg, what, what)} as it was")
+    policy = _load_npz(run / "policy.npz", POLICY_FORMAT)
+    ctrl = controllers_of(policy)
+    seeds = [int(s) for s in policy["seeds"]]
+    S = len(seeds)
+    best = plan(game.world, game.fspa)
+    makespan = best.makespan if best.realizable else None
+
+    env = VecEnv(game.world, game.fspa, game.energy, "original", None,
+                 predicates=game.predicates)
+    q, steps, (pos, fin) = rollout(ctrl, env, np.arange(S), record=True)
+    success = game.final[q]
+    trapped = game.trap[q]
+    optimal = success & (steps <= makespan) if makespan is not None else np.zeros(S, bool)
+    rob = trajectory_robustness(game, pos, fin, steps)
+
+    K = int(episodes)
+    stoch = np.zeros(S)
+    if K:
+        n, H = env.n, env.horizon
+        gens = [generator(seed_sequences(s)[1]) for s in seeds]
+        per = max(1, MAX_BATCH_ROWS // K)
+        for lo in range(0, S, per):
+            idx = np.arange(lo, min(S, lo + per))
+            u = np.stack([gens[j].random((K, H, 2, n)) for j in idx])    # [s, K, H, 2, n]
+            u = np.ascontiguousarray(u.transpose(2, 3, 0, 1, 4)).reshape(H, 2, -1)
+            qs, _, _ = rollout(ctrl, env, np.repeat(idx, K), u)
+            stoch[idx] = game.final[qs].reshape(len(idx), K).mean(axis=1)
+
+    k_opt, k_succ = int(optimal.sum()), int(success.sum())
+    report = {
+        "format": REPORT_FORMAT,
+        "version": 1,
+        "run": str(run),
+        "algo": cfg.algo,
+        "reward": cfg.reward,
+        "seeds": S,
+        "episodes_trained": cfg.episodes,
+        "evaluation_episodes": K,
+        "optimal_makespan": makespan,
+        "horizon": game.world.horizon,
+        "optimal_rate": {"value": k_opt / S, "count": k_opt, "wilson95": list(wilson(k_opt, S))},
+        "greedy_success_rate": {"value": k_succ / S, "count": k_succ,
+                                "wilson95": list(wilson(k_succ, S))},
+        "greedy_trap_rate": float(trapped.mean()),
+        "greedy_mean_steps": float(steps.mean()),
+        "greedy_mean_steps_success": float(steps[success].mean()) if k_succ else None,
+        "stochastic_success_rate": float(stoch.mean()) if K else None,
+        "robustness": {"mean": float(rob.mean()), "min": float(rob.min()),
+                       "max": float(rob.max()), "positive": float((rob > 0).mean())},
+        "per_seed": [
+            {"seed": seeds[j], "greedy_success": bool(success[j]), "greedy_steps": int(steps[j]),
+             "optimal": bool(optimal[j]), "greedy_robustness": float(rob[j]),
+             "stochastic_success": float(stoch[j]) if K else None}
+            for j in range(S)],
+    }
+    if write:
+        write_atomic(run / "report.json", json_bytes(report))
+    return report
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.1f}%"
+
+
+def format_reports(reports: Sequence[dict], labels: Sequence[str] | None = None) -> str:
+    """Several reports as one table: one column per report, one row per figure."""
+    if labels is None:
+        labels = [Path(r["run"]).name for r in reports]
+    rows: list[tuple[str, list[str]]] = [
+        ("learner", [r["algo"] for r in reports]),
+        ("reward", [r["reward"] for r in reports]),
+        ("seeds", [str(r["seeds"]) for r in reports]),
+        ("episodes", [str(r["episodes_trained"]) for r in reports]),
+        ("optimal rate", [_pct(r["optimal_rate"]["value"]) for r in reports]),
+        ("  Wilson 95%", ["[" + ", ".join(_pct(x) for x in r["optimal_rate"]["wilson95"]) + "]"
+                          for r in reports]),
+        ("greedy success", [_pct(r["greedy_success_rate"]["value"]) for r in reports]),
+        ("stochastic success", [_pct(r["stochastic_success_rate"]) for r in reports]),
+        ("greedy steps (success)", ["-" if r["greedy_mean_steps_success"] is None
+                                    else f"{r['greedy_mean_steps_success']:.2f}"
+                                    for r in reports]),
+        ("optimal makespan", [str(r["optimal_makespan"]) for r in reports]),
+        ("robustness mean", [f"{r['robustness']['mean']:.3f}" for r in reports]),
+        ("robustness > 0", [_pct(r["robustness"]["positive"]) for r in reports]),
+    ]
+    head = [""] + list(labels)
+    table = [head] + [[name] + cells for name, cells in rows]
+    widths = [max(len(row[c]) for row in table) for c in range(len(head))]
+    lines = []
+    for k, row in enumerate(table):
+        cells = [row[0].ljust(widths[0])]
+        cells += [x.rjust(w) for x, w in zip(row[1:], widths[1:], strict=True)]
+        lines.append("  ".join(cells).rstrip())
+        if k == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def evaluate_main(runs: Sequence[str], episodes: int = 100) -> tuple[list[dict], str]:
+    """``tltlc evaluate RUN...``: evaluate each run (writing its report.json); returns the
+    reports and the side-by-side table."""
+    reports = [evaluate(r, episodes) for r in runs]
+    return reports, format_reports(reports)

@@ -1,0 +1,173 @@
+"""Policy graphs (finite-state controllers, Meuleau et al. 1999) for S seeds × n agents.
+
+Agent ``i`` of seed ``s`` has ``M`` memory nodes. At step ``t`` it observes its own vertex
+``o_t``; its node is ``n_0 = 0`` and, for ``t >= 1``, ``n_t ~ P(· | n_{t-1}, o_t)``; then it
+acts ``a_t ~ P(· | n_t, o_t)``. Both distributions are Boltzmann:
+
+    P(a | n, o)   = softmax(theta_action[s, i, n, o, :] / tau)[a]
+    P(n' | n, o') = softmax(theta_node[s, i, n, o', :] / tau)[n']
+
+The parameters are stored as rows: row ``((s * n_agents + i) * M + node) * V + o`` of a
+``[R, A]`` (or ``[R, M]``) array, i.e. exactly ``[S, n, M, V, A]`` in C order. Actions that an
+agent does not have (agents with fewer actions than the widest) are ``-inf`` for ever.
+
+Training samples with :func:`boltzmann`: the rows of the batch are gathered, and the
+softmax and the inverse-CDF draw are computed with the choices along the leading axis
+(``[K, N]``), so that every reduction is an elementwise operation over whole rows of the
+batch. Every operation is row-wise, so a row's numbers never depend on the other rows of
+the batch (this is what makes seed ``s`` alone equal to seed ``s`` among 500 others).
+Deployment (:class:`Controllers`) samples from fixed tables of cumulative probabilities
+(:class:`CdfTable`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+BYTE_SUM = np.uint64(0x0101010101010101)  # x * BYTE_SUM >> 56: the sum of the 8 bytes of x
+
+
+def boltzmann(theta: np.ndarray, rows: np.ndarray, tau: float, u: np.ndarray,
+              weights: np.ndarray, choice: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Sample ``softmax(theta[rows] / tau)`` by inverse CDF with uniforms ``u [N]``.
+
+    Writes the unnormalized weights ``exp(theta / tau - max)``, choices along the leading
+    axis, into ``weights [K, N]`` and returns ``(choice int64 [N], total [N])`` (into
+    ``choice`` if given); the probabilities are ``weights / total``. The choice is the
+    number of cumulative sums ``<= u * total``; as ``u < 1``, ``u * total < total``, so it
+    is never a choice of probability 0 (the actions an agent does not have are ``-inf``)."""
+    x = np.ascontiguousarray(theta.take(rows, axis=0).T)          # [K, N]
+    if tau != 1.0:
+        x /= tau
+    x -= np.maximum.reduce(x, axis=0)
+    np.exp(x, out=weights)
+    cum = x  # reuse: cumulative sums
+    cum[0] = weights[0]
+    for j in range(1, x.shape[0]):
+        np.add(cum[j - 1], weights[j], out=cum[j])
+    total = cum[-1]
+    below = cum <= u * total
+    if choice is None:
+        choice = np.empty(len(rows), dtype=np.int64)
+    np.sum(below, axis=0, out=choice)
+    return choice, total
+
+
+def softmax_cdf(logits: np.ndarray) -> np.ndarray:
+    """Row-wise cumulative softmax of ``[N, K]`` logits; the last column is exactly 1.0.
+
+    Only row-wise operations (max, exp, sequential cumulative sum, division by the row's
+    total), so each row's result is independent of the rest of the batch."""
+    x = logits - logits.max(axis=1, keepdims=True)
+    np.exp(x, out=x)
+    np.cumsum(x, axis=1, out=x)
+    x /= x[:, -1:]
+    return x
+
+
+class CdfTable:
+    """Row-wise CDFs (last column exactly 1), padded to a multiple of 8 columns.
+
+    ``sample(rows, u)`` returns, per row, the number of CDF entries ``<= u``: the inverse
+    CDF of a uniform ``u`` in [0, 1). The padding columns hold 2.0 (never counted) and the
+    comparisons are summed eight at a time as the bytes of one uint64.
+    """
+
+    def __init__(self, cdf: np.ndarray):
+        R, K = cdf.shape
+        self.K, self.W = K, -(-K // 8) * 8
+        self.table = np.full((R, self.W), 2.0)
+        self.table[:, :K] = cdf
+
+    def sample(self, rows: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Inverse-CDF samples ``int64 [N]`` for ``rows [N]`` and uniforms ``u [N]``."""
+        below = self.table.take(rows, axis=0) <= u[:, None]
+        words = below.view(np.uint64)
+        acc = words[:, 0]
+        for j in range(1, words.shape[1]):
+            acc = acc + words[:, j]  # bytes of 0..W: no carries
+        return ((acc * BYTE_SUM) >> np.uint64(56)).view(np.int64)
+
+
+class PolicyGraphs:
+    """The parameters of ``S × n`` policy graphs, as rows (module docstring)."""
+
+    def __init__(self, S: int, n: int, M: int, V: int, num_actions: np.ndarray):
+        self.S, self.n, self.M, self.V = int(S), int(n), int(M), int(V)
+        self.num_actions = np.asarray(num_actions, dtype=np.int64)
+        self.A = int(self.num_actions.max())
+        R = self.S * self.n * self.M * self.V
+        self.R = R
+        self.theta_action = np.zeros((R, self.A))
+        self.theta_node = np.zeros((R, self.M))
+        view = self.theta_action.reshape(self.S, self.n, self.M * self.V, self.A)
+        for i, k in enumerate(self.num_actions):
+            view[:, i, :, k:] = -np.inf  # actions agent i does not have
+        # row of (seed, agent, node 0, observation 0), as a flat [S * n] array
+        self.base = np.arange(self.S * self.n, dtype=np.int64) * (self.M * self.V)
+
+    # ---------------------------------------------------------------- shapes
+
+    def shaped(self) -> dict[str, np.ndarray]:
+        """``theta_action [S, n, M, V, A]`` and ``theta_node [S, n, M, V, M]`` (views)."""
+        sh = (self.S, self.n, self.M, self.V)
+        return {"theta_action": self.theta_action.reshape(sh + (self.A,)),
+                "theta_node": self.theta_node.reshape(sh + (self.M,))}
+
+    def load(self, theta_action: np.ndarray, theta_node: np.ndarray) -> None:
+        sh = (self.S, self.n, self.M, self.V)
+        if theta_action.shape != sh + (self.A,) or theta_node.shape != sh + (self.M,):
+            raise ValueError(f"policy graph shapes {theta_action.shape}, {theta_node.shape} "
+                             f"do not fit {sh}, A={self.A}")
+        self.theta_action[...] = theta_action.reshape(self.R, self.A)
+        self.theta_node[...] = theta_node.reshape(self.R, self.M)
+
+
+# -------------------------------------------------------------------- deployment
+
+
+class Controllers:
+    """Deployable controllers of ``S × n`` agents (policy graphs or memoryless tables):
+    probability tables for stochastic execution and argmax tables for greedy execution.
+
+    ``action_probs [S, n, M, V, A]``, ``node_probs [S, n, M, V, M]`` (``M = 1`` for a
+    memoryless policy); ``greedy_action [S, n, M, V]``, ``greedy_node [S, n, M, V]``.
+    """
+
+    def __init__(self, action_probs: np.ndarray, node_probs: np.ndarray,
+                 greedy_action: np.ndarray, greedy_node: np.ndarray):
+        self.S, self.n, self.M, self.V, self.A = action_probs.shape
+        self.action_cdf = _cdf_of_probs(action_probs.reshape(-1, self.A))
+        self.node_cdf = _cdf_of_probs(node_probs.reshape(-1, self.M))
+        self.greedy_action = greedy_action.reshape(-1).astype(np.int64)
+        self.greedy_node = greedy_node.reshape(-1).astype(np.int64)
+        self.base = np.arange(self.S * self.n, dtype=np.int64) * (self.M * self.V)
+
+    @classmethod
+    def from_policy_graphs(cls, theta_action: np.ndarray, theta_node: np.ndarray,
+                           tau: float) -> Controllers:
+        A, M = theta_action.shape[-1], theta_node.shape[-1]
+        pa = np.diff(softmax_cdf(theta_action.reshape(-1, A) / tau), axis=1, prepend=0.0)
+        pn = np.diff(softmax_cdf(theta_node.reshape(-1, M) / tau), axis=1, prepend=0.0)
+        return cls(pa.reshape(theta_action.shape), pn.reshape(theta_node.shape),
+                   theta_action.argmax(axis=-1), theta_node.argmax(axis=-1))
+
+    @classmethod
+    def from_q(cls, q: np.ndarray, num_actions: np.ndarray, epsilon: float) -> Controllers:
+        """Memoryless controllers from Q tables ``[S, n, V, A]``: greedy = argmax Q;
+        stochastic = epsilon-greedy over the agent's own actions."""
+        S, n, V, A = q.shape
+        greedy = q.argmax(axis=-1)                                           # [S, n, V]
+        valid = np.arange(A)[None, :] < np.asarray(num_actions)[:, None]     # [n, A]
+        p = (epsilon / np.asarray(num_actions, dtype=np.float64))[None, :, None, None] * \
+            valid[None, :, None, :]
+        p = p + (1.0 - epsilon) * (np.arange(A) == greedy[..., None])
+        return cls(p[:, :, None], np.ones((S, n, 1, V, 1)), greedy[:, :, None],
+                   np.zeros((S, n, 1, V), dtype=np.int64))
+
+
+def _cdf_of_probs(p: np.ndarray) -> CdfTable:
+    c = np.cumsum(p, axis=1)
+    c /= c[:, -1:]
+    return CdfTable(c)
