@@ -126,6 +126,23 @@ def main(argv: list[str] | None = None) -> int:
                f"{joint / naive:,.0f}× | {direct / naive:,.1f}× |")
         print(row, flush=True)
         lines.append(row)
+    # the larger example: 8x8 warehouse, 3 agents, 5 requests (2 shared), 11 predicates
+    wh = load_world(REPO / "specs" / "warehouse" / "world.yaml")
+    wh_fspa = tltlc.compile_formula(
+        tltlc.parse_spec((REPO / "specs" / "warehouse" / "spec.tltl").read_text()).formula)
+    wh_en = energy(wh_fspa)
+    head = ["", f"# Warehouse ({wh_fspa.num_states} FSPA states, 3 agents), random actions",
+            "", "| B | VecEnv (auto tables) | naive | ratio |", "|---:|---:|---:|---:|"]
+    print("\n".join(head), flush=True)
+    lines += head
+    for B in BATCHES:
+        vec = time_vec(VecEnv(wh, wh_fspa, wh_en, args.reward, auto_reset=True), B,
+                       args.seconds, args.repeats)
+        naive = time_naive(lambda: NaiveEnv(wh, wh_fspa, wh_en, args.reward), B, args.seconds,
+                           args.repeats)
+        row = f"| {B} | {vec:,.0f} | {naive:,.0f} | {vec / naive:,.0f}× |"
+        print(row, flush=True)
+        lines.append(row)
     if args.markdown:
         args.markdown.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return 0

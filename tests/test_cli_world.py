@@ -113,3 +113,24 @@ def test_world_energy_validates_against_schema(tmp_path: Path) -> None:
     run("compile", str(SPEC), "--world", str(WORLD), "-o", str(tmp_path))
     schema = json.loads((files("tltlc") / "schemas" / "energy.schema.json").read_text())
     jsonschema.validate(json.loads((tmp_path / "energy.world.json").read_text()), schema)
+
+
+MALFORMED_WORLDS = sorted(p.name for p in WORLDS.glob("*.yaml") if not p.name.startswith("ok_"))
+
+
+@pytest.mark.parametrize("name", MALFORMED_WORLDS)
+def test_every_malformed_world_through_the_cli(name: str) -> None:
+    path = WORLDS / name
+    r = run("plan", str(SPEC), "--world", str(path))
+    assert r.exit_code == 2, (name, r.output)
+    lines = r.stderr.splitlines()
+    # file:line: error: <yaml path>: message, then a hint line
+    assert lines[0].startswith(f"{path}:") and ": error: " in lines[0], lines[0]
+    assert lines[0].split(":")[1].isdigit() or name in ("empty.yaml",), lines[0]
+    assert any(ln.startswith("hint: ") for ln in lines[1:]), r.stderr
+    assert "Traceback" not in r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit)
+
+
+def test_at_least_15_malformed_worlds() -> None:
+    assert len(MALFORMED_WORLDS) >= 15
