@@ -374,11 +374,12 @@ def test_ctrl_c_stops_at_the_end_of_the_episode(tmp_path: Path):
             os.kill(os.getpid(), signal.SIGINT)   # what Ctrl-C sends
 
     run = tmp_path / "cut"
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN when started in the background
     with pytest.raises(TrainingInterrupted) as info:
         train(cfg, run, progress=False, on_episode=ctrl_c)
     assert info.value.episode == 4 and info.value.checkpoint == run / "checkpoint.npz"
     assert "interrupted after episode 4 of 10" in str(info.value)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored
     train(cfg, run, resume=True, progress=False)
     assert_same_arrays(npz(full / "policy.npz"), npz(run / "policy.npz"))
 
