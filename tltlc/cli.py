@@ -253,3 +253,100 @@ def evaluate_cmd(
         sys.stdout.write(json.dumps(reports, indent=2, ensure_ascii=False) + "\n")
     else:
         sys.stdout.write(table + "\n")
+
+
+# ----------------------------------------------------------------------------- render
+
+render_app = typer.Typer(
+    help="Draw an FSPA, a world (with a run's trajectory) or learning curves.",
+    no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+app.add_typer(render_app, name="render")
+
+
+def _notes(notes: list[str]) -> None:
+    for note in notes:
+        sys.stderr.write(note + "\n")
+
+
+@render_app.command("fspa")
+def render_fspa_cmd(
+    fspa: Annotated[str, typer.Argument(help="fspa.json (or the folder holding it).")],
+    out: Annotated[
+        Optional[str],
+        typer.Option("-o", "--out", help="OUT.svg, .png, .pdf or .dot "
+                     "(default: fspa.svg next to fspa.json)."),
+    ] = None,
+) -> None:
+    """Draw an FSPA with Graphviz: J (and Jw) from the energy files next to fspa.json."""
+    from .render.fspa import render_fspa
+
+    try:
+        result, notes = render_fspa(fspa, out)
+    except TltlcError as err:
+        raise _fail(err) from None
+    _notes(notes)
+    if result.rendered:
+        typer.echo(result.message())
+    else:  # `dot` is missing: the DOT source was written, and how to install Graphviz
+        sys.stderr.write(result.message() + "\n")
+
+
+@render_app.command("world")
+def render_world_cmd(
+    world: Annotated[str, typer.Argument(help="The world file (YAML).")],
+    run: Annotated[
+        Optional[str], typer.Option("--run", help="A run folder: draw its greedy trajectory.")
+    ] = None,
+    seed: Annotated[
+        Optional[int],
+        typer.Option("--seed", help="The run's seed (default: its first optimal seed in "
+                     "report.json, else its first)."),
+    ] = None,
+    out: Annotated[
+        Optional[str],
+        typer.Option("-o", "--out", help="OUT.png, .svg or .pdf (default: "
+                     "RUN/trajectory-seed<K>.png, or build/<world name>.png)."),
+    ] = None,
+) -> None:
+    """Draw a world; with --run, the greedy deployment route of each agent (paper, Fig. 5)."""
+    from .render.world import render_world
+
+    try:
+        target, tr = render_world(world, out, run, seed)
+    except TltlcError as err:
+        raise _fail(err) from None
+    if tr is None:
+        typer.echo(f"wrote {target}")
+    else:
+        outcome = "success" if tr.success else ("trapped" if tr.trapped else "no success")
+        typer.echo(f"wrote {target} (seed {tr.seed}: {outcome} in {tr.steps} steps)")
+
+
+@render_app.command("curves")
+def render_curves_cmd(
+    runs: Annotated[list[str], typer.Argument(help="One or more run folders.")],
+    out: Annotated[
+        Optional[str],
+        typer.Option("-o", "--out", help="OUT.png, .svg or .pdf (default: RUN/curves.png, "
+                     "or build/curves.png for several runs)."),
+    ] = None,
+    all_seeds: Annotated[
+        bool, typer.Option("--all-seeds", help="Average every seed, not only the optimal ones.")
+    ] = False,
+    window: Annotated[
+        Optional[int],
+        typer.Option("--window", min=1, help="Moving-average window in episodes "
+                     "(default: episodes // 20, between 1 and 100)."),
+    ] = None,
+) -> None:
+    """Averaged learning curves (paper, Fig. 4): the seeds that converged to the optimum."""
+    from .render.curves import render_curves
+
+    try:
+        target, notes = render_curves(runs, out, all_seeds=all_seeds, window=window)
+    except TltlcError as err:
+        raise _fail(err) from None
+    _notes(notes)
+    typer.echo(f"wrote {target}")

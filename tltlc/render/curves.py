@@ -1,0 +1,178 @@
+"""Averaged learning curves of training runs: ``tltlc render curves`` (the paper's Fig. 4).
+
+Per run, the curve is the normalized original reward of each training episode
+(``curves.npz``'s ``outcome``: +1 success, -1 trap, 0 otherwise, i.e. Eq. 1 divided by
+``C``), smoothed per seed by a trailing moving average over ``window`` episodes (the first
+episodes average over the episodes so far), then averaged over the seeds whose greedy
+deployment rollout is optimal (``report.json``'s ``per_seed[].optimal``, written by
+``tltlc evaluate``), as the paper averages the runs that converged. The shaded band is one
+standard deviation across those seeds; the legend gives their number. Every seed is used
+with ``all_seeds``, when the run has no (current) ``report.json``, or when no seed
+converged (the legend says which).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..artifacts import read_json
+from ..errors import ArtifactError
+from . import FIGURE_FORMATS, output_path, pyplot, save_figure
+
+MAX_DEFAULT_WINDOW = 100
+CURVES_FORMAT = "tltlc.curves"
+
+
+def default_window(episodes: int) -> int:
+    """``episodes // 20``, between 1 and 100 (100 for the paper's 10 000 episodes)."""
+    return max(1, min(MAX_DEFAULT_WINDOW, episodes // 20))
+
+
+def moving_average(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing mean over ``window`` rows of ``x [E, S]`` (fewer for the first rows)."""
+    E = x.shape[0]
+    c = np.cumsum(np.concatenate([np.zeros((1,) + x.shape[1:]), x.astype(float)]), axis=0)
+    hi = np.arange(1, E + 1)
+    lo = np.maximum(0, hi - window)
+    return (c[hi] - c[lo]) / (hi - lo).reshape((-1,) + (1,) * (x.ndim - 1))
+
+
+@dataclass(frozen=True)
+class RunCurve:
+    run: str
+    algo: str
+    reward: str
+    seeds: tuple[int, ...]         # all seeds of the run
+    used: tuple[int, ...]          # the seeds averaged
+    why: str                       # "optimal", "all-seeds", "no-report", "none-converged"
+    mean: np.ndarray               # [E]
+    std: np.ndarray                # [E]
+    note: str | None               # a line for the user, or None
+
+
+def _load_curves(run: Path) -> tuple[np.ndarray, list[int]]:
+    from ..learn.train import FORMAT_VERSION
+
+    path = run / "curves.npz"
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except FileNotFoundError:
+        raise ArtifactError(f"{path}: no such file",
+                            hint="pass a run folder written by `tltlc train`") from None
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{path}: not a readable npz file ({exc})") from None
+    if str(data.get("format", "")) != CURVES_FORMAT or int(data.get("version", -1)) != \
+            FORMAT_VERSION or "outcome" not in data or "seeds" not in data:
+        raise ArtifactError(f"{path}: not a {CURVES_FORMAT} file (version {FORMAT_VERSION})")
+    outcome = np.asarray(data["outcome"], dtype=float)
+    seeds = [int(s) for s in data["seeds"]]
+    if outcome.ndim != 2 or outcome.shape[1] != len(seeds):
+        raise ArtifactError(f"{path}: outcome has shape {outcome.shape}, expected "
+                            f"[episodes, {len(seeds)}]")
+    if outcome.shape[0] == 0:
+        raise ArtifactError(f"{path}: no episodes recorded yet")
+    return outcome, seeds
+
+
+def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = False
+              ) -> RunCurve:
+    """The averaged curve of one run folder (see the module's docstring)."""
+    from ..learn.train import read_run
+
+    run = Path(run_dir)
+    meta = read_run(run)
+    cfg = meta.get("config", {})
+    outcome, seeds = _load_curves(run)
+    E, S = outcome.shape
+    w = default_window(E) if window is None else window
+    note = None
+    used = list(range(S))
+    why = "all-seeds"
+    if not all_seeds:
+        rp = run / "report.json"
+        if not rp.exists():
+            why = "no-report"
+            note = (f"{run}: no report.json, so all {S} seeds are averaged "
+                    f"(`tltlc evaluate {run}` finds the optimal ones)")
+        else:
+            report = read_json(rp, "tltlc.report")
+            flags = {int(r["seed"]): bool(r.get("optimal")) for r in report.get("per_seed", [])
+                     if isinstance(r, dict) and "seed" in r}
+            if sorted(flags) != sorted(seeds) or report.get("episodes_trained") != E:
+                why = "no-report"
+                note = (f"{run}: report.json is not about these {S} seeds and {E} episodes; "
+                        f"all seeds are averaged (rerun `tltlc evaluate {run}`)")
+            else:
+                used = [j for j, s in enumerate(seeds) if flags[s]]
+                why = "optimal"
+                if not used:
+                    used = list(range(S))
+                    why = "none-converged"
+    smooth = moving_average(outcome[:, used], w)
+    return RunCurve(str(run), str(cfg.get("algo", "?")), str(cfg.get("reward", "?")),
+                    tuple(seeds), tuple(seeds[j] for j in used), why, smooth.mean(axis=1),
+                    smooth.std(axis=1), note)
+
+
+def _legend(c: RunCurve, label: str) -> str:
+    k, S = len(c.used), len(c.seeds)
+    if c.why == "optimal":
+        return f"{label} ({k} of {S} seeds optimal)"
+    if c.why == "none-converged":
+        return f"{label} (no seed converged: all {S} seeds)"
+    if c.why == "no-report":
+        return f"{label} (all {S} seeds, not evaluated)"
+    return f"{label} (all {S} seeds)"
+
+
+def draw_curves(curves: Sequence[RunCurve], window: int | Sequence[int]) -> object:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.2, 4.2))
+    base = [f"{c.algo}, {c.reward}" for c in curves]
+    labels = [f"{lab} [{Path(c.run).name}]" if base.count(lab) > 1 else lab
+              for lab, c in zip(base, curves, strict=True)]
+    windows = [window] * len(curves) if isinstance(window, int) else list(window)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, c in enumerate(curves):
+        col = colours[k % len(colours)]
+        x = np.arange(1, len(c.mean) + 1)
+        lo, hi = np.clip(c.mean - c.std, -1, 1), np.clip(c.mean + c.std, -1, 1)
+        ax.fill_between(x, lo, hi, color=col, alpha=0.2, linewidth=0, gid=f"band-{k}")
+        ax.plot(x, c.mean, color=col, linewidth=1.6, label=_legend(c, labels[k]),
+                gid=f"curve-{k}")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("normalized original reward")
+    ax.set_ylim(-1.05, 1.05)
+    ax.set_xlim(1, max(2, max(len(c.mean) for c in curves)))
+    ax.axhline(0, color="#999999", linewidth=0.6, zorder=0)
+    ax.grid(True, linewidth=0.4, alpha=0.5)
+    ws = sorted(set(windows))
+    wtext = ", ".join(str(w) for w in ws)
+    ax.set_title(f"Learning curves: mean ± 1 s.d. over seeds, moving average of {wtext} "
+                 f"episode{'s' if ws != [1] else ''}", fontsize=10, loc="left")
+    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    return fig
+
+
+def render_curves(runs: Sequence[str | Path], out: str | Path | None = None, *,
+                  all_seeds: bool = False, window: int | None = None
+                  ) -> tuple[Path, list[str]]:
+    """Draw the runs' averaged learning curves into ``out``; returns it and the notes.
+
+    Default output: ``RUN/curves.png`` for one run, ``build/curves.png`` for several."""
+    if not runs:
+        raise ArtifactError("no run folder given", hint="pass one or more run folders")
+    if window is not None and window < 1:
+        raise ArtifactError(f"the moving-average window must be >= 1, got {window}")
+    if out is None:
+        out = Path(runs[0]) / "curves.png" if len(runs) == 1 else Path("build") / "curves.png"
+    target = output_path(out, FIGURE_FORMATS)
+    curves = [run_curve(r, window, all_seeds) for r in runs]
+    windows = [default_window(len(c.mean)) if window is None else window for c in curves]
+    save_figure(draw_curves(curves, windows), target)
+    return target, [c.note for c in curves if c.note]
