@@ -107,8 +107,9 @@ def test_unknown_format_is_bad_input() -> None:
 
 
 def test_world_energy_validates_against_schema(tmp_path: Path) -> None:
-    import jsonschema
     from importlib.resources import files
+
+    import jsonschema
 
     run("compile", str(SPEC), "--world", str(WORLD), "-o", str(tmp_path))
     schema = json.loads((files("tltlc") / "schemas" / "energy.schema.json").read_text())

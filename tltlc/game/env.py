@@ -311,8 +311,8 @@ class VecEnv:
             self._jpos = jpos
         if self._want_phi:
             self.phi = phin
-        info = {"q": qn.copy(), "t": t1.copy(), "finished": self.dyn.finished_bool(bits), "terms": terms,
-                "success": fs.final[qn], "trapped": fs.trap[qn]}
+        info = {"q": qn.copy(), "t": t1.copy(), "finished": self.dyn.finished_bool(bits),
+                "terms": terms, "success": fs.final[qn], "trapped": fs.trap[qn]}
         obs = new.copy()
         if self.auto_reset and ended.any():
             info["final_obs"] = new.copy()
