@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test demo bench lint clean
+.PHONY: setup test demo docs-img bench lint clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -17,12 +17,33 @@ setup: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
+PAPER := specs/paper
+OUT := build/paper
+
+# the paper example end to end: compile, check, plan, train a small batch, evaluate, render
 demo: $(STAMP)
-	$(BIN)/tltlc compile specs/paper/spec.tltl --world specs/paper/world.yaml -o build/paper/spec
-	$(BIN)/tltlc compile specs/paper/literal.tltl -o build/paper/literal
-	$(BIN)/tltlc check specs/paper/spec.tltl --world specs/paper/world.yaml
-	$(BIN)/tltlc plan specs/paper/spec.tltl --world specs/paper/world.yaml
-	@echo "demo: artifacts in build/paper/spec/ and build/paper/literal/"
+	$(BIN)/tltlc compile $(PAPER)/spec.tltl --world $(PAPER)/world.yaml -o $(OUT)
+	$(BIN)/tltlc compile $(PAPER)/literal.tltl -o $(OUT)/literal
+	$(BIN)/tltlc check $(PAPER)/spec.tltl --world $(PAPER)/world.yaml
+	$(BIN)/tltlc plan $(PAPER)/spec.tltl --world $(PAPER)/world.yaml
+	rm -rf $(OUT)/run
+	$(BIN)/tltlc train --spec $(PAPER)/spec.tltl --world $(PAPER)/world.yaml \
+	  --reward original+rho+J --episodes 3000 --seeds 64 --out $(OUT)/run --quiet
+	$(BIN)/tltlc evaluate $(OUT)/run --episodes 10
+	$(BIN)/tltlc render fspa $(OUT)/fspa.json -o $(OUT)/fspa.svg
+	$(BIN)/tltlc render world $(PAPER)/world.yaml -o $(OUT)/world.png
+	$(BIN)/tltlc render world $(PAPER)/world.yaml --run $(OUT)/run --seed 0 -o $(OUT)/trajectory.png
+	$(BIN)/tltlc render curves $(OUT)/run -o $(OUT)/curves.png
+	@echo "demo: $(OUT)/fspa.svg $(OUT)/world.png $(OUT)/trajectory.png $(OUT)/curves.png"
+	@echo "demo: artifacts in $(OUT)/ (fspa.json, energy.json, energy.world.json, run/)"
+
+# the README's pictures (no training: the automaton and the worlds)
+docs-img: $(STAMP)
+	$(BIN)/tltlc compile $(PAPER)/spec.tltl --world $(PAPER)/world.yaml -o build/docs-img
+	$(BIN)/tltlc render fspa build/docs-img/fspa.json -o docs/img/fspa.svg
+	$(BIN)/tltlc render world $(PAPER)/world.yaml -o docs/img/world.png
+	$(BIN)/tltlc render world specs/warehouse/world.yaml -o docs/img/warehouse.png
+	$(BIN)/python -m tltlc.docs_cli > docs/cli.md
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/compile.py

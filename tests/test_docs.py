@@ -41,3 +41,10 @@ def test_readme_example_values() -> None:
 
 def test_blocks_found() -> None:
     assert len(blocks("tltl")) >= 2 and len(blocks("python")) >= 1
+
+
+def test_cli_reference_is_current() -> None:
+    from tltlc.docs_cli import cli_reference
+
+    assert (ROOT / "docs" / "cli.md").read_text() == cli_reference(), (
+        "docs/cli.md is stale: run `python -m tltlc.docs_cli > docs/cli.md` (make docs-img)")
