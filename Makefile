@@ -3,12 +3,18 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+BASE := $(VENV)/.installed-base
 
 .PHONY: setup test demo docs-img bench lint clean
 
-$(STAMP): pyproject.toml
+# the package alone (enough for the demo), then the development extras (tests, lint)
+$(BASE): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e .
+	touch $(BASE)
+
+$(STAMP): $(BASE)
 	$(BIN)/pip install -q -e '.[dev]'
 	touch $(STAMP)
 
@@ -21,7 +27,7 @@ PAPER := specs/paper
 OUT := build/paper
 
 # the paper example end to end: compile, check, plan, train a small batch, evaluate, render
-demo: $(STAMP)
+demo: $(BASE)
 	$(BIN)/tltlc compile $(PAPER)/spec.tltl --world $(PAPER)/world.yaml -o $(OUT)
 	$(BIN)/tltlc compile $(PAPER)/literal.tltl -o $(OUT)/literal
 	$(BIN)/tltlc check $(PAPER)/spec.tltl --world $(PAPER)/world.yaml
@@ -38,7 +44,7 @@ demo: $(STAMP)
 	@echo "demo: artifacts in $(OUT)/ (fspa.json, energy.json, energy.world.json, run/)"
 
 # the README's pictures (no training: the automaton and the worlds)
-docs-img: $(STAMP)
+docs-img: $(BASE)
 	$(BIN)/tltlc compile $(PAPER)/spec.tltl --world $(PAPER)/world.yaml -o build/docs-img
 	$(BIN)/tltlc render fspa build/docs-img/fspa.json -o docs/img/fspa.svg
 	$(BIN)/tltlc render world $(PAPER)/world.yaml -o docs/img/world.png
