@@ -28,7 +28,7 @@ from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError
 from .config import config_from_json
 from .policy_graph import Controllers
-from .train import POLICY_FORMAT, _load_npz, generator, load_game, read_run, seed_sequences
+from .train import POLICY_FORMAT, generator, load_game, load_npz, read_run, seed_sequences
 
 REPORT_FORMAT = "tltlc.report"
 Z95 = 1.959963984540054
@@ -124,7 +124,7 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True) ->
         if game.sha256.get(what) != sha:
             raise ArtifactError(f"{run}: the {what} file changed since the run was trained",
                                 hint=f"restore {getattr(cfg, what, what)} as it was")
-    policy = _load_npz(run / "policy.npz", POLICY_FORMAT)
+    policy = load_npz(run / "policy.npz", POLICY_FORMAT)
     ctrl = controllers_of(policy)
     seeds = [int(s) for s in policy["seeds"]]
     S = len(seeds)

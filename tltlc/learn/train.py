@@ -239,12 +239,14 @@ def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     return buf.getvalue()
 
 
-def _load_npz(path: Path, fmt: str) -> dict[str, np.ndarray]:
+def load_npz(path: Path, fmt: str) -> dict[str, np.ndarray]:
+    """A run's ``.npz`` artifact (policy, curves, checkpoint), its format and version checked."""
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
     except FileNotFoundError:
-        raise ArtifactError(f"{path}: no such file") from None
+        raise ArtifactError(f"{path}: no such file",
+                            hint="pass a run folder written by `tltlc train`") from None
     except (OSError, ValueError) as exc:
         raise ArtifactError(f"{path}: not a readable npz file ({exc})") from None
     if str(data.get("format", "")) != fmt:
@@ -341,7 +343,7 @@ class Checkpoint:
 
 
 def read_checkpoint(path: Path) -> Checkpoint:
-    d = _load_npz(Path(path), CHECKPOINT_FORMAT)
+    d = load_npz(Path(path), CHECKPOINT_FORMAT)
     try:
         return Checkpoint(
             episode=int(d["episode"]),

@@ -55,20 +55,12 @@ class RunCurve:
 
 
 def _load_curves(run: Path) -> tuple[np.ndarray, list[int]]:
-    from ..learn.train import FORMAT_VERSION
+    from ..learn.train import load_npz
 
     path = run / "curves.npz"
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise ArtifactError(f"{path}: no such file",
-                            hint="pass a run folder written by `tltlc train`") from None
-    except (OSError, ValueError) as exc:
-        raise ArtifactError(f"{path}: not a readable npz file ({exc})") from None
-    if str(data.get("format", "")) != CURVES_FORMAT or int(data.get("version", -1)) != \
-            FORMAT_VERSION or "outcome" not in data or "seeds" not in data:
-        raise ArtifactError(f"{path}: not a {CURVES_FORMAT} file (version {FORMAT_VERSION})")
+    data = load_npz(path, CURVES_FORMAT)
+    if "outcome" not in data or "seeds" not in data:
+        raise ArtifactError(f"{path}: not a {CURVES_FORMAT} file (no outcome/seeds)")
     outcome = np.asarray(data["outcome"], dtype=float)
     seeds = [int(s) for s in data["seeds"]]
     if outcome.ndim != 2 or outcome.shape[1] != len(seeds):

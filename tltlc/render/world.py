@@ -116,22 +116,9 @@ class Trajectory:
 
 
 def _load_policy(path: Path) -> dict[str, np.ndarray]:
-    from ..learn.train import FORMAT_VERSION, POLICY_FORMAT
+    from ..learn.train import POLICY_FORMAT, load_npz
 
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise ArtifactError(f"{path}: no such file",
-                            hint="pass a run folder written by `tltlc train`") from None
-    except (OSError, ValueError) as exc:
-        raise ArtifactError(f"{path}: not a readable npz file ({exc})") from None
-    if str(data.get("format", "")) != POLICY_FORMAT:
-        raise ArtifactError(f"{path}: not a {POLICY_FORMAT} file")
-    if int(data.get("version", -1)) != FORMAT_VERSION:
-        raise ArtifactError(f"{path}: unsupported {POLICY_FORMAT} version "
-                            f"{data.get('version')}")
-    return data
+    return load_npz(path, POLICY_FORMAT)
 
 
 def default_seed(run_dir: Path, seeds: list[int]) -> int:
