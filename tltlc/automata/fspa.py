@@ -39,6 +39,18 @@ class Edge:
         return any(all(bool(valuation[a]) == v for a, v in cube) for cube in self.dnf)
 
 
+def cube_masks(cube: tuple[tuple[str, bool], ...], column: Mapping[str, int]) -> tuple[int, int]:
+    """A DNF cube as bitmasks over predicate columns: (which bits it constrains, their values).
+    A letter ``x`` (bitmask of true predicates) satisfies the cube iff ``x & care == val``."""
+    care = val = 0
+    for name, positive in cube:
+        bit = 1 << column[name]
+        care |= bit
+        if positive:
+            val |= bit
+    return care, val
+
+
 @dataclass(frozen=True)
 class Fspa:
     formula: str

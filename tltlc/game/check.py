@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..automata.fspa import DEFAULT_MAX_STATES as DEFAULT_FSPA_MAX_STATES
-from ..automata.fspa import Fspa, compile_formula
+from ..automata.fspa import Fspa, compile_formula, cube_masks
 from ..errors import CompileLimitError, PlanError
 from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
@@ -203,15 +203,7 @@ def _equivalent_letters(a: Fspa, b: Fspa, names: list[str]) -> bool:
 def _cubes(fspa: Fspa, col: dict[str, int]) -> list[list[tuple[int, list[tuple[int, int]]]]]:
     out: list[list[tuple[int, list[tuple[int, int]]]]] = [[] for _ in fspa.states]
     for e in fspa.edges:
-        cs = []
-        for cube in e.dnf:
-            care = val = 0
-            for p, v in cube:
-                care |= 1 << col[p]
-                if v:
-                    val |= 1 << col[p]
-            cs.append((care, val))
-        out[e.source].append((e.target, cs))
+        out[e.source].append((e.target, [cube_masks(cube, col) for cube in e.dnf]))
     return out
 
 

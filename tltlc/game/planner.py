@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..automata.energy import Energy, Weights, energy, energy_json
-from ..automata.fspa import Fspa
+from ..automata.fspa import Fspa, cube_masks
 from ..errors import PlanError
 from ..world.model import World
 
@@ -326,11 +326,7 @@ class DeltaTable:
             src.append(e.source)
             tgt.append(e.target)
             for cube in e.dnf:
-                c = v = 0
-                for a, pol in cube:
-                    c |= 1 << col[a]
-                    if pol:
-                        v |= 1 << col[a]
+                c, v = cube_masks(cube, col)
                 care.append(c)
                 val.append(v)
         self._care = np.array(care, dtype=np.int64)
