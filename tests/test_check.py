@@ -28,18 +28,12 @@ from tltlc.game.check import (
 )
 from tltlc.logic import syntax as S
 from tltlc.logic.parse import parse_formula, parse_spec
-from tltlc.world.load import load_world
 from tltlc.world.model import World
 
 ROOT = Path(__file__).resolve().parent.parent
 WORLD = ROOT / "specs" / "paper" / "world.yaml"
 SPEC = ROOT / "specs" / "paper" / "spec.tltl"
 LITERAL = ROOT / "specs" / "paper" / "literal.tltl"
-
-
-@pytest.fixture(scope="module")
-def world() -> World:
-    return load_world(WORLD)
 
 
 @pytest.fixture(scope="module")

@@ -27,7 +27,7 @@ from tltlc.game.planner import (
     world_reach,
 )
 from tltlc.logic.parse import parse_formula, parse_spec
-from tltlc.world.load import load_world, load_world_text
+from tltlc.world.load import load_world_text
 from tltlc.world.model import World
 from tltlc.world.predicates import bind_predicates
 
@@ -35,11 +35,6 @@ ROOT = Path(__file__).resolve().parent.parent
 WORLD = ROOT / "specs" / "paper" / "world.yaml"
 SPEC = ROOT / "specs" / "paper" / "spec.tltl"
 LITERAL = ROOT / "specs" / "paper" / "literal.tltl"
-
-
-@pytest.fixture(scope="module")
-def world() -> World:
-    return load_world(WORLD)
 
 
 def fspa_of(path: Path) -> Fspa:
