@@ -44,7 +44,7 @@ class NaiveEnv:
                  reward: str = "original+rho+J",
                  energy_world: Mapping[int, float | None] | None = None, *,
                  gamma: float = 0.995, kappa: float = 0.3, phi_g: str = "go",
-                 go_range: float | None = None, C: float = 1.0,
+                 go_range: float | None = None, phi_end: str = "zero", C: float = 1.0,
                  robustness_scale: float = 1.0, robustness_clip: float = 10.0):
         self.world, self.fspa = world, fspa
         self.terms = [t.strip() for t in reward.split("+")]
@@ -52,6 +52,7 @@ class NaiveEnv:
             if t not in TERMS:
                 raise ValueError(f"unknown term {t}")
         self.gamma, self.kappa, self.phi_g, self.C = gamma, kappa, phi_g, C
+        self.phi_end = phi_end  # "zero": Phi = 0 once the episode ends; "hold": Phi(s_T)
         self.rscale, self.rclip = robustness_scale, robustness_clip
         self.n = len(world.agents)
         self.V = world.graph.num_vertices
@@ -165,9 +166,19 @@ class NaiveEnv:
         cubes = [c for e in self.fspa.outgoing(q) if e.target not in (q, trap) for c in e.dnf]
         return self.guard_rho(cubes, vals) if cubes else 0.0
 
-    def g(self, q: int, vals: dict[str, float]) -> float:
+    def g(self, q: int, vals: dict[str, float], pos: list[int] | None = None) -> float:
         if self.phi_g == "rho":
             return self.rho_D(q, vals)
+        if self.phi_g == "go-mean":  # a shared go(s) by the owners' mean distance
+            assert pos is not None
+            vals = dict(vals)
+            for p in vals:
+                if self.is_go(p):
+                    req = next(r for r in self.world.requests if p == f"go({r.name})")
+                    if req.shared:
+                        mean = min(sum(self.d(i, pos[i], v) for i in req.owners)
+                                   / len(req.owners) for v in req.at)
+                        vals[p] = max(-RHO_MAX, min(RHO_MAX, self.world.go - mean))
         best = None
         for e in self.fspa.outgoing(q):
             if e.target == q or not self.Jw[e.target] < self.Jw[q]:
@@ -190,8 +201,8 @@ class NaiveEnv:
         return isinstance(node, S.Atom) and isinstance(node.term, S.Call) and \
             node.term.name == "go"
 
-    def Phi(self, q: int, vals: dict[str, float]) -> float:
-        return -self.Jw[q] + self.kappa * self.g(q, vals)
+    def Phi(self, q: int, vals: dict[str, float], pos: list[int] | None = None) -> float:
+        return -self.Jw[q] + self.kappa * self.g(q, vals, pos)
 
     def terminal(self, q: int) -> bool:
         return self.fspa.states[q].final or self.fspa.states[q].trap
@@ -206,7 +217,7 @@ class NaiveEnv:
         self.t = 0
         self.done = self.terminal(self.q)
         self.trace = [vals]
-        self.phi = 0.0 if (self.done or "phi" not in self.terms) else self.Phi(self.q, vals)
+        self.phi = 0.0 if (self.done or "phi" not in self.terms) else self.Phi(self.q, vals, self.pos)
         return list(self.pos)
 
     def step(self, actions: list[int]):
@@ -250,7 +261,7 @@ class NaiveEnv:
                     out.append(here - self.rho_D(self.delta(q, v_hat), v_hat))
                 terms[term] = out
             elif term == "phi":
-                nxt = 0.0 if ended else self.Phi(qn, vals)
+                nxt = 0.0 if ended and self.phi_end == "zero" else self.Phi(qn, vals, new)
                 terms[term] = [self.gamma * nxt - self.phi] * n
                 self.phi = nxt
             elif term == "robustness":

@@ -226,14 +226,17 @@ def test_team_world_vertex_actions_match_naive() -> None:
     assert stats["shared_done"] >= 1
 
 
-@pytest.mark.parametrize("phi_g", ["go", "rho"])
-def test_phi_variants_match_naive(phi_g: str) -> None:
+@pytest.mark.parametrize("phi_end", ["zero", "hold"])
+@pytest.mark.parametrize("phi_g", ["go", "rho", "go-mean"])
+def test_phi_variants_match_naive(phi_g: str, phi_end: str) -> None:
     world, fspa = paper()
     compare(world, fspa, "phi+rho", 18, seed=11, tables="direct", phi_g=phi_g, kappa=0.7,
-            gamma=0.9, energy_world=dict(energy(fspa).J))
+            gamma=0.9, energy_world=dict(energy(fspa).J), phi_end=phi_end)
+    compare(world, fspa, "phi", 18, seed=13, tables="joint", phi_g=phi_g, kappa=1.5,
+            energy_world=dict(energy(fspa).J), phi_end=phi_end)
     world, fspa = team()
     compare(world, fspa, "phi", 18, seed=12, tables="joint", phi_g=phi_g, go_range=3.0,
-            energy_world=world_energy(fspa))
+            energy_world=world_energy(fspa), phi_end=phi_end)
 
 
 def test_dnf_transition_fallback_matches_naive(monkeypatch: pytest.MonkeyPatch) -> None:

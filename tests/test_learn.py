@@ -48,7 +48,12 @@ horizon: 12
 
 
 def paper(**kw) -> TrainConfig:
-    base = dict(spec=PAPER_SPEC, world=PAPER_WORLD, checkpoint_every=0)
+    """The paper example with the paper's learner (GAPS, M = 10, original+rho+J) unless
+    ``kw`` says otherwise."""
+    base = dict(spec=PAPER_SPEC, world=PAPER_WORLD, checkpoint_every=0, algo="gaps",
+                reward="original+rho+J", memory=10)
+    if kw.get("algo") == "ppo":  # the default recipe
+        del base["reward"], base["memory"]
     base.update(kw)
     return TrainConfig(**base)
 
@@ -58,7 +63,7 @@ def corridor(tmp_path: Path) -> TrainConfig:
     (tmp_path / "world.yaml").write_text(CORRIDOR)
     (tmp_path / "spec.tltl").write_text("spec F do(s1)\n")
     return TrainConfig(spec=str(tmp_path / "spec.tltl"), world=str(tmp_path / "world.yaml"),
-                       reward="original", checkpoint_every=0)
+                       reward="original", checkpoint_every=0, algo="gaps", memory=10)
 
 
 def npz(path: Path) -> dict[str, np.ndarray]:
@@ -99,7 +104,7 @@ def test_config_from_yaml_and_flags(tmp_path: Path):
     ("spec: a\nworld: b\nepisodez: 3\n", "episodez", 3, "did you mean 'episodes'"),
     ("spec: a\nworld: b\nepisodes: many\n", "episodes", 3, "expected an integer"),
     ("spec: a\nworld: b\nepisodes: true\n", "episodes", 3, "expected an integer"),
-    ("spec: a\nworld: b\nalgo: ppo\n", "algo", 3, "unknown learner"),
+    ("spec: a\nworld: b\nalgo: sarsa\n", "algo", 3, "unknown learner"),
     ("spec: a\nworld: b\ngamma: 1.5\n", "gamma", 3, "(0, 1]"),
     ("spec: a\nworld: b\nreward: original+foo\n", "reward", 3, "unknown reward term"),
     ("spec: a\nworld: b\nseeds: 2\nseeds: 3\n", "seeds", 4, "given twice"),
@@ -269,13 +274,14 @@ def test_parameters_start_at_zero_and_missing_actions_are_minus_inf():
     assert np.isneginf(arr["theta_action"][:, 1, ..., 3:]).all()
 
 
-@pytest.mark.parametrize("algo", ["gaps", "qlearning"])
+@pytest.mark.parametrize("algo", ["gaps", "qlearning", "ppo"])
 def test_learners_learn_an_easy_task(corridor: TrainConfig, tmp_path: Path, algo: str):
-    cfg = dataclasses.replace(corridor, algo=algo, seeds=10, episodes=150, alpha=0.5,
+    E = 152 if algo == "ppo" else 150   # ppo: a multiple of its batch
+    cfg = dataclasses.replace(corridor, algo=algo, seeds=10, episodes=E, alpha=0.5,
                               memory=2, q_alpha=0.5)
     train(cfg, tmp_path / algo, progress=False)
     curves = npz(tmp_path / algo / "curves.npz")
-    assert curves["outcome"].shape == (150, 10)
+    assert curves["outcome"].shape == (E, 10)
     first, last = (curves["outcome"][:30] == 1).mean(), (curves["outcome"][-30:] == 1).mean()
     assert last > max(0.5, first)
     report = evaluate(tmp_path / algo, episodes=10)
@@ -286,14 +292,14 @@ def test_learners_learn_an_easy_task(corridor: TrainConfig, tmp_path: Path, algo
 # ------------------------------------------------------------------------ seeds
 
 
-@pytest.mark.parametrize("algo", ["gaps", "qlearning"])
+@pytest.mark.parametrize("algo", ["gaps", "qlearning", "ppo"])
 def test_a_seed_alone_equals_the_same_seed_in_a_batch(tmp_path: Path, algo: str):
     alone = paper(algo=algo, seeds=1, seed=7, episodes=12, alpha=0.3)
     batch = paper(algo=algo, seeds=20, seed=0, episodes=12, alpha=0.3)
     train(alone, tmp_path / "alone", progress=False)
     train(batch, tmp_path / "batch", progress=False)
     a, b = npz(tmp_path / "alone" / "policy.npz"), npz(tmp_path / "batch" / "policy.npz")
-    keys = ["theta_action", "theta_node"] if algo == "gaps" else ["q"]
+    keys = ["q"] if algo == "qlearning" else ["theta_action", "theta_node"]
     for k in keys:
         assert a[k][0].tobytes() == b[k][7].tobytes()
         assert not np.array_equal(b[k][7], b[k][8])       # seeds differ
@@ -332,6 +338,37 @@ def test_resume_after_an_interrupt_is_bit_identical(tmp_path: Path, algo: str):
         assert_same_arrays(npz(tmp_path / "full" / name), npz(run / name))
 
 
+def test_ppo_resume_after_an_interrupt_is_bit_identical(tmp_path: Path):
+    """PPO trains in batches of ppo_batch episodes: checkpoints and interrupts fall on the
+    batch boundaries; its Adam moments and update counter travel in the checkpoint."""
+    cfg = paper(algo="ppo", seeds=3, episodes=32, checkpoint_every=8, ppo_batch=4)
+    train(cfg, tmp_path / "full", progress=False)
+
+    def stop_at_20(e: int) -> None:
+        assert e % 4 == 0
+        if e == 20:
+            raise KeyboardInterrupt
+
+    run = tmp_path / "cut"
+    with pytest.raises(TrainingInterrupted) as info:
+        train(cfg, run, progress=False, on_episode=stop_at_20)
+    assert info.value.episode == 20
+    ck = read_checkpoint(run / "checkpoint.npz")
+    assert int(ck.params["updates_done"][0]) == 5
+    assert np.abs(ck.params["adam_v_a"]).max() > 0
+    train(cfg, run, resume=True, progress=False)
+    for name in ("policy.npz", "curves.npz"):
+        assert_same_arrays(npz(tmp_path / "full" / name), npz(run / name))
+    pol = npz(run / "policy.npz")
+    assert "adam_m_a" not in pol and float(pol["tau"]) == pytest.approx(cfg.ppo_tau_end)
+
+
+def test_ppo_episodes_must_be_a_multiple_of_the_batch():
+    with pytest.raises(ConfigError, match="multiple of ppo_batch"):
+        load_config(None, dict(spec=PAPER_SPEC, world=PAPER_WORLD, algo="ppo", episodes=10,
+                               ppo_batch=4))
+
+
 def test_an_interrupt_inside_an_episode_keeps_a_consistent_checkpoint(tmp_path: Path,
                                                                      monkeypatch):
     cfg = paper(seeds=3, episodes=20, checkpoint_every=5, alpha=0.2)
@@ -342,12 +379,12 @@ def test_an_interrupt_inside_an_episode_keeps_a_consistent_checkpoint(tmp_path: 
     def arm(e: int) -> None:
         armed["on"] = e == 11
 
-    def flaky(self, actions):
+    def flaky(self, actions, **kw):
         if armed["on"]:
             armed["steps"] += 1
             if armed["steps"] == 17:  # in the middle of the rollout of episode 12
                 raise KeyboardInterrupt
-        return step(self, actions)
+        return step(self, actions, **kw)
 
     monkeypatch.setattr(VecEnv, "step", flaky)
     run = tmp_path / "cut"
@@ -522,7 +559,7 @@ def test_command_line_entry_points(tmp_path: Path, corridor: TrainConfig):
 
     cfg_file = tmp_path / "train.yaml"
     cfg_file.write_text(f"spec: {corridor.spec}\nworld: {corridor.world}\nreward: original\n"
-                        "episodes: 50\nmemory: 2\n")
+                        "episodes: 50\nmemory: 2\nalgo: gaps\n")
     result = train_module.train_main(str(cfg_file), str(tmp_path / "a"), progress=False,
                                      seeds=3, alpha=0.5, algo=None)
     assert result.config.seeds == 3 and result.config.alpha == 0.5

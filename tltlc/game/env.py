@@ -65,7 +65,7 @@ class VecEnv:
                  reward: str = "original+rho+J",
                  energy_world: Mapping[int, float | None] | None = None, *,
                  gamma: float = 0.995, kappa: float = 0.3, phi_g: str = "go",
-                 go_range: float | None = None, C: float = 1.0,
+                 go_range: float | None = None, phi_end: str = "zero", C: float = 1.0,
                  robustness_scale: float = 1.0, robustness_clip: float = 10.0,
                  auto_reset: bool = False, tables: str = "auto", predicates: Any = None):
         self.world, self.fspa, self.energy = world, fspa, energy
@@ -78,7 +78,8 @@ class VecEnv:
                             hint="energy_world maps every FSPA state to its energy (None: the "
                                  "world cannot reach a final state from it)")
         self.params = RewardParams(C=C, gamma=gamma, kappa=kappa, phi_g=phi_g,
-                                   go_range=go_range, robustness_scale=robustness_scale,
+                                   go_range=go_range, phi_end=phi_end,
+                                   robustness_scale=robustness_scale,
                                    robustness_clip=robustness_clip)
         self.params.check()
         self.auto_reset = bool(auto_reset)
@@ -100,13 +101,15 @@ class VecEnv:
             from ..logic.parse import parse_formula
             self._formula = parse_formula(fspa.formula)
         self._agents = np.arange(self.n)
+        self._build_go_mean()
         self._build_joint(tables)
         # x_0 and q_0 = δ(q_init, x_0), the same for every episode (the starts are fixed)
         start, none = self.dyn.starts[None, :], np.zeros(1, dtype=np.int64)
         v0 = self._values(start, none)
         j0 = self._joint_of(start, none)
         self._q0 = int(self.fs.next_state(np.array([fspa.initial]), v0)[0])
-        self._phi0 = (float(self._potential(np.array([self._q0]), v0, j0)[0])
+        self._phi0 = (float(self._potential(np.array([self._q0]), self._pvals(start, v0),
+                                            j0)[0])
                       if self._want_phi and not self.fs.terminal[self._q0] else 0.0)
         # x_0 as the history stores it: a joint index, or the predicate values
         self._x0 = v0[0] if j0 is None else int(j0[0])
@@ -154,10 +157,49 @@ class VecEnv:
                 trans[q, lo:lo + len(v)] = self.fs.next_state(np.full(len(v), q), v)
                 rho[q, lo:lo + len(v)] = self.fs.exit_robustness_of_state(q, v)
                 if phi is not None:
-                    phi[q, lo:lo + len(v)] = self.fs.potential_of_state(q, v)
+                    pv = self._pvals(pos[lo:lo + JOINT_CHUNK], v)
+                    phi[q, lo:lo + len(v)] = self.fs.potential_of_state(q, pv)
         self._jtrans, self._jrho = trans.reshape(-1), rho.reshape(-1)
         if phi is not None:
             self._jphi = phi.reshape(-1)
+
+    def _build_go_mean(self) -> None:
+        """phi_g = "go-mean": in the progress term g, a shared request's go(s) counts the mean
+        of its owners' distances, C3 - min_v mean_i d_i(v_i, v), instead of the maximum
+        (docs/rewards.md), so that each owner's own approach moves the potential."""
+        self._go_mean: list[tuple[int, np.ndarray, np.ndarray]] = []
+        if self.params.phi_g != "go-mean":
+            return
+        from ..world.graph import distances
+        from .rewards import _GO
+
+        w = self.world
+        V = w.graph.num_vertices
+        d = distances(w)
+        d = np.where(np.isfinite(d), d, float(V))
+        names = {r.name: j for j, r in enumerate(w.requests)}
+        for col, pred in enumerate(self.fspa.predicates):
+            m = _GO.match(pred)
+            if not m or m.group(1) not in names:
+                continue
+            req = w.requests[names[m.group(1)]]
+            if not req.shared:
+                continue
+            owners = np.array(req.owners, dtype=np.int64)
+            # table[i, u, k] = d_i(u, k-th vertex of l(s)) for each owner
+            table = d[owners][:, :, list(req.at)]                      # [m, V, |l(s)|]
+            self._go_mean.append((col, owners, table))
+
+    def _pvals(self, pos: np.ndarray, vals: np.ndarray) -> np.ndarray:
+        """The predicate values the potential reads (``vals`` unless phi_g = "go-mean")."""
+        if not self._go_mean:
+            return vals
+        out = np.array(vals, dtype=np.float64, copy=True)
+        c = float(self.world.go)
+        for col, owners, table in self._go_mean:
+            per = table[np.arange(len(owners))[:, None], pos[:, owners].T]    # [m, N, |l|]
+            out[:, col] = self.fs.clip(c - per.mean(axis=0).min(axis=1))
+        return out
 
     def _joint_of(self, pos: np.ndarray, bits: np.ndarray) -> np.ndarray | None:
         if not self.joint:
@@ -203,7 +245,7 @@ class VecEnv:
             if self.seeds.ndim != 1 or len(self.seeds) == 0:
                 raise GameError("reset takes B or a non-empty sequence of integer seeds")
         B = self.B = len(self.seeds)
-        self.rng = np.random.default_rng([int(s) & 0xFFFFFFFF for s in self.seeds])
+        self._rng: np.random.Generator | None = None   # built on first use (see rng)
         self.pos = np.tile(self.dyn.starts, (B, 1))
         self.bits = np.zeros(B, dtype=np.int64)
         self.q = np.full(B, self._q0, dtype=np.int64)
@@ -219,15 +261,29 @@ class VecEnv:
         return self.pos.copy()
 
     @property
+    def rng(self) -> np.random.Generator:
+        """The generator of :meth:`sample_actions`, seeded by the seeds of the last reset
+        (built on first use: trainers that bring their own randomness never pay for it)."""
+        if self.B == 0:
+            raise GameError("call reset before using the environment's generator")
+        if self._rng is None:
+            self._rng = np.random.default_rng([int(s) & 0xFFFFFFFF for s in self.seeds])
+        return self._rng
+
+    @property
     def finished(self) -> np.ndarray:
         """The requests finished in the last step, ``bool [B, R]``."""
         return self.dyn.finished_bool(self.bits)
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    def step(self, actions: np.ndarray, *, trusted: bool = False
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        """One step of every episode. ``trusted=True`` (for trainers whose actions are valid
+        int64 ``[B, n]`` by construction) skips the checks of ``actions`` and returns an
+        empty ``info``; the numbers are the same."""
         if self.B == 0:
             raise GameError("call reset before step")
         B, n = self.B, self.n
-        act = self.dyn.check_actions(actions, B)
+        act = actions if trusted else self.dyn.check_actions(actions, B)
         pos, q = self.pos, self.q
         new, bits = self.dyn.step(pos, act)
         terms: dict[str, np.ndarray] = {}
@@ -272,8 +328,9 @@ class VecEnv:
         for term in self._pair_terms:
             terms[term] = fs.team_term(term, q, qn)
         if self._want_phi:
-            phin = self._potential(qn, vals, jn)
-            phin = np.where(ended, 0.0, phin)
+            phin = self._potential(qn, None if vals is None else self._pvals(new, vals), jn)
+            if self.params.phi_end == "zero":
+                phin = np.where(ended, 0.0, phin)
             terms["phi"] = self.params.gamma * phin - self.phi
         if self._want_rob:
             terms["robustness"] = np.zeros(B)
@@ -311,6 +368,8 @@ class VecEnv:
             self._jpos = jpos
         if self._want_phi:
             self.phi = phin
+        if trusted and not self.auto_reset:
+            return new, rewards, ended, {}
         info = {"q": qn.copy(), "t": t1.copy(), "finished": self.dyn.finished_bool(bits),
                 "terms": terms, "success": fs.final[qn], "trapped": fs.trap[qn]}
         obs = new.copy()

@@ -32,7 +32,8 @@ from .dynamics import GameError
 
 TERMS = ("original", "robustness", "rho", "J", "Jw", "phi")
 NEEDS_ENERGY_WORLD = ("Jw", "phi")
-PHI_PROGRESS = ("go", "rho")
+PHI_PROGRESS = ("go", "rho", "go-mean")
+PHI_END = ("zero", "hold")
 MAX_LETTER_BITS = 16  # up to 2^16 letters the transition is one table look-up
 
 _GO = re.compile(r"^go\(\s*([^(),\s]+)\s*\)$")
@@ -66,6 +67,7 @@ class RewardParams:
     kappa: float = 0.3               # weight of g in Phi
     phi_g: str = "go"                # progress term g of Phi: "go" or "rho"
     go_range: float | None = None    # L of phi_g="go"; None: the world's largest distance
+    phi_end: str = "zero"            # Phi at an episode's end: 0 (Ng et al.) or "hold" its value
     robustness_scale: float = 1.0
     robustness_clip: float = 10.0
     rho_max: float = DEFAULT_RHO_MAX  # predicate values are clipped to +-rho_max
@@ -80,6 +82,9 @@ class RewardParams:
         if self.phi_g not in PHI_PROGRESS:
             raise GameError(f"unknown phi_g {self.phi_g!r}",
                             hint="phi_g is one of: " + ", ".join(PHI_PROGRESS))
+        if self.phi_end not in PHI_END:
+            raise GameError(f"unknown phi_end {self.phi_end!r}",
+                            hint="phi_end is one of: " + ", ".join(PHI_END))
         if self.go_range is not None and not (math.isfinite(self.go_range)
                                               and self.go_range > 0):
             raise GameError(f"go_range must be a positive number, got {self.go_range!r}")

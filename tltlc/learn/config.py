@@ -19,7 +19,7 @@ from typing import Any
 
 from ..errors import Location, TltlcError
 
-ALGOS = ("gaps", "qlearning")
+ALGOS = ("gaps", "qlearning", "ppo")
 PATH_FIELDS = ("spec", "world", "weights")
 
 
@@ -44,12 +44,13 @@ class TrainConfig:
     """Path of the TLTL specification (``.tltl``)."""
     world: str
     """Path of the world file (YAML, docs/world.md)."""
-    algo: str = "gaps"
-    """Learner: ``gaps`` (policy graphs with memory, the paper's method) or ``qlearning``
-    (independent memoryless Q-learning, the paper's baseline)."""
-    reward: str = "original+rho+J"
+    algo: str = "ppo"
+    """Learner: ``ppo`` (policy graphs trained by clipped-surrogate policy gradient, our
+    default), ``gaps`` (policy graphs, the paper's method) or ``qlearning`` (independent
+    memoryless Q-learning, the paper's baseline)."""
+    reward: str = "original+phi"
     """Reward terms summed per agent and step (docs/rewards.md), e.g. ``original``,
-    ``original+rho``, ``original+rho+J``."""
+    ``original+rho``, ``original+rho+J`` (the paper's), ``original+phi`` (the default)."""
     episodes: int = 10_000
     """Training episodes per seed (the paper: 10 000)."""
     seeds: int = 1
@@ -58,15 +59,17 @@ class TrainConfig:
     seed: int = 0
     """First seed: the runs use the seeds ``seed, seed + 1, ..., seed + seeds - 1``. Seed s
     gives the same result alone or in any batch."""
-    memory: int = 10
-    """Memory nodes M of each agent's policy graph (the paper: 10). Node 0 is the first."""
+    memory: int = 4
+    """Memory nodes M of each agent's policy graph (the paper: 10; the default recipe: 4).
+    Node 0 is the first."""
     tau: float = 1.0
     """Boltzmann temperature of the policy graphs: probabilities are softmax(theta / tau)
     (the paper: 1)."""
     alpha: float = 0.01
     """GAPS learning rate (the paper: 0.01)."""
     gamma: float = 0.995
-    """GAPS discount factor (the paper: 0.995); also the gamma of the ``phi`` reward term."""
+    """GAPS and PPO discount factor (the paper: 0.995); also the gamma of the ``phi`` reward
+    term."""
     C: float = 1.0
     """The constant C of the original reward, Eq. 1 (the paper: 1)."""
     checkpoint_every: int = 1000
@@ -79,6 +82,37 @@ class TrainConfig:
     """Q-learning: discount factor; also the gamma of the ``phi`` reward term."""
     weights: str | None = None
     """Optional YAML file of FSPA edge weights for the energy J (docs/formats.md)."""
+    kappa: float = 1.0
+    """Weight of the progress term g in the potential of the ``phi`` reward term,
+    ``Phi = -Jw(q) + kappa * g(x, q)`` (docs/rewards.md)."""
+    phi_g: str = "go-mean"
+    """The progress term g of the ``phi`` potential: ``go`` (the go(s) atoms of the next
+    downhill edges), ``go-mean`` (the same, a shared request counting its owners' mean
+    distance instead of the largest) or ``rho`` (the robustness of the exit guard)."""
+    phi_end: str = "hold"
+    """The potential of the ``phi`` reward term once an episode ends: ``zero`` (Ng et al.
+    1999; the shaped return then differs from the unshaped one by the constant -Phi(s_0))
+    or ``hold`` (the potential of the state the episode ends in, so that the progress
+    made by the end is paid for; docs/rewards.md)."""
+    ppo_batch: int = 4
+    """PPO: episodes per seed in one update (the leave-one-out baseline compares them);
+    ``episodes`` must be a multiple of it."""
+    ppo_epochs: int = 4
+    """PPO: Adam steps on each batch."""
+    ppo_lr: float = 0.05
+    """PPO: Adam step size."""
+    ppo_clip: float = 0.2
+    """PPO: the clipping range eps of the probability ratio."""
+    ppo_entropy: float = 0.05
+    """PPO: entropy bonus weight at the start (decays linearly to ``ppo_entropy_end``)."""
+    ppo_entropy_end: float = 0.0
+    """PPO: entropy bonus weight at the last update."""
+    ppo_tau_end: float = 0.3
+    """PPO: temperature at the last update (annealed geometrically from ``tau``); the
+    policy file stores the final temperature."""
+    step_cost: float = 0.1
+    """PPO: a cost subtracted from each agent's reward on every step it plays (a time
+    preference on top of the discount)."""
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -90,7 +124,7 @@ class TrainConfig:
     @property
     def discount(self) -> float:
         """The discount of the chosen learner."""
-        return self.gamma if self.algo == "gaps" else self.q_gamma
+        return self.q_gamma if self.algo == "qlearning" else self.gamma
 
 
 FIELD_DOCS: dict[str, str] = {}  # filled below from the attribute docstrings
@@ -163,7 +197,20 @@ def _check_values(cfg: TrainConfig, where_of) -> None:
         raise bad("seed", f"must be >= 0, got {cfg.seed}")
     if cfg.checkpoint_every < 0:
         raise bad("checkpoint_every", f"must be >= 0, got {cfg.checkpoint_every}")
-    for key in ("tau", "alpha", "q_alpha"):
+    if cfg.phi_g not in ("go", "go-mean", "rho"):
+        raise bad("phi_g", f"unknown progress term {cfg.phi_g!r}", "phi_g is go, go-mean or rho")
+    if cfg.phi_end not in ("zero", "hold"):
+        raise bad("phi_end", f"unknown convention {cfg.phi_end!r}", "phi_end is zero or hold")
+    for key in ("ppo_batch", "ppo_epochs"):
+        if getattr(cfg, key) < 1:
+            raise bad(key, f"must be at least 1, got {getattr(cfg, key)}")
+    if cfg.algo == "ppo" and cfg.episodes % cfg.ppo_batch:
+        raise bad("episodes", f"{cfg.episodes} is not a multiple of ppo_batch = {cfg.ppo_batch}",
+                  "PPO trains in batches of ppo_batch episodes per seed")
+    for key in ("ppo_clip", "ppo_entropy", "ppo_entropy_end", "step_cost", "kappa"):
+        if not getattr(cfg, key) >= 0:
+            raise bad(key, f"must be >= 0, got {getattr(cfg, key)}")
+    for key in ("tau", "alpha", "q_alpha", "ppo_lr", "ppo_tau_end"):
         if not getattr(cfg, key) > 0:
             raise bad(key, f"must be > 0, got {getattr(cfg, key)}")
     for key in ("gamma", "q_gamma"):

@@ -50,7 +50,7 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 def controllers_of(policy: dict[str, np.ndarray]) -> Controllers:
     algo = str(policy["algo"])
-    if algo == "gaps":
+    if algo in ("gaps", "ppo"):
         return Controllers.from_policy_graphs(policy["theta_action"], policy["theta_node"],
                                               float(policy["tau"]))
     if algo == "qlearning":

@@ -109,7 +109,7 @@ class Gaps:
                 self.act[t, cols] = a
                 act = act.copy()
                 act[cols] = a
-            obs, r, _, _ = env.step(act.reshape(S, n))
+            obs, r, _, _ = env.step(act.reshape(S, n), trusted=True)
             obs = obs.reshape(-1)
             self.rew[t] = r.reshape(-1)
             T = t + 1

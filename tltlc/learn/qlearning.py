@@ -64,7 +64,7 @@ class QLearning:
             greedy = _greedy(self.q.take(rows, axis=0), u[t, 1])
             explore = u[t, 0] < self.epsilon
             a = np.where(explore, (u[t, 1] * self.nA).astype(np.int64), greedy)
-            obs, r, ended, _ = env.step(a.reshape(S, n))
+            obs, r, ended, _ = env.step(a.reshape(S, n), trusted=True)
             nrows = self.base + obs.reshape(-1)
             boot = self.q.take(nrows, axis=0).max(axis=1)
             target = r.reshape(-1) + self.gamma * np.where(np.repeat(ended, n), 0.0, boot)

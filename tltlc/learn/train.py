@@ -80,7 +80,9 @@ class Game:
         from ..game.env import VecEnv
 
         return VecEnv(self.world, self.fspa, self.energy, cfg.reward, self.energy_world,
-                      gamma=cfg.discount, C=cfg.C, predicates=self.predicates)
+                      gamma=cfg.discount, C=cfg.C, kappa=cfg.kappa, phi_g=cfg.phi_g,
+                      phi_end=cfg.phi_end,
+                      predicates=self.predicates)
 
     @property
     def num_actions(self) -> np.ndarray:
@@ -160,6 +162,7 @@ def run_metadata(cfg: TrainConfig, game: Game) -> dict:
 
 def make_learner(cfg: TrainConfig, game: Game):
     from .gaps import Gaps
+    from .ppo import Ppo
     from .qlearning import QLearning
 
     S, n = cfg.seeds, len(game.world.agents)
@@ -167,6 +170,12 @@ def make_learner(cfg: TrainConfig, game: Game):
     if cfg.algo == "gaps":
         return Gaps(S, n, cfg.memory, V, game.num_actions, H, tau=cfg.tau, alpha=cfg.alpha,
                     gamma=cfg.gamma)
+    if cfg.algo == "ppo":
+        return Ppo(S, n, cfg.memory, V, game.num_actions, H, batch=cfg.ppo_batch,
+                   updates=cfg.episodes // cfg.ppo_batch, tau=cfg.tau, tau_end=cfg.ppo_tau_end,
+                   lr=cfg.ppo_lr, gamma=cfg.gamma, clip=cfg.ppo_clip, epochs=cfg.ppo_epochs,
+                   entropy=cfg.ppo_entropy, entropy_end=cfg.ppo_entropy_end,
+                   step_cost=cfg.step_cost)
     return QLearning(S, n, V, game.num_actions, H, epsilon=cfg.q_epsilon, alpha=cfg.q_alpha,
                      gamma=cfg.q_gamma)
 
@@ -287,11 +296,17 @@ class Curves:
         return cls(np.zeros((E, S), dtype=np.int8), np.zeros((E, S), dtype=small(horizon)),
                    np.zeros((E, S), dtype=small(Q)))
 
-    def record(self, e: int, env, final: np.ndarray, trap: np.ndarray) -> None:
-        q = env.q
-        self.outcome[e] = final[q].astype(np.int8) - trap[q].astype(np.int8)
-        self.length[e] = env.t
-        self.last_q[e] = q
+    def record(self, e: int, env, final: np.ndarray, trap: np.ndarray, rounds: int = 1
+               ) -> None:
+        """Episodes ``e .. e + rounds - 1`` from the environment's rows ``(seed, copy)``."""
+        S = self.outcome.shape[1]
+        q = env.q.reshape(S, rounds)
+        t = env.t.reshape(S, rounds)
+        for b in range(rounds):
+            qb = q[:, b]
+            self.outcome[e + b] = final[qb].astype(np.int8) - trap[qb].astype(np.int8)
+            self.length[e + b] = t[:, b]
+            self.last_q[e + b] = qb
 
     def arrays(self, upto: int) -> dict[str, np.ndarray]:
         return {"outcome": self.outcome[:upto], "length": self.length[:upto],
@@ -489,9 +504,18 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
         write_atomic(out / "config.json", json_bytes(meta))  # (over an aborted start's)
     stream = UniformStream(gens, H, learner.uniforms_per_step, n, start)
 
+    rounds = int(getattr(learner, "episodes_per_round", 1))
+    state_of = getattr(learner, "checkpoint_arrays", learner.arrays)
+
     def checkpoint(e: int) -> None:
-        write_checkpoint(ck_path, meta, e, learner.arrays(), stream.states_at(e),
-                         curves.arrays(e))
+        write_checkpoint(ck_path, meta, e, state_of(), stream.states_at(e), curves.arrays(e))
+
+    def uniforms(e: int) -> np.ndarray:
+        """The uniforms of episodes e .. e + rounds - 1, columns (seed, copy, agent)."""
+        if rounds == 1:
+            return stream.episode(e)
+        parts = [stream.episode(e + b).reshape(H, -1, S, n) for b in range(rounds)]
+        return np.stack(parts, axis=3).reshape(H, -1, S * rounds * n)
 
     bar = _Progress(progress, E, start)
     e = start
@@ -501,18 +525,19 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     try:
         with _Sigint() as sigint:
             while e < E:
-                u = stream.episode(e)
+                u = uniforms(e)
                 dirty = learner.online     # online learners change parameters while acting
                 T = learner.rollout(env, u)
-                dirty = True               # from here until e += 1 the state is half-new
+                dirty = True               # from here until e advances the state is half-new
                 learner.update(T)
-                curves.record(e, env, game.final, game.trap)
+                curves.record(e, env, game.final, game.trap, rounds)
                 steps += int(env.t.sum()) * n
-                e += 1
+                e += rounds
                 dirty = False
                 if on_episode is not None:
                     on_episode(e)
-                if cfg.checkpoint_every and e % cfg.checkpoint_every == 0 and e < E:
+                ce = cfg.checkpoint_every
+                if ce and e // ce > (e - rounds) // ce and e < E:
                     checkpoint(e)
                 bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9), curves)
                 if sigint.hit:

@@ -1,0 +1,107 @@
+"""A naive GAPS trainer: one seed, one episode, one step, one agent at a time, in plain Python.
+
+It is the baseline of ``benchmarks/train.py``: GAPS on policy graphs written the way research
+code usually is, on ``benchmarks/naive_env.py``'s ``NaiveEnv`` (the project's plain-Python
+oracle of the game) and sharing no code with ``tltlc.learn``. The rule is docs/learning.md,
+"GAPS" (the same math as ``naive_gaps`` in tests/test_learn.py): each agent has a policy
+graph of ``M`` memory nodes, node 0 first; at step ``t >= 1`` it first draws its node
+``n_t ~ softmax(theta_node[n_{t-1}, o_t] / tau)``, then its action
+``a_t ~ softmax(theta_action[n_t, o_t] / tau)``, ``o_t`` its own vertex. After each episode,
+for every recorded choice,
+
+    theta[row] += alpha / tau * gamma^t * G_t * (onehot(choice) - P(. | row))
+
+with ``G_t`` the discounted reward-to-go of the agent's own reward. Seed ``s`` draws from
+``np.random.default_rng(s)`` (``rng=`` changes that), ``H × 2 × n`` uniforms per episode.
+
+Used as a library::
+
+    from naive_train import naive_train
+    params, agent_steps = naive_train(world, fspa, energy, energy_world, "original+rho+J",
+                                      seeds=2, episodes=100)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+
+import numpy as np
+from naive_env import NaiveEnv
+
+from tltlc.automata.energy import Energy
+from tltlc.automata.fspa import Fspa
+from tltlc.world.model import World
+
+
+def softmax(x: np.ndarray, tau: float) -> np.ndarray:
+    e = np.exp(x / tau - (x / tau).max())
+    return e / e.sum()
+
+
+def sample(p: np.ndarray, u: float) -> int:
+    """Inverse CDF: the number of cumulative probabilities <= u (times their total)."""
+    c = np.cumsum(p)
+    return int(np.searchsorted(c, u * c[-1], side="right"))
+
+
+def naive_train(world: World, fspa: Fspa, energy: Energy,
+                energy_world: Mapping[int, float | None] | None, reward: str,
+                seeds: int | Iterable[int], episodes: int, memory: int = 10,
+                tau: float = 1.0, alpha: float = 0.01, gamma: float = 0.995, *,
+                C: float = 1.0,
+                rng: Callable[[int], np.random.Generator] | None = None
+                ) -> tuple[list[dict[str, np.ndarray]], int]:
+    """Train ``seeds`` (a count, meaning ``0 .. seeds-1``, or a list) one after the other,
+    ``episodes`` episodes each.
+
+    Returns ``(params, agent_steps)``: per seed ``{"theta_action": [n, M, V, A],
+    "theta_node": [n, M, V, M]}`` (tltlc's layout; actions an agent does not have are
+    ``-inf``), and the number of agent-steps simulated (steps × agents, over all episodes)."""
+    env = NaiveEnv(world, fspa, energy, reward, energy_world, gamma=gamma, C=C)
+    n, V, H, M = env.n, world.graph.num_vertices, world.horizon, memory
+    num_actions = [env.base() + 1 + len(a.services) for a in world.agents]
+    A = max(num_actions)
+    make = rng if rng is not None else np.random.default_rng
+    seed_list = range(seeds) if isinstance(seeds, int) else list(seeds)
+    out = []
+    agent_steps = 0
+    for seed in seed_list:
+        g = make(seed)
+        theta_a = [np.zeros((M, V, num_actions[i])) for i in range(n)]
+        theta_n = [np.zeros((M, V, M)) for _ in range(n)]
+        for _ in range(episodes):
+            u = g.random((H, 2, n))
+            obs = env.reset()
+            node = [0] * n
+            trace = []     # (t, agent, table, node, observation, choice, probabilities)
+            rewards = []   # [t][agent]
+            t = 0
+            while not env.done:
+                actions = []
+                for i in range(n):
+                    if t > 0:   # n_t ~ P(. | n_{t-1}, o_t)
+                        p = softmax(theta_n[i][node[i], obs[i]], tau)
+                        new = sample(p, u[t, 0, i])
+                        trace.append((t, i, theta_n[i], node[i], obs[i], new, p))
+                        node[i] = new
+                    p = softmax(theta_a[i][node[i], obs[i]], tau)   # a_t ~ P(. | n_t, o_t)
+                    a = sample(p, u[t, 1, i])
+                    trace.append((t, i, theta_a[i], node[i], obs[i], a, p))
+                    actions.append(a)
+                obs, r, _, _ = env.step(actions)
+                rewards.append(r)
+                t += 1
+            agent_steps += t * n
+            G = [[0.0] * n for _ in range(t + 1)]   # reward to go, G[t] = 0
+            for k in range(t - 1, -1, -1):
+                for i in range(n):
+                    G[k][i] = rewards[k][i] + gamma * G[k + 1][i]
+            for k, i, table, nd, o, choice, p in trace:
+                grad = -p
+                grad[choice] += 1.0
+                table[nd, o] += alpha / tau * gamma ** k * G[k][i] * grad
+        ta = np.full((n, M, V, A), -np.inf)
+        for i in range(n):
+            ta[i, :, :, :num_actions[i]] = theta_a[i]
+        out.append({"theta_action": ta, "theta_node": np.stack(theta_n)})
+    return out, agent_steps

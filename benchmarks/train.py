@@ -1,0 +1,151 @@
+"""Training speed: tltlc's vectorized GAPS trainer against a naive per-seed trainer.
+
+Run from the repository root::
+
+    .venv/bin/python benchmarks/train.py [--episodes 10000] [--seeds 500]
+        [--reward original+rho+J] [--naive-seeds 2] [--naive-episodes 100]
+        [--algo gaps] [--markdown OUT]
+
+On the paper world (specs/paper/world.yaml, specs/paper/spec.tltl) it trains, in the same run,
+
+- ``tltlc.learn.train.train`` with ``--seeds`` seeds × ``--episodes`` episodes (all seeds as
+  one batch, into a temporary folder, checkpoints only at the end, i.e. outside the clock);
+- ``benchmarks/naive_train.py`` (one seed, one episode, one step, one agent at a time, on
+  ``benchmarks/naive_env.py``) with ``--naive-seeds`` × ``--naive-episodes``,
+
+and reports both, the naive time extrapolated (linearly, per seed-episode) to the vectorized
+run's seeds × episodes, and the ratios. The clocks see only the episode loops (RunResult's
+``seconds``; the whole naive call, whose environment takes ~2 ms to build). Learned policies end
+episodes early, and the naive trainer only sees the first, long episodes of training, so the
+per-seed-episode ratio overstates the gain; the per-agent-step ratio does not. This script
+makes no timing assertions; the machine is noisy, compare ratios from one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shlex
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+from naive_train import naive_train  # noqa: E402
+
+from tltlc.learn.config import TrainConfig, load_config  # noqa: E402
+from tltlc.learn.train import load_game, train  # noqa: E402
+
+SPEC = REPO / "specs" / "paper" / "spec.tltl"
+WORLD = REPO / "specs" / "paper" / "world.yaml"
+
+
+def cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def config(args: argparse.Namespace) -> TrainConfig:
+    return load_config(None, {"spec": str(SPEC), "world": str(WORLD), "reward": args.reward,
+                              "algo": args.algo, "seeds": args.seeds,
+                              "episodes": args.episodes, "checkpoint_every": 0})
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--episodes", type=int, default=10_000, help="vectorized: episodes per seed")
+    ap.add_argument("--seeds", type=int, default=500, help="vectorized: seeds (one batch)")
+    ap.add_argument("--reward", default="original+rho+J")
+    ap.add_argument("--naive-seeds", type=int, default=2, help="naive: seeds")
+    ap.add_argument("--naive-episodes", type=int, default=100, help="naive: episodes per seed")
+    ap.add_argument("--algo", default="gaps",
+                    help="the vectorized trainer's learner (the naive one is always GAPS)")
+    ap.add_argument("--markdown", type=Path, help="also write the table to this file")
+    args = ap.parse_args(argv)
+
+    cfg = config(args)
+    game = load_game(cfg)
+    world, n = game.world, len(game.world.agents)
+
+    lines = [
+        "# GAPS training: vectorized tltlc.learn.train against a naive per-seed trainer",
+        "",
+        f"- command: `{' '.join(shlex.quote(a) for a in [sys.executable, *sys.argv])}`",
+        f"- machine: {cpu_name()} ({os.cpu_count()} CPUs), Python {platform.python_version()}, "
+        f"numpy {np.__version__}",
+        f"- game: specs/paper ({n} agents, {world.graph.num_vertices} vertices, horizon "
+        f"{world.horizon}, {game.fspa.num_states} FSPA states); reward `{cfg.reward}`",
+        f"- learner: `{cfg.algo}` (naive: gaps); M = {cfg.memory}, tau = {cfg.tau:g}, "
+        f"alpha = {cfg.alpha:g}, gamma = {cfg.gamma:g}; no checkpoints inside the clock",
+    ]
+    if cfg.algo != "gaps":
+        lines.append(f"- NOTE: the vectorized trainer runs `{cfg.algo}`, the naive one GAPS: "
+                     "the ratios compare different learners")
+    print("\n".join(lines), flush=True)
+
+    with tempfile.TemporaryDirectory(prefix="tltlc-bench-train-") as tmp:
+        res = train(cfg, Path(tmp), progress=False)
+    vec_se = args.seeds * res.episodes_run            # seed-episodes
+    vec_rate = res.agent_steps / res.seconds
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    _, naive_steps = naive_train(world, game.fspa, game.energy, game.energy_world, cfg.reward,
+                                 seeds=args.naive_seeds, episodes=args.naive_episodes,
+                                 memory=cfg.memory, tau=cfg.tau, alpha=cfg.alpha,
+                                 gamma=cfg.gamma, C=cfg.C)
+    naive_s, naive_cpu = time.perf_counter() - t0, time.process_time() - c0
+    naive_se = args.naive_seeds * args.naive_episodes
+    per_se, per_se_cpu = naive_s / naive_se, naive_cpu / naive_se
+    naive_rate = naive_steps / naive_s
+    extra_s, extra_cpu = per_se * vec_se, per_se_cpu * vec_se
+
+    def length(steps: int, se: int) -> str:
+        return f"{steps / (n * se):.1f}"
+
+    def ratio(x: float) -> str:
+        return f"{x:,.0f}×" if x >= 100 else f"{x:.1f}×"
+
+    table = [
+        "",
+        "| trainer | seeds × episodes | wall s | CPU s | agent-steps | mean episode length "
+        "| agent-steps/s | wall s per seed-episode |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        f"| vectorized (tltlc.learn.train) | {args.seeds} × {res.episodes_run} | "
+        f"{res.seconds:,.2f} | {res.cpu_seconds:,.2f} | {res.agent_steps:,} | "
+        f"{length(res.agent_steps, vec_se)} | {vec_rate:,.0f} | {res.seconds / vec_se:.3g} |",
+        f"| naive (benchmarks/naive_train.py), measured | {args.naive_seeds} × "
+        f"{args.naive_episodes} | {naive_s:,.2f} | {naive_cpu:,.2f} | {naive_steps:,} | "
+        f"{length(naive_steps, naive_se)} | {naive_rate:,.0f} | {per_se:.3g} |",
+        f"| naive, EXTRAPOLATED to {args.seeds} × {res.episodes_run} (× s per seed-episode) | "
+        f"{args.seeds} × {res.episodes_run} | {extra_s:,.0f} | {extra_cpu:,.0f} | – | – | – | "
+        f"{per_se:.3g} |",
+        "",
+        f"- ratio per seed-episode (naive extrapolated wall / vectorized wall): "
+        f"**{ratio(extra_s / res.seconds)}** (CPU: {ratio(extra_cpu / res.cpu_seconds)})",
+        f"- ratio per agent-step (vectorized agent-steps/s / naive agent-steps/s): "
+        f"**{ratio(vec_rate / naive_rate)}**, the fairer figure: trained policies end episodes "
+        f"early (mean episode length {length(res.agent_steps, vec_se)} in the vectorized run, "
+        f"{length(naive_steps, naive_se)} in the naive trainer's first episodes)",
+        f"- vectorized success rate, last 100 episodes: {res.success_rate:.1%}",
+    ]
+    print("\n".join(table), flush=True)
+    lines += table
+    if args.markdown:
+        args.markdown.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,264 @@
+"""PPO for policy graphs: clipped-surrogate policy gradient over batches of episodes.
+
+The paper's future work, our own learner (docs/learning.md, "PPO"). The policy graphs are
+those of GAPS (:mod:`tltlc.learn.policy_graph`: Boltzmann action and node distributions,
+node 0 first). Per update, every seed plays ``batch`` episodes with the current graphs
+(``B`` copies of its agents side by side in one vectorized environment), then:
+
+1. each agent's reward gets a step cost, ``r_t - c`` on every step it plays;
+2. its discounted reward-to-go ``G_t = sum_{k>=t} gamma^{k-t} r_k``;
+3. the baseline ``b_t`` of a copy is the mean ``G_t`` of the *other* ``B - 1`` copies of
+   the same seed and agent at the same step (leave-one-out; an episode that has ended
+   counts with ``G_t = 0``), and the advantage ``A_t = G_t - b_t`` is normalized per seed
+   (zero mean, unit standard deviation over the seed's decisions);
+4. ``epochs`` passes of Adam (``lr``) ascend, per seed, the mean over its decisions (the
+   node choices at ``t >= 1`` and the actions) of
+
+       min(ratio A, clip(ratio, 1 - eps, 1 + eps) A) + beta * H(P(. | row)),
+       ratio = P_theta(choice | row) / P_old(choice | row),
+
+   with ``P_old`` the probabilities the batch was sampled with;
+5. the temperature ``tau`` and the entropy weight ``beta`` follow geometric and linear
+   schedules from their start to their end values over the updates.
+
+Everything is row-wise or per seed, so seed ``s`` alone equals seed ``s`` in a batch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .policy_graph import PolicyGraphs, boltzmann
+
+ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
+LOG_FLOOR = -1e30   # log 0 as a finite number, so that 0 * log 0 = 0
+
+
+class Ppo:
+    """The PPO learner of ``S`` seeds × ``n`` agents (module docstring)."""
+
+    name = "ppo"
+    online = False
+    uniforms_per_step = 2
+
+    def __init__(self, S: int, n: int, M: int, V: int, num_actions: np.ndarray, horizon: int,
+                 *, batch: int, updates: int, tau: float, tau_end: float, lr: float,
+                 gamma: float, clip: float, epochs: int, entropy: float, entropy_end: float,
+                 step_cost: float):
+        self.pg = PolicyGraphs(S, n, M, V, num_actions)
+        self.S, self.n, self.M, self.V, self.H = S, n, M, V, int(horizon)
+        self.B = self.episodes_per_round = int(batch)
+        self.updates = max(1, int(updates))
+        self.tau0, self.tau1 = float(tau), float(tau_end)
+        self.lr, self.gamma, self.clip = float(lr), float(gamma), float(clip)
+        self.epochs = int(epochs)
+        self.beta0, self.beta1 = float(entropy), float(entropy_end)
+        self.step_cost = float(step_cost)
+        C = S * self.B * n
+        H, A = self.H, self.pg.A
+        # columns (seed, copy, agent); their rows: the seed's and agent's block of the tables
+        sa = (np.arange(S)[:, None, None] * n + np.arange(n)[None, None, :])
+        self.col_base = np.broadcast_to(sa * (M * V), (S, self.B, n)).reshape(-1).copy()
+        self.col_seed = np.broadcast_to(np.arange(S)[:, None, None], (S, self.B, n)
+                                        ).reshape(-1).copy()
+        self.rows_a = np.zeros((H, C), dtype=np.int64)
+        self.rows_n = np.zeros((H, C), dtype=np.int64)
+        self.act = np.zeros((H, C), dtype=np.int64)
+        self.node = np.zeros((H, C), dtype=np.int64)
+        self.p_act = np.zeros((H, A, C))
+        self.z_act = np.ones((H, C))
+        self.p_node = np.zeros((H, M, C))
+        self.z_node = np.ones((H, C))
+        self.rew = np.zeros((H, C))
+        self.count = np.zeros(1, dtype=np.int64)   # updates done (state, for the schedules)
+        self.m = {"a": np.zeros_like(self.pg.theta_action), "n": np.zeros_like(self.pg.theta_node)}
+        self.v = {"a": np.zeros_like(self.pg.theta_action), "n": np.zeros_like(self.pg.theta_node)}
+        self.lengths = np.zeros(S * self.B, dtype=np.int64)
+
+    # ------------------------------------------------------------------ schedules and state
+
+    def _frac(self) -> float:
+        return min(1.0, float(self.count[0]) / self.updates)
+
+    @property
+    def tau(self) -> float:
+        """The temperature of the next batch: ``tau0 * (tau1 / tau0) ** (k / updates)``."""
+        return self.tau0 * (self.tau1 / self.tau0) ** self._frac()
+
+    @property
+    def beta(self) -> float:
+        return self.beta0 + (self.beta1 - self.beta0) * self._frac()
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The policy: parameters and the temperature they are meant to be used at."""
+        out = {k: v.copy() for k, v in self.pg.shaped().items()}
+        out["tau"] = np.array(self.tau)
+        return out
+
+    def checkpoint_arrays(self) -> dict[str, np.ndarray]:
+        out = self.arrays()
+        sh = (self.S, self.n, self.M, self.V)
+        for k in ("a", "n"):
+            K = self.m[k].shape[1]
+            out["adam_m_" + k] = self.m[k].reshape(sh + (K,)).copy()
+            out["adam_v_" + k] = self.v[k].reshape(sh + (K,)).copy()
+        out["updates_done"] = self.count.copy()
+        return out
+
+    def load(self, arrays: dict[str, np.ndarray]) -> None:
+        self.pg.load(arrays["theta_action"], arrays["theta_node"])
+        if "updates_done" in arrays:
+            self.count[...] = arrays["updates_done"]
+            for k in ("a", "n"):
+                self.m[k][...] = arrays["adam_m_" + k].reshape(self.m[k].shape)
+                self.v[k][...] = arrays["adam_v_" + k].reshape(self.v[k].shape)
+
+    # ------------------------------------------------------------------ one batch
+
+    def rollout(self, env, u: np.ndarray) -> int:
+        """``batch`` episodes of every seed (``u [H, 2, S*B*n]``, columns (seed, copy,
+        agent)); returns the step count of the longest."""
+        S, B, n, V, tau = self.S, self.B, self.n, self.V, self.tau
+        th_a, th_n, base = self.pg.theta_action, self.pg.theta_node, self.col_base
+        obs = env.reset(S * B).reshape(-1)
+        node = np.zeros(S * B * n, dtype=np.int64)
+        self.rew[:] = 0.0
+        T = 0
+        for t in range(self.H):
+            if env.done.all():
+                break
+            bo = base + obs
+            if t > 0:
+                rn = np.add(bo, node * V, out=self.rows_n[t])
+                node, self.z_node[t] = boltzmann(th_n, rn, tau, u[t, 0], self.p_node[t],
+                                                 self.node[t])
+            ra = np.add(bo, node * V, out=self.rows_a[t])
+            act, self.z_act[t] = boltzmann(th_a, ra, tau, u[t, 1], self.p_act[t], self.act[t])
+            obs, r, _, _ = env.step(act.reshape(S * B, n), trusted=True)
+            obs = obs.reshape(-1)
+            self.rew[t] = r.reshape(-1)
+            T = t + 1
+        self.lengths[:] = env.t
+        return T
+
+    def update(self, T: int) -> None:
+        if T == 0:
+            return
+        S, B, n = self.S, self.B, self.n
+        C = S * B * n
+        length = np.repeat(self.lengths, n)                        # [C]
+        live = np.arange(T)[:, None] < length[None, :]             # [T, C]
+        rew = self.rew[:T] - self.step_cost * live
+        G = np.empty((T, C))
+        acc = np.zeros(C)
+        for t in range(T - 1, -1, -1):
+            acc = rew[t] + self.gamma * acc
+            G[t] = acc
+        G4 = G.reshape(T, S, B, n)
+        if B > 1:
+            base = (G4.sum(axis=2, keepdims=True) - G4) / (B - 1)
+        else:
+            base = np.zeros_like(G4)
+        adv = ((G4 - base).reshape(T, C)) * live
+        # per-seed normalization over the seed's live decisions
+        seed_of = self.col_seed
+        cnt = np.bincount(np.broadcast_to(seed_of, (T, C))[live], minlength=S).astype(float)
+        s1 = np.zeros(S)
+        np.add.at(s1, seed_of, adv.sum(axis=0))
+        mean = s1 / np.maximum(cnt, 1)
+        dev = (adv - mean[seed_of]) * live
+        s2 = np.zeros(S)
+        np.add.at(s2, seed_of, (dev * dev).sum(axis=0))
+        std = np.sqrt(s2 / np.maximum(cnt, 1))
+        adv = dev / (std[seed_of] + 1e-8)
+
+        tau = self.tau
+        beta = self.beta
+        idx = np.flatnonzero(live.reshape(-1))                     # live decisions (t, c)
+        col = idx % C
+        A_live = adv.reshape(-1)[idx]
+        w_seed = 1.0 / np.maximum(cnt, 1)[seed_of[col]]            # mean over the seed's
+        heads = [("a", self.pg.theta_action, self.rows_a[:T].reshape(-1)[idx],
+                  self.act[:T].reshape(-1)[idx],
+                  _chosen_prob(self.p_act[:T], self.z_act[:T], self.act[:T], idx), A_live,
+                  w_seed)]
+        nlive = idx >= C                                           # node choices: t >= 1
+        if nlive.any():
+            jdx = idx[nlive]
+            heads.append(("n", self.pg.theta_node, self.rows_n[:T].reshape(-1)[jdx],
+                          self.node[:T].reshape(-1)[jdx],
+                          _chosen_prob(self.p_node[:T], self.z_node[:T], self.node[:T], jdx),
+                          A_live[nlive], w_seed[nlive]))
+        step = int(self.count[0]) * self.epochs
+        for _ in range(self.epochs):
+            step += 1
+            for key, theta, rows, choice, p_old, A, w in heads:
+                grad = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau, self.clip,
+                                           beta)
+                self._adam(key, theta, grad, step)
+        self.count[0] += 1
+
+    def _adam(self, key: str, theta: np.ndarray, grad: np.ndarray, step: int) -> None:
+        """One Adam ascent step (bias-corrected) on the whole table."""
+        m, v = self.m[key], self.v[key]
+        m *= ADAM_BETA1
+        m += (1 - ADAM_BETA1) * grad
+        v *= ADAM_BETA2
+        v += (1 - ADAM_BETA2) * grad * grad
+        # the step counter counts epochs of all updates so far
+        c1 = 1 - ADAM_BETA1 ** step
+        c2 = 1 - ADAM_BETA2 ** step
+        upd = np.sqrt(v / c2)
+        upd += ADAM_EPS
+        np.divide(m, upd, out=upd)
+        upd *= self.lr / c1
+        theta += upd   # the -inf entries (actions an agent lacks) get 0 and stay -inf
+
+
+def _chosen_prob(weights: np.ndarray, total: np.ndarray, choice: np.ndarray,
+                 idx: np.ndarray) -> np.ndarray:
+    """P_old(choice) of the decisions ``idx`` (flat indices into ``[T, C]``)."""
+    T, K, C = weights.shape
+    t, c = np.divmod(idx, C)
+    return weights[t, choice.reshape(-1)[idx], c] / total.reshape(-1)[idx]
+
+
+def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
+                        p_old: np.ndarray, A: np.ndarray, w: np.ndarray, tau: float,
+                        clip: float, beta: float) -> np.ndarray:
+    """The gradient, with respect to ``theta``, of ``sum_j w_j (clipped surrogate_j +
+    beta * entropy_j)`` over the decisions ``j`` (rows, choices, old probabilities,
+    advantages, weights). The choices lie along the leading axis (``[K, N]``), so that
+    every reduction is an elementwise operation over whole rows."""
+    N = len(rows)
+    K = theta.shape[1]
+    x = np.ascontiguousarray(theta.take(rows, axis=0).T)                # [K, N]
+    if tau != 1.0:
+        x /= tau
+    x -= np.maximum.reduce(x, axis=0)
+    p = np.exp(x)
+    z = np.add.reduce(p, axis=0)
+    p /= z
+    flat_choice = choice * N + np.arange(N)
+    pc = p.reshape(-1).take(flat_choice)
+    ratio = pc / p_old
+    active = np.where(A > 0, ratio < 1 + clip, ratio > 1 - clip)
+    coef = w * A * ratio * active                                         # d surr / d log p_c
+    g = p * -coef
+    g.reshape(-1)[flat_choice] += coef
+    if beta:
+        logp = x
+        logp -= np.log(z)
+        np.maximum(logp, LOG_FLOOR, out=logp)
+        plogp = p * logp
+        H = -np.add.reduce(plogp, axis=0)
+        logp += H
+        logp *= p
+        logp *= beta * w
+        g -= logp                                # beta * w * dH/dx = -beta w p (log p + H)
+    if tau != 1.0:
+        g /= tau
+    grad = np.zeros_like(theta)
+    idx = rows[None, :] * K + np.arange(K)[:, None]                      # [K, N]
+    np.add.at(grad.reshape(-1), idx.reshape(-1), g.reshape(-1))
+    return grad
