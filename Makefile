@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BASE := $(VENV)/.installed-base
 
-.PHONY: setup test demo docs-img bench lint clean
+.PHONY: setup test demo docs-img bench reproduce lint clean
 
 # the package alone (enough for the demo), then the development extras (tests, lint)
 $(BASE): pyproject.toml
@@ -55,8 +55,13 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/compile.py
 	$(BIN)/python benchmarks/env.py
 
+# the paper's Table 1 (5 configurations x 500 seeds x 10 000 episodes, about 15 minutes on
+# 2 cores): results/table1.md, results/table1.json, results/curves.png; resumes if stopped
+reproduce: $(BASE)
+	$(BIN)/python experiments/table1.py
+
 lint: $(STAMP)
-	$(BIN)/ruff check tltlc tests benchmarks
+	$(BIN)/ruff check tltlc tests benchmarks experiments
 	$(BIN)/mypy
 
 clean:
