@@ -217,7 +217,8 @@ class NaiveEnv:
         self.t = 0
         self.done = self.terminal(self.q)
         self.trace = [vals]
-        self.phi = 0.0 if (self.done or "phi" not in self.terms) else self.Phi(self.q, vals, self.pos)
+        self.phi = (0.0 if (self.done or "phi" not in self.terms)
+                    else self.Phi(self.q, vals, self.pos))
         return list(self.pos)
 
     def step(self, actions: list[int]):

@@ -309,6 +309,39 @@ def test_a_seed_alone_equals_the_same_seed_in_a_batch(tmp_path: Path, algo: str)
     assert list(b["seeds"]) == list(range(20)) and list(a["seeds"]) == [7]
 
 
+@pytest.mark.parametrize("algo", ["gaps", "qlearning", "ppo"])
+def test_worker_processes_give_the_same_run(tmp_path: Path, algo: str):
+    """Seed ranges trained in 2 or 3 worker processes: the same files, bit for bit."""
+    cfg = paper(algo=algo, seeds=7, episodes=24, checkpoint_every=8)
+    one = train(cfg, tmp_path / "one", progress=False, workers=1)
+    assert one.workers == 1
+    for w in (2, 3):
+        many = train(cfg, tmp_path / f"w{w}", progress=False, workers=w)
+        assert many.workers == w and many.agent_steps == one.agent_steps
+        for name in ("policy.npz", "curves.npz", "checkpoint.npz"):
+            assert_same_arrays(npz(tmp_path / "one" / name), npz(tmp_path / f"w{w}" / name))
+
+
+def test_workers_interrupt_and_resume(tmp_path: Path):
+    """Ctrl-C between the workers' chunks writes one checkpoint; resuming it with another
+    number of workers ends with the uninterrupted run's files."""
+    cfg = paper(seeds=5, episodes=120, checkpoint_every=0)
+    train(cfg, tmp_path / "full", progress=False, workers=1)
+
+    def stop(e: int) -> None:
+        if e >= 50:
+            raise KeyboardInterrupt
+
+    run = tmp_path / "cut"
+    with pytest.raises(TrainingInterrupted) as info:
+        train(cfg, run, progress=False, on_episode=stop, workers=2)
+    assert info.value.episode == 50 and info.value.exit_code == 130
+    assert read_checkpoint(run / "checkpoint.npz").episode == 50
+    train(cfg, run, resume=True, progress=False, workers=3)
+    for name in ("policy.npz", "curves.npz"):
+        assert_same_arrays(npz(tmp_path / "full" / name), npz(run / name))
+
+
 # ---------------------------------------------------------- checkpoints and resume
 
 

@@ -194,7 +194,9 @@ def train_cmd(
     config: Annotated[
         Optional[str], typer.Option("--config", help="train.yaml; flags override it.")
     ] = None,
-    algo: Annotated[Optional[str], typer.Option("--algo", help="gaps or qlearning.")] = None,
+    algo: Annotated[
+        Optional[str], typer.Option("--algo", help="ppo (the default), gaps or qlearning.")
+    ] = None,
     reward: Annotated[
         Optional[str], typer.Option("--reward", help="A sum of terms, e.g. original+rho+J.")
     ] = None,
@@ -208,8 +210,15 @@ def train_cmd(
     gamma: Annotated[Optional[float], typer.Option("--gamma")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    workers: Annotated[
+        Optional[int],
+        typer.Option("--workers", min=1, help="Processes that train seed ranges side by side "
+                     "(default: one per 100 seeds, at most the CPUs); same result for any."),
+    ] = None,
 ) -> None:
-    """Train one finite policy graph per agent, all seeds in one vectorized batch."""
+    """Train one finite policy graph per agent, all seeds in one vectorized batch.
+
+    Without --algo and --reward: the default recipe (ppo, original+phi; docs/learning.md)."""
     from .learn.train import train_main
 
     try:
@@ -218,6 +227,7 @@ def train_cmd(
             out,
             resume=resume,
             progress=not quiet,
+            workers=workers,
             spec=spec,
             world=world,
             algo=algo,

@@ -110,6 +110,10 @@ class TrainConfig:
     ppo_tau_end: float = 0.3
     """PPO: temperature at the last update (annealed geometrically from ``tau``); the
     policy file stores the final temperature."""
+    ppo_select_every: int = 25
+    """PPO: every this many updates (and after the last), roll out each seed's greedy
+    policy, as ``tltlc evaluate`` deploys it, and keep the parameters of its fastest
+    success so far; ``policy.npz`` holds those (0: the last parameters)."""
     step_cost: float = 0.1
     """PPO: a cost subtracted from each agent's reward on every step it plays (a time
     preference on top of the discount)."""
@@ -198,12 +202,15 @@ def _check_values(cfg: TrainConfig, where_of) -> None:
     if cfg.checkpoint_every < 0:
         raise bad("checkpoint_every", f"must be >= 0, got {cfg.checkpoint_every}")
     if cfg.phi_g not in ("go", "go-mean", "rho"):
-        raise bad("phi_g", f"unknown progress term {cfg.phi_g!r}", "phi_g is go, go-mean or rho")
+        raise bad("phi_g", f"unknown progress term {cfg.phi_g!r}",
+                  "phi_g is go, go-mean or rho")
     if cfg.phi_end not in ("zero", "hold"):
         raise bad("phi_end", f"unknown convention {cfg.phi_end!r}", "phi_end is zero or hold")
     for key in ("ppo_batch", "ppo_epochs"):
         if getattr(cfg, key) < 1:
             raise bad(key, f"must be at least 1, got {getattr(cfg, key)}")
+    if cfg.ppo_select_every < 0:
+        raise bad("ppo_select_every", f"must be >= 0, got {cfg.ppo_select_every}")
     if cfg.algo == "ppo" and cfg.episodes % cfg.ppo_batch:
         raise bad("episodes", f"{cfg.episodes} is not a multiple of ppo_batch = {cfg.ppo_batch}",
                   "PPO trains in batches of ppo_batch episodes per seed")

@@ -44,7 +44,7 @@ class Ppo:
     def __init__(self, S: int, n: int, M: int, V: int, num_actions: np.ndarray, horizon: int,
                  *, batch: int, updates: int, tau: float, tau_end: float, lr: float,
                  gamma: float, clip: float, epochs: int, entropy: float, entropy_end: float,
-                 step_cost: float):
+                 step_cost: float, select_every: int = 0, final: np.ndarray | None = None):
         self.pg = PolicyGraphs(S, n, M, V, num_actions)
         self.S, self.n, self.M, self.V, self.H = S, n, M, V, int(horizon)
         self.B = self.episodes_per_round = int(batch)
@@ -74,6 +74,14 @@ class Ppo:
         self.m = {"a": np.zeros_like(self.pg.theta_action), "n": np.zeros_like(self.pg.theta_node)}
         self.v = {"a": np.zeros_like(self.pg.theta_action), "n": np.zeros_like(self.pg.theta_node)}
         self.lengths = np.zeros(S * self.B, dtype=np.int64)
+        # greedy selection: the best greedy rollout seen per seed, and its parameters
+        self.select_every = int(select_every)
+        self.final = final
+        self.best_steps = np.full(S, np.inf)
+        self.best_a = self.pg.theta_action.copy()
+        self.best_n = self.pg.theta_node.copy()
+        self.checked = np.full(1, -1, dtype=np.int64)   # the update count last checked
+        self._env = None
 
     # ------------------------------------------------------------------ schedules and state
 
@@ -90,13 +98,28 @@ class Ppo:
         return self.beta0 + (self.beta1 - self.beta0) * self._frac()
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The policy: parameters and the temperature they are meant to be used at."""
+        """The policy: per seed, the parameters of the best greedy rollout seen (with
+        selection on; the current ones for a seed that never succeeded greedily), and the
+        temperature they are meant to be used at."""
+        if self.select_every and self._env is not None:
+            self.select(self._env)   # the final parameters compete too
         out = {k: v.copy() for k, v in self.pg.shaped().items()}
+        if self.select_every:
+            sh = (self.S, self.n, self.M, self.V)
+            found = np.isfinite(self.best_steps)
+            out["theta_action"][found] = self.best_a.reshape(sh + (-1,))[found]
+            out["theta_node"][found] = self.best_n.reshape(sh + (-1,))[found]
         out["tau"] = np.array(self.tau)
         return out
 
     def checkpoint_arrays(self) -> dict[str, np.ndarray]:
-        out = self.arrays()
+        out = {k: v.copy() for k, v in self.pg.shaped().items()}
+        out["tau"] = np.array(self.tau)
+        sh = (self.S, self.n, self.M, self.V)
+        out["best_theta_action"] = self.best_a.reshape(sh + (-1,)).copy()
+        out["best_theta_node"] = self.best_n.reshape(sh + (-1,)).copy()
+        out["best_steps"] = self.best_steps.copy()
+        out["checked"] = self.checked.copy()
         sh = (self.S, self.n, self.M, self.V)
         for k in ("a", "n"):
             K = self.m[k].shape[1]
@@ -109,16 +132,56 @@ class Ppo:
         self.pg.load(arrays["theta_action"], arrays["theta_node"])
         if "updates_done" in arrays:
             self.count[...] = arrays["updates_done"]
+            self.best_a[...] = arrays["best_theta_action"].reshape(self.best_a.shape)
+            self.best_n[...] = arrays["best_theta_node"].reshape(self.best_n.shape)
+            self.best_steps[...] = arrays["best_steps"]
+            self.checked[...] = arrays["checked"]
             for k in ("a", "n"):
                 self.m[k][...] = arrays["adam_m_" + k].reshape(self.m[k].shape)
                 self.v[k][...] = arrays["adam_v_" + k].reshape(self.v[k].shape)
+
+    # ------------------------------------------------------------------ selection
+
+    def select(self, env) -> None:
+        """Roll out every seed's greedy policy (argmax node, argmax action: the deployment
+        rollout of ``tltlc evaluate``) and keep, per seed, the parameters of the fastest
+        success so far (the latest of equally fast ones)."""
+        if self.checked[0] == self.count[0]:
+            return
+        self.checked[0] = self.count[0]
+        S, B, n, V = self.S, self.B, self.n, self.V
+        th_a, th_n, base = self.pg.theta_action, self.pg.theta_node, self.col_base
+        obs = env.reset(S * B).reshape(-1)
+        node = np.zeros(S * B * n, dtype=np.int64)
+        for t in range(self.H):
+            if env.done.all():
+                break
+            bo = base + obs
+            if t > 0:
+                node = th_n.take(bo + node * V, axis=0).argmax(axis=1)
+            act = th_a.take(bo + node * V, axis=0).argmax(axis=1)
+            obs = env.step(act.reshape(S * B, n), trusted=True)[0].reshape(-1)
+        assert self.final is not None
+        q, steps = env.q.reshape(S, B)[:, 0], env.t.reshape(S, B)[:, 0]
+        got = np.where(self.final[q], steps.astype(np.float64), np.inf)
+        better = got <= self.best_steps
+        better &= np.isfinite(got)
+        if better.any():
+            self.best_steps[better] = got[better]
+            rows = self.pg.theta_action.shape[0] // S
+            self.best_a.reshape(S, rows, -1)[better] = th_a.reshape(S, rows, -1)[better]
+            self.best_n.reshape(S, rows, -1)[better] = th_n.reshape(S, rows, -1)[better]
 
     # ------------------------------------------------------------------ one batch
 
     def rollout(self, env, u: np.ndarray) -> int:
         """``batch`` episodes of every seed (``u [H, 2, S*B*n]``, columns (seed, copy,
         agent)); returns the step count of the longest."""
-        S, B, n, V, tau = self.S, self.B, self.n, self.V, self.tau
+        S, B, n, V = self.S, self.B, self.n, self.V
+        self._env = env
+        if self.select_every and self.count[0] and self.count[0] % self.select_every == 0:
+            self.select(env)
+        tau = self.tau
         th_a, th_n, base = self.pg.theta_action, self.pg.theta_node, self.col_base
         obs = env.reset(S * B).reshape(-1)
         node = np.zeros(S * B * n, dtype=np.int64)

@@ -160,6 +160,11 @@ def run_metadata(cfg: TrainConfig, game: Game) -> dict:
     }
 
 
+def rounds_of(cfg: TrainConfig) -> int:
+    """Episodes per seed that a learner plays between two updates (PPO: its batch)."""
+    return cfg.ppo_batch if cfg.algo == "ppo" else 1
+
+
 def make_learner(cfg: TrainConfig, game: Game):
     from .gaps import Gaps
     from .ppo import Ppo
@@ -175,7 +180,8 @@ def make_learner(cfg: TrainConfig, game: Game):
                    updates=cfg.episodes // cfg.ppo_batch, tau=cfg.tau, tau_end=cfg.ppo_tau_end,
                    lr=cfg.ppo_lr, gamma=cfg.gamma, clip=cfg.ppo_clip, epochs=cfg.ppo_epochs,
                    entropy=cfg.ppo_entropy, entropy_end=cfg.ppo_entropy_end,
-                   step_cost=cfg.step_cost)
+                   step_cost=cfg.step_cost, select_every=cfg.ppo_select_every,
+                   final=game.final)
     return QLearning(S, n, V, game.num_actions, H, epsilon=cfg.q_epsilon, alpha=cfg.q_alpha,
                      gamma=cfg.q_gamma)
 
@@ -379,17 +385,19 @@ class RunResult:
     config: TrainConfig
     episodes: int                 # completed episodes (per seed)
     seconds: float                # wall time of the episode loop in this call
-    cpu_seconds: float            # CPU time of this process in the episode loop
+    cpu_seconds: float            # CPU time of the episode loop (this process and workers)
     agent_steps: int              # agent-steps simulated in this call (active ones)
     episodes_run: int             # episodes run in this call (per seed)
     success_rate: float           # successes over the last 100 episodes, all seeds
     resumed_from: int | None
     files: dict[str, Path] = field(default_factory=dict)
+    workers: int = 1              # processes that trained seed ranges side by side
 
     def summary(self) -> dict:
         return {"run": str(self.out_dir), "algo": self.config.algo,
                 "reward": self.config.reward, "seeds": self.config.seeds,
                 "episodes": self.episodes, "resumed_from": self.resumed_from,
+                "workers": self.workers,
                 "seconds": round(self.seconds, 3),
                 "cpu_seconds": round(self.cpu_seconds, 3),
                 "episodes_per_second": round(self.episodes_run / self.seconds, 3)
@@ -468,32 +476,232 @@ class _Sigint:
             signal.signal(signal.SIGINT, self.old)
 
 
+SHARED_KEYS = {"ppo": ("tau", "updates_done", "checked")}   # learner state not per seed
+WORKER_MIN_SEEDS = 100     # auto: one worker process per this many seeds, at most the CPUs
+WORKER_CHUNK = 50          # episodes a worker runs between two reports to the parent
+
+
+def _children_cpu() -> float:
+    """CPU seconds of this process's ended (and waited-for) children."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not on POSIX
+        return 0.0
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def auto_workers(seeds: int) -> int:
+    """The default number of worker processes for ``seeds`` seeds on this machine."""
+    import os
+
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+        (os.cpu_count() or 1)
+    return max(1, min(cpus, seeds // WORKER_MIN_SEEDS))
+
+
+def split_seeds(S: int, workers: int) -> list[tuple[int, int]]:
+    """Contiguous seed ranges ``[lo, hi)`` of nearly equal size."""
+    w = max(1, min(workers, S))
+    edges = [S * k // w for k in range(w + 1)]
+    return [(edges[k], edges[k + 1]) for k in range(w)]
+
+
+def merge_params(parts: list[dict[str, np.ndarray]], algo: str) -> dict[str, np.ndarray]:
+    shared = SHARED_KEYS.get(algo, ())
+    return {k: (parts[0][k] if k in shared else np.concatenate([p[k] for p in parts]))
+            for k in parts[0]}
+
+
+def slice_params(params: dict[str, np.ndarray], lo: int, hi: int, algo: str
+                 ) -> dict[str, np.ndarray]:
+    shared = SHARED_KEYS.get(algo, ())
+    return {k: (v if k in shared else v[lo:hi]) for k, v in params.items()}
+
+
+class Shard:
+    """The learner, environment and random streams of the seeds of ``cfg`` (a contiguous
+    range of a run's seeds): runs episodes and reports their outcomes."""
+
+    def __init__(self, cfg: TrainConfig, start: int, params: dict | None = None,
+                 rng_states: list[dict] | None = None, game: Game | None = None):
+        game = game if game is not None else load_game(cfg)
+        self.game, self.cfg = game, cfg
+        self.env = game.env(cfg)
+        self.learner = make_learner(cfg, game)
+        self.S, self.n, self.H = cfg.seeds, self.env.n, self.env.horizon
+        gens = [generator(seed_sequences(s)[0]) for s in cfg.seed_list]
+        if params is not None:
+            self.learner.load(params)
+        if rng_states is not None:
+            for g, st in zip(gens, rng_states, strict=True):
+                g.bit_generator.state = st  # type: ignore[assignment]
+        self.stream = UniformStream(gens, self.H, self.learner.uniforms_per_step, self.n,
+                                    start)
+        self.rounds = int(getattr(self.learner, "episodes_per_round", 1))
+        self._state_of = getattr(self.learner, "checkpoint_arrays", self.learner.arrays)
+        self.dirty = False
+
+    def uniforms(self, e: int) -> np.ndarray:
+        """The uniforms of episodes e .. e + rounds - 1, columns (seed, copy, agent)."""
+        H, S, n = self.H, self.S, self.n
+        if self.rounds == 1:
+            return self.stream.episode(e)
+        parts = [self.stream.episode(e + b).reshape(H, -1, S, n) for b in range(self.rounds)]
+        return np.stack(parts, axis=3).reshape(H, -1, S * self.rounds * n)
+
+    def run(self, e: int, k: int, curves: Curves) -> int:
+        """Episodes ``e .. e + k - 1`` (``k`` a multiple of ``rounds``), recorded into
+        ``curves`` (rows ``e ..``); returns the agent-steps played."""
+        steps = 0
+        for r in range(e, e + k, self.rounds):
+            u = self.uniforms(r)
+            self.dirty = self.learner.online  # online learners change parameters while acting
+            T = self.learner.rollout(self.env, u)
+            self.dirty = True                 # until the round is recorded: half-new state
+            self.learner.update(T)
+            curves.record(r, self.env, self.game.final, self.game.trap, self.rounds)
+            steps += int(self.env.t.sum()) * self.n
+            self.dirty = False
+        return steps
+
+    def state(self, e: int) -> tuple[dict[str, np.ndarray], list[dict]]:
+        return self._state_of(), self.stream.states_at(e)
+
+    def policy(self) -> dict[str, np.ndarray]:
+        return self.learner.arrays()
+
+
+def _worker_main(conn, cfg_json: dict, start: int, params: dict | None,
+                 rng_states: list[dict] | None) -> None:  # pragma: no cover - subprocess
+    """A worker process: one :class:`Shard`, driven by the parent through ``conn``.
+    Ctrl-C is the parent's business (it stops the workers between chunks)."""
+    import traceback
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cfg = TrainConfig(**cfg_json)
+        shard = Shard(cfg, start, params, rng_states)
+        E = cfg.episodes
+        conn.send(("ok", None))
+        while True:
+            cmd, arg = conn.recv()
+            if cmd == "run":
+                e, k = arg
+                curves = Curves.empty(E, shard.S, shard.H, shard.game.fspa.num_states)
+                steps = shard.run(e, k, curves)
+                conn.send(("ok", (steps, {key: v[e:e + k] for key, v in
+                                          curves.arrays(e + k).items()})))
+            elif cmd == "state":
+                conn.send(("ok", shard.state(arg)))
+            elif cmd == "policy":
+                conn.send(("ok", shard.policy()))
+            else:
+                conn.send(("ok", None))
+                return
+    except Exception:
+        conn.send(("error", traceback.format_exc()))
+
+
+class _Workers:
+    """Worker processes, one per seed range, each holding a :class:`Shard`."""
+
+    def __init__(self, cfg: TrainConfig, ranges: list[tuple[int, int]], start: int,
+                 params: dict | None, rng_states: list[dict] | None):
+        import dataclasses
+        import multiprocessing as mp
+
+        # fork: no re-import of the caller's main module (spawn would run a script's
+        # top level again); the workers start before the progress bar's thread
+        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+        self.ranges, self.algo = ranges, cfg.algo
+        self.conns, self.procs = [], []
+        for lo, hi in ranges:
+            sub = dataclasses.replace(cfg, seed=cfg.seed + lo, seeds=hi - lo)
+            here, there = ctx.Pipe()
+            proc = ctx.Process(target=_worker_main, daemon=True, args=(
+                there, sub.to_json(), start,
+                None if params is None else slice_params(params, lo, hi, cfg.algo),
+                None if rng_states is None else rng_states[lo:hi]))
+            proc.start()
+            self.conns.append(here)
+            self.procs.append(proc)
+        self._gather()
+
+    def _gather(self) -> list:
+        out = []
+        for conn in self.conns:
+            try:
+                status, value = conn.recv()
+            except EOFError:
+                raise TltlcError("a training worker process died",
+                                 hint="run again with --workers 1 to see the error") from None
+            if status != "ok":
+                raise TltlcError(f"a training worker failed:\n{value}")
+            out.append(value)
+        return out
+
+    def ask(self, cmd: str, arg: Any = None) -> list:
+        for conn in self.conns:
+            conn.send((cmd, arg))
+        return self._gather()
+
+    def run(self, e: int, k: int, curves: Curves) -> int:
+        steps = 0
+        for (lo, hi), (st, rows) in zip(self.ranges, self.ask("run", (e, k)), strict=True):
+            steps += st
+            for key, v in rows.items():
+                getattr(curves, key)[e:e + k, lo:hi] = v
+        return steps
+
+    def state(self, e: int) -> tuple[dict[str, np.ndarray], list[dict]]:
+        parts = self.ask("state", e)
+        return (merge_params([p for p, _ in parts], self.algo),
+                [st for _, sts in parts for st in sts])
+
+    def policy(self) -> dict[str, np.ndarray]:
+        return merge_params(self.ask("policy"), self.algo)
+
+    def close(self) -> None:
+        for conn in self.conns:
+            try:
+                conn.send(("stop", None))
+            except (OSError, BrokenPipeError):
+                pass
+        for proc in self.procs:
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.terminate()
+
+
 def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
-          progress: bool = True, on_episode: Callable[[int], None] | None = None) -> RunResult:
+          progress: bool = True, on_episode: Callable[[int], None] | None = None,
+          workers: int | None = None) -> RunResult:
     """Train ``config.seeds`` runs of ``config.algo`` for ``config.episodes`` episodes.
 
     ``resume=True`` continues from ``out_dir/checkpoint.npz`` (same configuration, same
     files) to the same result, bit for bit, as an uninterrupted run. ``on_episode(e)`` is
-    called after each completed episode ``e`` (1-based, all seeds). Ctrl-C (or a
-    KeyboardInterrupt raised by ``on_episode``) writes a checkpoint and raises
-    :class:`TrainingInterrupted`."""
+    called after each completed round of episodes ``e`` (1-based, all seeds; with worker
+    processes, after each chunk). Ctrl-C (or a KeyboardInterrupt raised by
+    ``on_episode``) writes a checkpoint and raises :class:`TrainingInterrupted`.
+
+    ``workers`` processes (default :func:`auto_workers`) train contiguous ranges of the
+    seeds side by side; as seeds are independent, the result is the same, bit for bit,
+    for any number of workers."""
     cfg = resolve(config)
     out = Path(out_dir)
     game = load_game(cfg)
     meta = run_metadata(cfg, game)
-    env = game.env(cfg)
-    learner = make_learner(cfg, game)
-    S, E, n, H = cfg.seeds, cfg.episodes, env.n, env.horizon
+    S, E = cfg.seeds, cfg.episodes
+    H = game.world.horizon
     curves = Curves.empty(E, S, H, game.fspa.num_states)
-    gens = [generator(seed_sequences(s)[0]) for s in cfg.seed_list]
     ck_path = out / "checkpoint.npz"
     start = 0
     resumed_from: int | None = None
+    params = rng_states = None
     if resume:
         ck = _resume_state(out, meta, ck_path)
-        learner.load(ck.params)
-        for g, st in zip(gens, ck.rng_states, strict=True):
-            g.bit_generator.state = st  # type: ignore[assignment]
+        params, rng_states = ck.params, ck.rng_states
         start = resumed_from = ck.episode
         for k, v in ck.curves.items():
             getattr(curves, k)[:start] = v
@@ -502,49 +710,51 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
             raise ArtifactError(f"{out}: already holds a training run",
                                 hint="resume it, or choose another output folder")
         write_atomic(out / "config.json", json_bytes(meta))  # (over an aborted start's)
-    stream = UniformStream(gens, H, learner.uniforms_per_step, n, start)
-
-    rounds = int(getattr(learner, "episodes_per_round", 1))
-    state_of = getattr(learner, "checkpoint_arrays", learner.arrays)
+    W = auto_workers(S) if workers is None else max(1, int(workers))
+    ranges = split_seeds(S, W)
+    engine: Shard | _Workers
+    if len(ranges) == 1:
+        engine = Shard(cfg, start, params, rng_states, game)
+        rounds, chunk = engine.rounds, engine.rounds
+    else:
+        engine = _Workers(cfg, ranges, start, params, rng_states)
+        rounds = rounds_of(cfg)
+        chunk = rounds * max(1, WORKER_CHUNK // rounds)
 
     def checkpoint(e: int) -> None:
-        write_checkpoint(ck_path, meta, e, state_of(), stream.states_at(e), curves.arrays(e))
-
-    def uniforms(e: int) -> np.ndarray:
-        """The uniforms of episodes e .. e + rounds - 1, columns (seed, copy, agent)."""
-        if rounds == 1:
-            return stream.episode(e)
-        parts = [stream.episode(e + b).reshape(H, -1, S, n) for b in range(rounds)]
-        return np.stack(parts, axis=3).reshape(H, -1, S * rounds * n)
+        p, st = engine.state(e)
+        write_checkpoint(ck_path, meta, e, p, st, curves.arrays(e))
 
     bar = _Progress(progress, E, start)
     e = start
     steps = 0
-    dirty = False
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
+    ce = cfg.checkpoint_every
     try:
         with _Sigint() as sigint:
             while e < E:
-                u = uniforms(e)
-                dirty = learner.online     # online learners change parameters while acting
-                T = learner.rollout(env, u)
-                dirty = True               # from here until e advances the state is half-new
-                learner.update(T)
-                curves.record(e, env, game.final, game.trap, rounds)
-                steps += int(env.t.sum()) * n
-                e += rounds
-                dirty = False
+                end = min(E, e + chunk)
+                if ce:
+                    nxt = (e // ce + 1) * ce          # the next checkpoint, on a round boundary
+                    end = min(end, e + rounds * -(-(nxt - e) // rounds))
+                steps += engine.run(e, end - e, curves)
+                before, e = e, end
                 if on_episode is not None:
                     on_episode(e)
-                ce = cfg.checkpoint_every
-                if ce and e // ce > (e - rounds) // ce and e < E:
+                if ce and e // ce > before // ce and e < E:
                     checkpoint(e)
                 bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9), curves)
                 if sigint.hit:
                     raise KeyboardInterrupt
             bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9), curves, force=True)
+        seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+        checkpoint(e)
+        final = engine.policy()
     except KeyboardInterrupt:
         bar.close()
+        dirty = isinstance(engine, Shard) and engine.dirty
+        if isinstance(engine, _Workers) and not sigint.installed:
+            dirty = True   # raised while waiting for the workers: their state is unknown
         if dirty:
             kept = read_checkpoint(ck_path).episode if ck_path.exists() else None
             raise TrainingInterrupted(
@@ -560,12 +770,14 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
             hint="resume with the same configuration and --resume") from None
     finally:
         bar.close()
-    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
-    checkpoint(e)
-    files = write_run_files(out, meta, learner.arrays(), curves.arrays(e))
+        if isinstance(engine, _Workers):
+            engine.close()
+    if isinstance(engine, _Workers):
+        cpu += _children_cpu() - k0   # the workers' CPU time (they have ended)
+    files = write_run_files(out, meta, final, curves.arrays(e))
     files["checkpoint"] = ck_path
     return RunResult(out, cfg, e, seconds, cpu, steps, e - start, _success(curves, e),
-                     resumed_from, files)
+                     resumed_from, files, len(ranges))
 
 
 def _resume_state(out: Path, meta: dict, ck_path: Path) -> Checkpoint:
@@ -599,7 +811,8 @@ def default_run_dir(cfg: TrainConfig) -> Path:
 
 
 def train_main(config_path: str | None = None, out: str | None = None, *,
-               resume: bool = False, progress: bool = True, **flags: Any) -> RunResult:
+               resume: bool = False, progress: bool = True, workers: int | None = None,
+               **flags: Any) -> RunResult:
     """``tltlc train``: ``config_path`` (YAML, optional) < ``flags`` (``None`` = not given).
 
     With ``resume`` and no configuration at all, the run's own ``config.json`` is used.
@@ -611,4 +824,4 @@ def train_main(config_path: str | None = None, out: str | None = None, *,
     else:
         cfg = load_config(config_path, given)
     run_dir = Path(out) if out is not None else default_run_dir(cfg)
-    return train(cfg, run_dir, resume=resume, progress=progress)
+    return train(cfg, run_dir, resume=resume, progress=progress, workers=workers)
