@@ -613,7 +613,7 @@ class _Workers:
 
         # fork: no re-import of the caller's main module (spawn would run a script's
         # top level again); the workers start before the progress bar's thread
-        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+        ctx: Any = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
         self.ranges, self.algo = ranges, cfg.algo
         self.conns, self.procs = [], []
         for lo, hi in ranges:
