@@ -58,8 +58,10 @@ def cpu_name() -> str:
 
 
 def config(args: argparse.Namespace) -> TrainConfig:
+    # the paper's GAPS settings (Section 5), not tltlc's default recipe
     return load_config(None, {"spec": str(SPEC), "world": str(WORLD), "reward": args.reward,
-                              "algo": args.algo, "seeds": args.seeds,
+                              "algo": args.algo, "seeds": args.seeds, "memory": 10,
+                              "alpha": 0.01, "gamma": 0.995, "tau": 1.0,
                               "episodes": args.episodes, "checkpoint_every": 0})
 
 
@@ -73,6 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--algo", default="gaps",
                     help="the vectorized trainer's learner (the naive one is always GAPS)")
     ap.add_argument("--markdown", type=Path, help="also write the table to this file")
+    ap.add_argument("--workers", type=int, default=None,
+                    help="vectorized: worker processes (default: tltlc's, one per 100 seeds "
+                         "up to the CPUs)")
     args = ap.parse_args(argv)
 
     cfg = config(args)
@@ -96,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\n".join(lines), flush=True)
 
     with tempfile.TemporaryDirectory(prefix="tltlc-bench-train-") as tmp:
-        res = train(cfg, Path(tmp), progress=False)
+        res = train(cfg, Path(tmp), progress=False, workers=args.workers)
     vec_se = args.seeds * res.episodes_run            # seed-episodes
     vec_rate = res.agent_steps / res.seconds
 
@@ -122,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
         "| trainer | seeds × episodes | wall s | CPU s | agent-steps | mean episode length "
         "| agent-steps/s | wall s per seed-episode |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
-        f"| vectorized (tltlc.learn.train) | {args.seeds} × {res.episodes_run} | "
+        f"| vectorized (tltlc.learn.train, {res.workers} worker process"
+        f"{'es' if res.workers > 1 else ''}) | {args.seeds} × {res.episodes_run} | "
         f"{res.seconds:,.2f} | {res.cpu_seconds:,.2f} | {res.agent_steps:,} | "
         f"{length(res.agent_steps, vec_se)} | {vec_rate:,.0f} | {res.seconds / vec_se:.3g} |",
         f"| naive (benchmarks/naive_train.py), measured | {args.naive_seeds} × "

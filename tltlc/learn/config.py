@@ -82,7 +82,7 @@ class TrainConfig:
     """Q-learning: discount factor; also the gamma of the ``phi`` reward term."""
     weights: str | None = None
     """Optional YAML file of FSPA edge weights for the energy J (docs/formats.md)."""
-    kappa: float = 1.0
+    kappa: float = 2.0
     """Weight of the progress term g in the potential of the ``phi`` reward term,
     ``Phi = -Jw(q) + kappa * g(x, q)`` (docs/rewards.md)."""
     phi_g: str = "go-mean"
@@ -94,7 +94,7 @@ class TrainConfig:
     1999; the shaped return then differs from the unshaped one by the constant -Phi(s_0))
     or ``hold`` (the potential of the state the episode ends in, so that the progress
     made by the end is paid for; docs/rewards.md)."""
-    ppo_batch: int = 4
+    ppo_batch: int = 8
     """PPO: episodes per seed in one update (the leave-one-out baseline compares them);
     ``episodes`` must be a multiple of it."""
     ppo_epochs: int = 4
@@ -103,9 +103,9 @@ class TrainConfig:
     """PPO: Adam step size."""
     ppo_clip: float = 0.2
     """PPO: the clipping range eps of the probability ratio."""
-    ppo_entropy: float = 0.05
+    ppo_entropy: float = 0.1
     """PPO: entropy bonus weight at the start (decays linearly to ``ppo_entropy_end``)."""
-    ppo_entropy_end: float = 0.0
+    ppo_entropy_end: float = 0.01
     """PPO: entropy bonus weight at the last update."""
     ppo_tau_end: float = 0.3
     """PPO: temperature at the last update (annealed geometrically from ``tau``); the

@@ -1,0 +1,145 @@
+"""Sensitivity of the default recipe (``tltlc train`` defaults) on specs/paper/.
+
+Run from the repository root::
+
+    .venv/bin/python experiments/sensitivity.py [--seeds 100] [--episodes 10000]
+                                                [--runs build/sensitivity] [--out results]
+
+Changes one setting at a time — the horizon and the constants C1 = C3 (``go``) and C2
+(``do``) of the world, the Adam step size, the memory size, the weight kappa of the
+progress term, the step cost and the batch — trains ``--seeds`` fresh seeds (seed 1000
+on, not the seeds of Table 1) for ``--episodes`` episodes each and evaluates them in
+deployment mode. Writes ``results/sensitivity.md`` and ``results/sensitivity.json``. The
+world variants are copies of specs/paper/world.yaml in the run folder; specs/paper/ itself
+is never changed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+SPEC = REPO / "specs" / "paper" / "spec.tltl"
+WORLD = REPO / "specs" / "paper" / "world.yaml"
+FIRST_SEED = 1000
+
+# (row label, training settings, world edits)
+VARIANTS: list[tuple[str, dict, dict]] = [
+    ("default", {}, {}),
+    ("horizon 30", {}, {"horizon": 30}),
+    ("horizon 100", {}, {"horizon": 100}),
+    ("C1 = C3 = 0.25", {}, {"go": 0.25}),
+    ("C1 = C3 = 1", {}, {"go": 1.0}),
+    ("C2 = 0.5", {}, {"do": 0.5}),
+    ("C2 = 2", {}, {"do": 2.0}),
+    ("Adam step 0.02", {"ppo_lr": 0.02}, {}),
+    ("Adam step 0.1", {"ppo_lr": 0.1}, {}),
+    ("memory 2", {"memory": 2}, {}),
+    ("memory 3", {"memory": 3}, {}),
+    ("memory 6", {"memory": 6}, {}),
+    ("memory 10", {"memory": 10}, {}),
+    ("kappa 1", {"kappa": 1.0}, {}),
+    ("kappa 4", {"kappa": 4.0}, {}),
+    ("step cost 0.05", {"step_cost": 0.05}, {}),
+    ("step cost 0.2", {"step_cost": 0.2}, {}),
+    ("batch 4", {"ppo_batch": 4}, {}),
+    ("batch 16", {"ppo_batch": 16}, {}),
+]
+
+
+def world_variant(edits: dict, folder: Path) -> Path:
+    """A copy of the paper's world with ``horizon`` and the constants changed."""
+    import yaml
+
+    if not edits:
+        return WORLD
+    doc = yaml.safe_load(WORLD.read_text(encoding="utf-8"))
+    if "horizon" in edits:
+        doc["horizon"] = edits["horizon"]
+    for k in ("go", "do"):
+        if k in edits:
+            doc.setdefault("constants", {})[k] = edits[k]
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "world.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return path
+
+
+def slug(label: str) -> str:
+    return "".join(c if c.isalnum() else "-" for c in label).strip("-")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, default=100)
+    ap.add_argument("--episodes", type=int, default=10_000)
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--runs", default=str(REPO / "build" / "sensitivity"))
+    ap.add_argument("--out", default=str(REPO / "results"))
+    ap.add_argument("--only", nargs="*", help="row labels to run (default: all)")
+    args = ap.parse_args(argv)
+
+    from tltlc.artifacts import json_bytes, write_atomic
+    from tltlc.learn.config import load_config
+    from tltlc.learn.evaluate import evaluate
+    from tltlc.learn.train import train
+
+    rows = []
+    t_all = time.perf_counter()
+    for label, settings, edits in VARIANTS:
+        if args.only and label not in args.only:
+            continue
+        run = Path(args.runs) / slug(label)
+        world = world_variant(edits, run.parent / (slug(label) + "-world"))
+        cfg = load_config(None, {"spec": str(SPEC), "world": str(world), "seeds": args.seeds,
+                                 "seed": FIRST_SEED, "episodes": args.episodes, **settings})
+        t0 = time.perf_counter()
+        if not (run / "policy.npz").exists():
+            if run.exists():
+                import shutil
+
+                shutil.rmtree(run)
+            train(cfg, run, progress=False, workers=args.workers)
+        seconds = time.perf_counter() - t0
+        rep = evaluate(run, 0)
+        o = rep["optimal_rate"]
+        rows.append({"label": label, "settings": settings, "world": edits,
+                     "optimal": o["value"], "count": o["count"], "seeds": rep["seeds"],
+                     "wilson95": o["wilson95"],
+                     "success": rep["greedy_success_rate"]["value"],
+                     "steps": rep["greedy_mean_steps_success"],
+                     "makespan": rep["optimal_makespan"], "seconds": seconds})
+        print(f"sensitivity: {label}: optimal {o['count']}/{rep['seeds']} "
+              f"({seconds:.0f} s)", flush=True)
+    lines = ["# Sensitivity of the default recipe on specs/paper/", "",
+             f"Generated by `{' '.join(['python'] + sys.argv)}` on {platform.node() or 'host'} "
+             f"({os.cpu_count()} cores), {args.seeds} fresh seeds (from {FIRST_SEED}) × "
+             f"{args.episodes} episodes per row, one setting changed per row; "
+             f"{(time.perf_counter() - t_all) / 60:.1f} min in all. Figures: greedy "
+             "deployment rollouts (Wilson 95 % intervals).", "",
+             "| change | optimal | Wilson 95 % | greedy success | steps (success) "
+             "| optimal makespan | train time |",
+             "|---|---:|---|---:|---:|---:|---:|"]
+    for r in rows:
+        lo, hi = r["wilson95"]
+        steps = "–" if r["steps"] is None else f"{r['steps']:.2f}"
+        lines.append(f"| {r['label']} | {100 * r['optimal']:.1f} % ({r['count']}/{r['seeds']}) "
+                     f"| {100 * lo:.1f} – {100 * hi:.1f} % | {100 * r['success']:.1f} % "
+                     f"| {steps} | {r['makespan']} | {r['seconds']:.0f} s |")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "sensitivity.md", ("\n".join(lines) + "\n").encode("utf-8"))
+    write_atomic(out / "sensitivity.json", json_bytes(rows))
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
