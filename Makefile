@@ -26,7 +26,8 @@ test: $(STAMP)
 PAPER := specs/paper
 OUT := build/paper
 
-# the paper example end to end: compile, check, plan, train a small batch, evaluate, render
+# the paper example end to end: compile, check, plan, train a small batch with the default
+# recipe (PPO, original+phi), evaluate, render
 demo: $(BASE)
 	$(BIN)/tltlc compile $(PAPER)/spec.tltl --world $(PAPER)/world.yaml -o $(OUT)
 	$(BIN)/tltlc compile $(PAPER)/literal.tltl -o $(OUT)/literal
@@ -34,7 +35,7 @@ demo: $(BASE)
 	$(BIN)/tltlc plan $(PAPER)/spec.tltl --world $(PAPER)/world.yaml
 	rm -rf $(OUT)/run
 	$(BIN)/tltlc train --spec $(PAPER)/spec.tltl --world $(PAPER)/world.yaml \
-	  --reward original+rho+J --episodes 3000 --seeds 64 --out $(OUT)/run --quiet
+	  --episodes 4000 --seeds 64 --out $(OUT)/run --quiet
 	$(BIN)/tltlc evaluate $(OUT)/run --episodes 10
 	$(BIN)/tltlc render fspa $(OUT)/fspa.json -o $(OUT)/fspa.svg
 	$(BIN)/tltlc render world $(PAPER)/world.yaml -o $(OUT)/world.png
@@ -54,6 +55,7 @@ docs-img: $(BASE)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/compile.py
 	$(BIN)/python benchmarks/env.py
+	$(BIN)/python benchmarks/train.py
 
 # the paper's Table 1 (5 configurations x 500 seeds x 10 000 episodes, about 15 minutes on
 # 2 cores): results/table1.md, results/table1.json, results/curves.png; resumes if stopped

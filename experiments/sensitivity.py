@@ -6,12 +6,11 @@ Run from the repository root::
                                                 [--runs build/sensitivity] [--out results]
 
 Changes one setting at a time — the horizon and the constants C1 = C3 (``go``) and C2
-(``do``) of the world, the Adam step size, the memory size, the weight kappa of the
-progress term, the step cost and the batch — trains ``--seeds`` fresh seeds (seed 1000
-on, not the seeds of Table 1) for ``--episodes`` episodes each and evaluates them in
-deployment mode. Writes ``results/sensitivity.md`` and ``results/sensitivity.json``. The
-world variants are copies of specs/paper/world.yaml in the run folder; specs/paper/ itself
-is never changed.
+(``do``) of the world, the Adam step size, the memory size and the step cost — trains
+``--seeds`` fresh seeds (seed 1000 on, not the seeds of Table 1) for ``--episodes``
+episodes each and evaluates them in deployment mode. Writes ``results/sensitivity.md`` and
+``results/sensitivity.json``. The world variants are copies of specs/paper/world.yaml in
+the run folder; specs/paper/ itself is never changed.
 """
 
 from __future__ import annotations
@@ -30,7 +29,7 @@ SPEC = REPO / "specs" / "paper" / "spec.tltl"
 WORLD = REPO / "specs" / "paper" / "world.yaml"
 FIRST_SEED = 1000
 
-# (row label, training settings, world edits)
+# (row label, training settings, world edits); kappa and the batch: docs/learning.md
 VARIANTS: list[tuple[str, dict, dict]] = [
     ("default", {}, {}),
     ("horizon 30", {}, {"horizon": 30}),
@@ -45,12 +44,8 @@ VARIANTS: list[tuple[str, dict, dict]] = [
     ("memory 3", {"memory": 3}, {}),
     ("memory 6", {"memory": 6}, {}),
     ("memory 10", {"memory": 10}, {}),
-    ("kappa 1", {"kappa": 1.0}, {}),
-    ("kappa 4", {"kappa": 4.0}, {}),
     ("step cost 0.05", {"step_cost": 0.05}, {}),
     ("step cost 0.2", {"step_cost": 0.2}, {}),
-    ("batch 4", {"ppo_batch": 4}, {}),
-    ("batch 16", {"ppo_batch": 16}, {}),
 ]
 
 

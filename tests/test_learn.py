@@ -249,7 +249,7 @@ def test_computing_only_the_live_columns_changes_nothing(tmp_path: Path, monkeyp
     (tmp_path / "spec.tltl").write_text("spec F do(s1)\n")
     cfg = TrainConfig(spec=str(tmp_path / "spec.tltl"), world=str(tmp_path / "world.yaml"),
                       reward="original", checkpoint_every=0, seeds=10, episodes=20,
-                      alpha=0.5, memory=3)
+                      alpha=0.5, memory=3, algo="gaps")
     out = {}
     for name, share in (("never", 0.0), ("mixed", 0.5), ("always", 2.0)):
         monkeypatch.setattr(gaps, "COMPACT_BELOW", share)

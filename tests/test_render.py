@@ -91,9 +91,9 @@ def paper(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> Path:
-    """A tiny evaluated run: 4 seeds x 50 episodes."""
+    """A tiny evaluated run: 4 seeds x 48 episodes (the default recipe, batches of 8)."""
     out = tmp_path_factory.mktemp("runs") / "run"
-    ok(["train", "--spec", SPEC, "--world", WORLD, "--episodes", "50", "--seeds", "4",
+    ok(["train", "--spec", SPEC, "--world", WORLD, "--episodes", "48", "--seeds", "4",
         "--out", out, "--quiet"])
     ok(["evaluate", out, "--episodes", "2"])
     assert (out / "report.json").exists()
@@ -324,7 +324,7 @@ def test_curves_png_svg_and_seed_selection(run: Path, tmp_path: Path) -> None:
     report = json.loads((run / "report.json").read_text())
     optimal = [r["seed"] for r in report["per_seed"] if r["optimal"]]
     assert c.why == ("optimal" if optimal else "none-converged")
-    assert c.mean.shape == (50,) and np.all(np.abs(c.mean) <= 1)
+    assert c.mean.shape == (48,) and np.all(np.abs(c.mean) <= 1)
     # a report that marks seeds 0 and 2 optimal: only those are averaged
     other = tmp_path / "other"
     shutil.copytree(run, other)
