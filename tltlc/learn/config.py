@@ -99,11 +99,11 @@ class TrainConfig:
     ``episodes`` must be a multiple of it."""
     ppo_epochs: int = 4
     """PPO: Adam steps on each batch."""
-    ppo_lr: float = 0.05
+    ppo_lr: float = 0.01
     """PPO: Adam step size."""
     ppo_clip: float = 0.2
     """PPO: the clipping range eps of the probability ratio."""
-    ppo_entropy: float = 0.1
+    ppo_entropy: float = 0.05
     """PPO: entropy bonus weight at the start (decays linearly to ``ppo_entropy_end``)."""
     ppo_entropy_end: float = 0.01
     """PPO: entropy bonus weight at the last update."""
@@ -114,7 +114,7 @@ class TrainConfig:
     """PPO: every this many updates (and after the last), roll out each seed's greedy
     policy, as ``tltlc evaluate`` deploys it, and keep the parameters of its fastest
     success so far; ``policy.npz`` holds those (0: the last parameters)."""
-    step_cost: float = 0.1
+    step_cost: float = 0.2
     """PPO: a cost subtracted from each agent's reward on every step it plays (a time
     preference on top of the discount)."""
 
