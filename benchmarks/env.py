@@ -33,6 +33,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
+from machine import cpu_name  # noqa: E402
 from naive_env import NaiveEnv  # noqa: E402
 
 import tltlc  # noqa: E402
@@ -42,16 +43,6 @@ from tltlc.world.load import load_world  # noqa: E402
 
 BATCHES = (1, 64, 500)
 POOL = 64
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def time_vec(env: VecEnv, B: int, seconds: float, repeats: int) -> float:

@@ -38,6 +38,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
+from machine import cpu_name  # noqa: E402
 from naive_train import naive_train  # noqa: E402
 
 from tltlc.learn.config import TrainConfig, load_config  # noqa: E402
@@ -45,16 +46,6 @@ from tltlc.learn.train import load_game, train  # noqa: E402
 
 SPEC = REPO / "specs" / "paper" / "spec.tltl"
 WORLD = REPO / "specs" / "paper" / "world.yaml"
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def config(args: argparse.Namespace) -> TrainConfig:

@@ -30,6 +30,9 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+from machine import cpu_name  # noqa: E402
 
 SPEC = REPO / "specs" / "paper" / "spec.tltl"
 WORLD = REPO / "specs" / "paper" / "world.yaml"
@@ -44,16 +47,6 @@ CONFIGS = [
     ("qlearning-original+rho+J", {"algo": "qlearning", "reward": "original+rho+J"}, 0.0),
     ("ppo-default", {}, None),      # tltlc train's defaults: our recipe
 ]
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def train_one(name: str, settings: dict, seeds: int, episodes: int, runs: str,
