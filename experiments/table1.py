@@ -6,7 +6,8 @@ Run from the repository root::
                                            [--runs build/table1] [--out results]
 
 Trains the five configurations (the four columns of Table 1 with the paper's settings, and
-our default recipe, ``tltlc train`` without ``--algo``/``--reward``) one after the other,
+our default recipe, ``tltlc train`` without ``--algo``/``--reward``), and GAPS with the
+default recipe's reward, one after the other,
 each with ``--workers`` processes (default: tltlc's, one per 100 seeds up to the CPUs),
 evaluates each in deployment mode, and writes
 ``results/table1.md`` (the table, wall times, the shaping effect with its interval),
@@ -46,6 +47,9 @@ CONFIGS = [
     ("gaps-original", {**PAPER_GAPS, "reward": "original"}, 0.702),
     ("qlearning-original+rho+J", {"algo": "qlearning", "reward": "original+rho+J"}, 0.0),
     ("ppo-default", {}, None),      # tltlc train's defaults: our recipe
+    # GAPS (the paper's alpha, gamma, tau) with our recipe's reward and memory size:
+    # "does the recipe's learner matter, or only its reward?"
+    ("gaps-default-reward", {"algo": "gaps"}, None),
 ]
 
 
@@ -142,6 +146,12 @@ def write_table(reports: dict, timings: dict, args, out: Path, total_wall: float
     lines += [f"Our default recipe against the paper's best column: "
               f"{100 * (p['value'] - a['value']):+.1f} points, Newcombe 95 % interval "
               f"[{100 * lo:+.1f}, {100 * hi:+.1f}].", ""]
+    g = reports["gaps-default-reward"]["optimal_rate"]
+    lo, hi = newcombe(p["count"], n, g["count"], n)
+    lines += [f"PPO against GAPS with the same reward (`gaps-default-reward`: the default "
+              f"recipe's reward, potential and memory, GAPS with the paper's alpha, gamma "
+              f"and tau): {100 * (p['value'] - g['value']):+.1f} points, Newcombe 95 % "
+              f"interval [{100 * lo:+.1f}, {100 * hi:+.1f}].", ""]
     lines += ["What the training episodes did (all seeds): successes over all episodes, "
               "and where the episodes ended (FSPA state: share) in the first and the last "
               "1000 episodes; on this world the optimal route is 0 → 8 (r2 on s2) → 10 "
