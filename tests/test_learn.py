@@ -294,8 +294,8 @@ def test_learners_learn_an_easy_task(corridor: TrainConfig, tmp_path: Path, algo
 
 @pytest.mark.parametrize("algo", ["gaps", "qlearning", "ppo"])
 def test_a_seed_alone_equals_the_same_seed_in_a_batch(tmp_path: Path, algo: str):
-    alone = paper(algo=algo, seeds=1, seed=7, episodes=12, alpha=0.3)
-    batch = paper(algo=algo, seeds=20, seed=0, episodes=12, alpha=0.3)
+    alone = paper(algo=algo, seeds=1, seed=7, episodes=16, alpha=0.3)
+    batch = paper(algo=algo, seeds=20, seed=0, episodes=16, alpha=0.3)
     train(alone, tmp_path / "alone", progress=False)
     train(batch, tmp_path / "batch", progress=False)
     a, b = npz(tmp_path / "alone" / "policy.npz"), npz(tmp_path / "batch" / "policy.npz")
