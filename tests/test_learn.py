@@ -624,3 +624,92 @@ def test_learner_shapes_for_qlearning():
     cfg = train_module.resolve(paper(algo="qlearning", seeds=3, episodes=1))
     learner = make_learner(cfg, load_game(cfg))
     assert learner.arrays()["q"].shape == (3, 2, 25, 7)
+
+
+# ------------------------------------------------------------------------------ PPO
+
+
+def _ppo_objective(theta, rows, choice, p_old, A, w, tau, clip, beta) -> float:
+    """The per-seed PPO objective of docs/learning.md, one decision at a time."""
+    total = 0.0
+    for j in range(len(rows)):
+        x = theta[rows[j]] / tau
+        p = np.exp(x - x.max())
+        p /= p.sum()
+        ratio = p[choice[j]] / p_old[j]
+        surr = min(ratio * A[j], float(np.clip(ratio, 1 - clip, 1 + clip)) * A[j])
+        H = -sum(q * np.log(q) for q in p if q > 0)
+        total += w[j] * (surr + beta * H)
+    return total
+
+
+@pytest.mark.parametrize("tau", [1.0, 0.6])
+def test_ppo_gradient_equals_finite_differences(tau: float):
+    from tltlc.learn.ppo import _surrogate_gradient
+
+    rng = np.random.default_rng(3)
+    R, K, N = 6, 4, 40
+    theta = rng.normal(size=(R, K))
+    theta[5, 3] = -np.inf                        # an action the agent does not have
+    rows = rng.integers(0, R, N)                 # rows repeat: the gradient adds up
+    choice = rng.integers(0, K, N)
+    choice[rows == 5] = rng.integers(0, 3, int((rows == 5).sum()))
+    # old probabilities near the current ones, so that some ratios are clipped, some not
+    x = theta[rows] / tau
+    p = np.exp(x - x.max(axis=1, keepdims=True))
+    p /= p.sum(axis=1, keepdims=True)
+    p_old = p[np.arange(N), choice] * rng.uniform(0.7, 1.3, N)
+    A = rng.normal(size=N)
+    w = rng.uniform(0.5, 1.5, N) / N
+    clip, beta = 0.2, 0.05
+    got = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau, clip, beta)
+    assert got[5, 3] == 0.0
+    h = 1e-6
+    for r in range(R):
+        for k in range(K):
+            if not np.isfinite(theta[r, k]):
+                continue
+            up, down = theta.copy(), theta.copy()
+            up[r, k] += h
+            down[r, k] -= h
+            num = (_ppo_objective(up, rows, choice, p_old, A, w, tau, clip, beta)
+                   - _ppo_objective(down, rows, choice, p_old, A, w, tau, clip, beta)) / (2 * h)
+            assert got[r, k] == pytest.approx(num, abs=1e-6)
+    ratio = p[np.arange(N), choice] / p_old
+    assert ((ratio > 1 + clip) | (ratio < 1 - clip)).any() and \
+        ((ratio < 1 + clip) & (ratio > 1 - clip)).any()   # both branches are exercised
+
+
+def test_ppo_leave_one_out_baseline_and_normalization():
+    """One update on recorded rewards, against the formulas of docs/learning.md: with
+    all-equal copies the advantages vanish and nothing moves but the entropy term."""
+    from tltlc.learn.ppo import Ppo
+
+    S, n, M, V, H, B = 2, 1, 2, 3, 4, 3
+    ppo = Ppo(S, n, M, V, np.array([3]), H, batch=B, updates=10, tau=1.0, tau_end=1.0,
+              lr=0.1, gamma=0.9, clip=0.2, epochs=1, entropy=0.0, entropy_end=0.0,
+              step_cost=0.0)
+    C = S * B * n
+    ppo.rows_a[:] = ppo.col_base[None, :]          # every decision from row (node 0, obs 0)
+    ppo.p_act[:] = 1.0
+    ppo.z_act[:] = 3.0                             # uniform: P_old = 1/3
+    ppo.act[:] = 0
+    ppo.rows_n[:] = ppo.col_base[None, :]          # node choices: node 0 from (0, obs 0)
+    ppo.p_node[:] = 1.0
+    ppo.z_node[:] = float(M)
+    ppo.node[:] = 0
+    ppo.lengths[:] = H
+    ppo.rew[:] = 0.0
+    ppo.rew[H - 1] = 1.0                           # every copy of every seed: the same
+    before = ppo.pg.theta_action.copy()
+    ppo.update(H)
+    np.testing.assert_allclose(ppo.pg.theta_action, before, atol=1e-12)  # rounding only
+    # seed 0: copy 0 alone earns the reward -> its actions rise, the others' fall
+    ppo.rew[:] = 0.0
+    ppo.rew[H - 1, 0] = 1.0
+    ppo.act[:, 1:B] = 1                            # the other copies chose action 1
+    ppo.update(H)
+    th = ppo.pg.theta_action
+    assert th[0, 0] > 0 > th[0, 1]                 # seed 0, row 0: action 0 up, 1 down
+    np.testing.assert_allclose(th[M * V], before[M * V], atol=1e-12)  # seed 1: no difference
+    assert th[0, 0] - before[0, 0] > 0.05 and C == S * B * n
