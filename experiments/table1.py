@@ -53,6 +53,15 @@ CONFIGS = [
 ]
 
 
+def relevant(config: dict) -> dict:
+    """The settings a run's learner reads: a finished run is reused only if these are the
+    same (PPO's fields mean nothing to GAPS, Q-learning's nothing to the others)."""
+    algo = config["algo"]
+    return {k: v for k, v in config.items()
+            if not ((k.startswith("ppo_") or k == "step_cost") and algo != "ppo")
+            and not (k.startswith("q_") and algo != "qlearning")}
+
+
 def train_one(name: str, settings: dict, seeds: int, episodes: int, runs: str,
               workers: int | None) -> dict:
     """Train (or resume, or reuse) one configuration; returns its timing."""
@@ -63,7 +72,9 @@ def train_one(name: str, settings: dict, seeds: int, episodes: int, runs: str,
     cfg = load_config(None, {"spec": str(SPEC), "world": str(WORLD), "seeds": seeds,
                              "episodes": episodes, **settings})
     timing_file = run / "timing.json"
-    if (run / "policy.npz").exists() and timing_file.exists():
+    if (run / "policy.npz").exists() and timing_file.exists() and \
+            relevant(json.loads((run / "config.json").read_text())["config"]) == \
+            relevant(cfg.to_json()):
         return json.loads(timing_file.read_text())
     resume = (run / "checkpoint.npz").exists()
     if not resume and run.exists():

@@ -97,7 +97,7 @@ class TrainConfig:
     ppo_batch: int = 8
     """PPO: episodes per seed in one update (the leave-one-out baseline compares them);
     ``episodes`` must be a multiple of it."""
-    ppo_epochs: int = 4
+    ppo_epochs: int = 2
     """PPO: Adam steps on each batch."""
     ppo_lr: float = 0.01
     """PPO: Adam step size."""
