@@ -278,7 +278,7 @@ def test_parameters_start_at_zero_and_missing_actions_are_minus_inf():
 def test_learners_learn_an_easy_task(corridor: TrainConfig, tmp_path: Path, algo: str):
     E = 152 if algo == "ppo" else 150   # ppo: a multiple of its batch
     cfg = dataclasses.replace(corridor, algo=algo, seeds=10, episodes=E, alpha=0.5,
-                              memory=2, q_alpha=0.5)
+                              memory=2, q_alpha=0.5, ppo_lr=0.1)   # large steps: quick
     train(cfg, tmp_path / algo, progress=False)
     curves = npz(tmp_path / algo / "curves.npz")
     assert curves["outcome"].shape == (E, 10)
