@@ -57,8 +57,9 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/env.py
 	$(BIN)/python benchmarks/train.py
 
-# the paper's Table 1 (5 configurations x 500 seeds x 10 000 episodes, about 15 minutes on
-# 2 cores): results/table1.md, results/table1.json, results/curves.png; resumes if stopped
+# the paper's Table 1 (6 configurations x 500 seeds x 10 000 episodes, about 12 minutes on
+# 2 cores): results/table1.md, results/table1.json, results/curves.png; reuses finished
+# runs in build/table1 and resumes interrupted ones
 reproduce: $(BASE)
 	$(BIN)/python experiments/table1.py
 
