@@ -35,7 +35,7 @@ demo: $(BASE)
 	$(BIN)/tltlc plan $(PAPER)/spec.tltl --world $(PAPER)/world.yaml
 	rm -rf $(OUT)/run
 	$(BIN)/tltlc train --spec $(PAPER)/spec.tltl --world $(PAPER)/world.yaml \
-	  --episodes 4000 --seeds 64 --out $(OUT)/run --quiet
+	  --episodes 10000 --seeds 32 --out $(OUT)/run --quiet
 	$(BIN)/tltlc evaluate $(OUT)/run --episodes 10
 	$(BIN)/tltlc render fspa $(OUT)/fspa.json -o $(OUT)/fspa.svg
 	$(BIN)/tltlc render world $(PAPER)/world.yaml -o $(OUT)/world.png
