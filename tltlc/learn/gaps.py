@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .policy_graph import PolicyGraphs, boltzmann
+from .policy_graph import EpisodeTraces, PolicyGraphs, boltzmann
 
 COMPACT_BELOW = 0.5  # below this share of live columns, compute only the live ones
 
 
-class Gaps:
+class Gaps(EpisodeTraces):
     """The GAPS learner of ``S`` seeds × ``n`` agents on one environment.
 
     ``rollout(env, u)`` runs one episode per seed (``u [H, 2, S*n]``: ``u[t, 0]`` draws the
@@ -38,18 +38,8 @@ class Gaps:
         self.pg = PolicyGraphs(S, n, M, V, num_actions)
         self.S, self.n, self.M, self.V, self.H = S, n, M, V, int(horizon)
         self.tau, self.alpha, self.gamma = float(tau), float(alpha), float(gamma)
-        SN, H, A = S * n, self.H, self.pg.A
-        # per-episode traces, time-major: rows of the tables, choices, probabilities, rewards
-        self.rows_a = np.zeros((H, SN), dtype=np.int64)   # row (n_t, o_t) of theta_action
-        self.rows_n = np.zeros((H, SN), dtype=np.int64)   # row (n_{t-1}, o_t) of theta_node
-        self.act = np.zeros((H, SN), dtype=np.int64)
-        self.node = np.zeros((H, SN), dtype=np.int64)
-        # P(. | n_t, o_t) = p_act[t] / z_act[t]; P(. | n_{t-1}, o_t) = p_node[t] / z_node[t]
-        self.p_act = np.zeros((H, A, SN))
-        self.z_act = np.ones((H, SN))
-        self.p_node = np.zeros((H, M, SN))
-        self.z_node = np.ones((H, SN))
-        self.rew = np.zeros((H, SN))
+        SN, H = S * n, self.H
+        self._init_traces(H, SN, self.pg.A, M)
         self.disc = self.gamma ** np.arange(H, dtype=np.float64)
         self._cols = np.arange(SN)
 
@@ -81,14 +71,7 @@ class Gaps:
                 break
             playing = S - int(np.count_nonzero(done))
             if playing >= COMPACT_BELOW * S:
-                bo = base + obs
-                if t > 0:  # n_t ~ P(. | n_{t-1}, o_t)
-                    rn = np.add(bo, node * V, out=self.rows_n[t])
-                    node, self.z_node[t] = boltzmann(th_n, rn, tau, u[t, 0], self.p_node[t],
-                                                     self.node[t])
-                ra = np.add(bo, node * V, out=self.rows_a[t])    # a_t ~ P(. | n_t, o_t)
-                act, self.z_act[t] = boltzmann(th_a, ra, tau, u[t, 1], self.p_act[t],
-                                               self.act[t])
+                node, act = self._sample_step(t, self.pg, base + obs, node, tau, u[t])
             else:
                 cols = np.flatnonzero(np.repeat(~done, n))
                 b, nd, o = base[cols], node[cols], obs[cols]

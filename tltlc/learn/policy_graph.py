@@ -124,6 +124,38 @@ class PolicyGraphs:
         self.theta_node[...] = theta_node.reshape(self.R, self.M)
 
 
+class EpisodeTraces:
+    """What a policy-graph learner records of a batch episode, time-major over ``C``
+    columns (seed, [copy,] agent): the rows drawn from, the choices, the unnormalized
+    probabilities and their totals (``P(. | row) = p[t] / z[t]``), and the rewards."""
+
+    def _init_traces(self, H: int, C: int, A: int, M: int) -> None:
+        self.rows_a = np.zeros((H, C), dtype=np.int64)   # row (n_t, o_t) of theta_action
+        self.rows_n = np.zeros((H, C), dtype=np.int64)   # row (n_{t-1}, o_t) of theta_node
+        self.act = np.zeros((H, C), dtype=np.int64)
+        self.node = np.zeros((H, C), dtype=np.int64)
+        self.p_act = np.zeros((H, A, C))
+        self.z_act = np.ones((H, C))
+        self.p_node = np.zeros((H, M, C))
+        self.z_node = np.ones((H, C))
+        self.rew = np.zeros((H, C))
+
+    def _sample_step(self, t: int, pg: PolicyGraphs, bo: np.ndarray, node: np.ndarray,
+                     tau: float, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step ``t`` of every column: ``n_t ~ P(. | n_{t-1}, o_t)`` (``t >= 1``), then
+        ``a_t ~ P(. | n_t, o_t)``, recorded; ``bo`` = each column's base row + ``o_t``,
+        ``u [2, C]``. Returns ``(node, action)`` (views of the traces)."""
+        V = pg.V
+        if t > 0:
+            rn = np.add(bo, node * V, out=self.rows_n[t])
+            node, self.z_node[t] = boltzmann(pg.theta_node, rn, tau, u[0], self.p_node[t],
+                                             self.node[t])
+        ra = np.add(bo, node * V, out=self.rows_a[t])
+        act, self.z_act[t] = boltzmann(pg.theta_action, ra, tau, u[1], self.p_act[t],
+                                       self.act[t])
+        return node, act
+
+
 # -------------------------------------------------------------------- deployment
 
 

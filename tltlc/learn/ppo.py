@@ -28,13 +28,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .policy_graph import PolicyGraphs, boltzmann
+from .policy_graph import EpisodeTraces, PolicyGraphs
 
 ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
 LOG_FLOOR = -1e30   # log 0 as a finite number, so that 0 * log 0 = 0
 
 
-class Ppo:
+class Ppo(EpisodeTraces):
     """The PPO learner of ``S`` seeds × ``n`` agents (module docstring)."""
 
     name = "ppo"
@@ -61,15 +61,7 @@ class Ppo:
         self.col_base = np.broadcast_to(sa * (M * V), (S, self.B, n)).reshape(-1).copy()
         self.col_seed = np.broadcast_to(np.arange(S)[:, None, None], (S, self.B, n)
                                         ).reshape(-1).copy()
-        self.rows_a = np.zeros((H, C), dtype=np.int64)
-        self.rows_n = np.zeros((H, C), dtype=np.int64)
-        self.act = np.zeros((H, C), dtype=np.int64)
-        self.node = np.zeros((H, C), dtype=np.int64)
-        self.p_act = np.zeros((H, A, C))
-        self.z_act = np.ones((H, C))
-        self.p_node = np.zeros((H, M, C))
-        self.z_node = np.ones((H, C))
-        self.rew = np.zeros((H, C))
+        self._init_traces(H, C, A, M)
         self.count = np.zeros(1, dtype=np.int64)   # updates done (state, for the schedules)
         self.m = {"a": np.zeros_like(self.pg.theta_action), "n": np.zeros_like(self.pg.theta_node)}
         self.v = {"a": np.zeros_like(self.pg.theta_action), "n": np.zeros_like(self.pg.theta_node)}
@@ -177,12 +169,11 @@ class Ppo:
     def rollout(self, env, u: np.ndarray) -> int:
         """``batch`` episodes of every seed (``u [H, 2, S*B*n]``, columns (seed, copy,
         agent)); returns the step count of the longest."""
-        S, B, n, V = self.S, self.B, self.n, self.V
+        S, B, n = self.S, self.B, self.n
         self._env = env
         if self.select_every and self.count[0] and self.count[0] % self.select_every == 0:
             self.select(env)
         tau = self.tau
-        th_a, th_n, base = self.pg.theta_action, self.pg.theta_node, self.col_base
         obs = env.reset(S * B).reshape(-1)
         node = np.zeros(S * B * n, dtype=np.int64)
         self.rew[:] = 0.0
@@ -190,13 +181,7 @@ class Ppo:
         for t in range(self.H):
             if env.done.all():
                 break
-            bo = base + obs
-            if t > 0:
-                rn = np.add(bo, node * V, out=self.rows_n[t])
-                node, self.z_node[t] = boltzmann(th_n, rn, tau, u[t, 0], self.p_node[t],
-                                                 self.node[t])
-            ra = np.add(bo, node * V, out=self.rows_a[t])
-            act, self.z_act[t] = boltzmann(th_a, ra, tau, u[t, 1], self.p_act[t], self.act[t])
+            node, act = self._sample_step(t, self.pg, self.col_base + obs, node, tau, u[t])
             obs, r, _, _ = env.step(act.reshape(S * B, n), trusted=True)
             obs = obs.reshape(-1)
             self.rew[t] = r.reshape(-1)
