@@ -21,7 +21,8 @@ from lark.grammar import NonTerminal, Terminal
 from tltlc import parse_formula, to_text
 from tltlc.errors import SpecError
 from tltlc.logic import syntax as S
-from tltlc.logic.parse import KEYWORDS, _lark
+from tltlc.logic import tables as parser_tables
+from tltlc.logic.parse import KEYWORDS
 
 SETTINGS = settings(max_examples=300, deadline=None, derandomize=True, database=None)
 
@@ -31,14 +32,9 @@ parse_formula("a")
 
 
 def _grammar() -> Lark:
-    """The parser's Lark object. ``from_lark`` needs its ``.grammar``, which a Lark loaded
-    from Lark's on-disk cache does not have; then rebuild it from the same grammar text
-    and options (without the cache)."""
-    parser = _lark()
-    if hasattr(parser, "grammar"):
-        return parser
-    return Lark(parser.source_grammar, parser="lalr", start=list(parser.options.start),
-                propagate_positions=True, maybe_placeholders=False)
+    """A Lark object with its ``.grammar`` (``from_lark`` needs it), built from the same
+    grammar text and options as the parser; the shipped tables carry no grammar."""
+    return parser_tables.build()
 
 
 # ------------------------------------------------------------------ shared strategies

@@ -33,6 +33,9 @@ def write_atomic(path: Path, data: bytes) -> None:
             f"{path}: cannot write here ({exc.strerror})",
             hint="choose an output folder that is not a file",
         ) from None
+    except ValueError:  # a NUL byte in the path
+        raise ArtifactError(f"{path!r}: not a usable path (it contains a NUL byte)",
+                            hint="choose another output path") from None
     try:
         os.fchmod(fd, 0o644)  # mkstemp creates private files; artifacts are for sharing
         with os.fdopen(fd, "wb") as fh:

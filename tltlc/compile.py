@@ -11,6 +11,7 @@ from .automata.energy import Energy, Weights, energy, energy_json, load_weights
 from .automata.fspa import DEFAULT_MAX_STATES, Fspa, compile_formula
 from .automata.serialize import fspa_dot, fspa_json
 from .errors import ArtifactError
+from .filenames import path_under, safe_filename
 from .logic.parse import parse_spec
 from .logic.syntax import Spec
 
@@ -60,8 +61,11 @@ def read_source(spec_path: str, stdin_text: str | None = None) -> tuple[str, str
 
 
 def default_out_dir(display_path: str) -> Path:
+    """``build/<spec file stem>/``, the stem made safe (:mod:`tltlc.filenames`)."""
     stem = "stdin" if display_path == "<stdin>" else Path(display_path).stem
-    return Path("build") / stem
+    name = safe_filename(stem, what="the spec file's name",
+                         hint="pass the output folder with -o DIR")
+    return path_under("build", name)
 
 
 def compile_text(

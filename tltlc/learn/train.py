@@ -34,6 +34,7 @@ import numpy as np
 from .. import __version__
 from ..artifacts import json_bytes, sha256_bytes, write_atomic
 from ..errors import ArtifactError, TltlcError
+from ..filenames import path_under, safe_filename
 from .config import TrainConfig, config_from_json, load_config, resolve
 
 RUN_FORMAT = "tltlc.run"
@@ -806,8 +807,12 @@ def _resume_state(out: Path, meta: dict, ck_path: Path) -> Checkpoint:
 
 
 def default_run_dir(cfg: TrainConfig) -> Path:
+    """``runs/<world file stem>-<algo>-<reward>``, made safe (:mod:`tltlc.filenames`)."""
     world = Path(cfg.world).stem if cfg.world else "world"
-    return Path("runs") / f"{world}-{cfg.algo}-{cfg.reward.replace('+', '_')}"
+    name = safe_filename(f"{world}-{cfg.algo}-{cfg.reward.replace('+', '_')}",
+                         what="the run's default folder name",
+                         hint="pass the run folder with --out DIR")
+    return path_under("runs", name)
 
 
 def train_main(config_path: str | None = None, out: str | None = None, *,

@@ -12,13 +12,13 @@ import functools
 import math
 import re
 from dataclasses import dataclass
-from importlib import resources
 
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from ..errors import Location, SpecError
 from . import syntax as S
+from . import tables as parser_tables
 
 KEYWORDS = frozenset(
     "spec true false not and or implies iff next eventually always until then X F G U T".split()
@@ -67,17 +67,9 @@ _TOKEN_WORDS = {
 
 @functools.lru_cache(maxsize=1)
 def _lark() -> Lark:
-    """The LALR parser, built on first use (never at import time)."""
-    grammar = resources.files(__package__).joinpath("grammar.lark").read_text(encoding="utf-8")
-    return Lark(
-        grammar,
-        parser="lalr",
-        start=["start", "formula_only"],
-        lexer="basic",  # keywords are keywords everywhere, never names
-        propagate_positions=True,
-        maybe_placeholders=False,
-        cache=True,  # a pickled parser in the temp folder, keyed by the grammar's hash
-    )
+    """The LALR parser, loaded on first use (never at import time) from the tables shipped
+    in the package, never from a cache file anyone else could write (:mod:`.tables`)."""
+    return parser_tables.parser()
 
 
 # ------------------------------------------------------------------------------ API

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..artifacts import read_json, sha256_bytes
 from ..errors import ArtifactError
+from ..filenames import path_under, safe_filename
 from ..world.model import World
 from . import FIGURE_FORMATS, output_path, pyplot, save_figure
 
@@ -439,6 +440,8 @@ def render_world(world_path: str | Path, out: str | Path | None = None,
         if target is None:
             target = Path(run) / f"trajectory-seed{trajectory.seed}.png"
     if target is None:
-        target = Path("build") / f"{world.name}.png"
+        name = safe_filename(world.name, what="the world's name",
+                             hint="pass the picture's path with -o OUT.png")
+        target = path_under("build", name + ".png")
     save_figure(draw_world(world, trajectory), target)
     return target, trajectory

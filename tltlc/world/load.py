@@ -15,6 +15,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
+import unicodedata
 from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -39,6 +40,19 @@ KEYWORDS = frozenset(
     "spec true false not and or implies iff next eventually always until then X F G U T".split()
 )
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+MAX_NAME = 64  # agent, request and vertex names (they appear in predicates and pictures)
+MAX_WORLD_NAME = 200  # a title; file names made from it are shorter still (tltlc.filenames)
+# the Unicode controls that reorder or hide text (bidirectional overrides and isolates)
+_BIDI = frozenset("\u200e\u200f\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
+
+
+def _unprintable(ch: str) -> bool:
+    """A control character (tab and newline included) or a bidirectional control."""
+    return unicodedata.category(ch) == "Cc" or ch in _BIDI
+
+
+def _short(text: str, limit: int = 24) -> str:
+    return text if len(text) <= limit else text[:limit] + "..."
 
 _TOP_REQUIRED = ("format", "version", "graph", "requests", "agents", "horizon")
 _TOP_OPTIONAL = ("name", "actions", "constants")
@@ -254,6 +268,10 @@ class _Loader:
     def name(self, key: str, parent: _Y, what: str) -> str:
         """Check an agent/request name: usable as an argument in a spec."""
         line = parent.key_lines[key]
+        if len(key) > MAX_NAME:
+            raise self.fail(line, _child(parent.path, _short(key)),
+                            f"the {what} name is {len(key)} characters long",
+                            f"names have at most {MAX_NAME} characters")
         path = _child(parent.path, key)
         if not _NAME.match(key):
             raise self.fail(line, path, f"{key!r} is not a valid {what} name",
@@ -298,6 +316,14 @@ class _Loader:
             name = self.string(top["name"], "the world's name", 'write e.g. name: "my-world"')
             if not name.strip():
                 raise self.fail_at(top["name"], "the name is empty", "write a short name")
+            if len(name) > MAX_WORLD_NAME:
+                raise self.fail_at(top["name"], f"the name is {len(name)} characters long",
+                                   f"a world's name has at most {MAX_WORLD_NAME} characters")
+            bad = next((ch for ch in name if _unprintable(ch)), None)
+            if bad is not None:
+                raise self.fail_at(top["name"], f"the name contains the control character "
+                                   f"U+{ord(bad):04X}", "write the name on one line, in "
+                                   "printable characters")
         horizon = self.integer(top["horizon"], "the horizon", positive=True)
         actions = "neighbors"
         if "actions" in top:
@@ -430,6 +456,9 @@ class _Loader:
                                    "vertex names are names (letters, digits, '_', starting with "
                                    "a letter) or whole numbers >= 0")
             label = str(v)
+            if len(label) > MAX_NAME:
+                raise self.fail_at(y, f"the vertex name {_short(label)!r} is {len(label)} "
+                                   "characters long", f"names have at most {MAX_NAME} characters")
             if label in KEYWORDS:
                 raise self.fail_at(y, f"{label!r} is a TLTL keyword and cannot name a vertex",
                                    "choose another name")
