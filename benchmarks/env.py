@@ -9,7 +9,8 @@ actions, it measures agent-steps per second (episodes × agents × steps / wall 
 
 - ``VecEnv`` for B = 1, 64, 500, with ``auto_reset`` so that every episode keeps running,
   in both table modes (``joint``, the default here, and ``direct``);
-- ``benchmarks/naive_env.py`` stepping B episodes one by one in Python, in the same run.
+- ``tests/oracles/naive_env.py`` (the tests' oracle of the game) stepping B episodes one by
+  one in Python, in the same run.
 
 Actions are drawn before timing (a pool of 64 batches, cycled), so the clock sees only the
 environments. Each figure is the best of ``--repeats`` runs of ``--seconds`` each. This script
@@ -34,9 +35,9 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
 from machine import cpu_name  # noqa: E402
-from naive_env import NaiveEnv  # noqa: E402
 
 import tltlc  # noqa: E402
+from tests.oracles.naive_env import NaiveEnv  # noqa: E402
 from tltlc.automata.energy import energy  # noqa: E402
 from tltlc.game.env import VecEnv  # noqa: E402
 from tltlc.world.load import load_world  # noqa: E402

@@ -10,8 +10,9 @@ On the paper world (specs/paper/world.yaml, specs/paper/spec.tltl) it trains, in
 
 - ``tltlc.learn.train.train`` with ``--seeds`` seeds × ``--episodes`` episodes (all seeds as
   one batch, into a temporary folder, checkpoints only at the end, i.e. outside the clock);
-- ``benchmarks/naive_train.py`` (one seed, one episode, one step, one agent at a time, on
-  ``benchmarks/naive_env.py``) with ``--naive-seeds`` × ``--naive-episodes``,
+- ``tests/oracles/naive_gaps.py`` (the tests' GAPS oracle: one seed, one episode, one step,
+  one agent at a time, on ``tests/oracles/naive_env.py``) with ``--naive-seeds`` ×
+  ``--naive-episodes``,
 
 and reports both, the naive time extrapolated (linearly, per seed-episode) to the vectorized
 run's seeds × episodes, and the ratios. The clocks see only the episode loops (RunResult's
@@ -39,10 +40,11 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
 from machine import cpu_name  # noqa: E402
-from naive_train import naive_train  # noqa: E402
 
+from tests.oracles.naive_gaps import naive_gaps  # noqa: E402
 from tltlc.learn.config import TrainConfig, load_config  # noqa: E402
-from tltlc.learn.train import load_game, train  # noqa: E402
+from tltlc.learn.runs import load_game  # noqa: E402
+from tltlc.learn.train import train  # noqa: E402
 
 SPEC = REPO / "specs" / "paper" / "spec.tltl"
 WORLD = REPO / "specs" / "paper" / "world.yaml"
@@ -97,10 +99,11 @@ def main(argv: list[str] | None = None) -> int:
     vec_rate = res.agent_steps / res.seconds
 
     t0, c0 = time.perf_counter(), time.process_time()
-    _, naive_steps = naive_train(world, game.fspa, game.energy, game.energy_world, cfg.reward,
-                                 seeds=args.naive_seeds, episodes=args.naive_episodes,
-                                 memory=cfg.memory, tau=cfg.tau, alpha=cfg.alpha,
-                                 gamma=cfg.gamma, C=cfg.C)
+    _, naive_steps = naive_gaps(world, game.fspa, game.energy, game.energy_world, cfg.reward,
+                                seeds=args.naive_seeds, episodes=args.naive_episodes,
+                                memory=cfg.memory, tau=cfg.tau, alpha=cfg.alpha,
+                                gamma=cfg.gamma, C=cfg.C, kappa=cfg.kappa, phi_g=cfg.phi_g,
+                                phi_end=cfg.phi_end)
     naive_s, naive_cpu = time.perf_counter() - t0, time.process_time() - c0
     naive_se = args.naive_seeds * args.naive_episodes
     per_se, per_se_cpu = naive_s / naive_se, naive_cpu / naive_se
@@ -122,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{'es' if res.workers > 1 else ''}) | {args.seeds} × {res.episodes_run} | "
         f"{res.seconds:,.2f} | {res.cpu_seconds:,.2f} | {res.agent_steps:,} | "
         f"{length(res.agent_steps, vec_se)} | {vec_rate:,.0f} | {res.seconds / vec_se:.3g} |",
-        f"| naive (benchmarks/naive_train.py), measured | {args.naive_seeds} × "
+        f"| naive (tests/oracles/naive_gaps.py), measured | {args.naive_seeds} × "
         f"{args.naive_episodes} | {naive_s:,.2f} | {naive_cpu:,.2f} | {naive_steps:,} | "
         f"{length(naive_steps, naive_se)} | {naive_rate:,.0f} | {per_se:.3g} |",
         f"| naive, EXTRAPOLATED to {args.seeds} × {res.episodes_run} (× s per seed-episode) | "

@@ -1,4 +1,4 @@
-"""``tltlc check`` (tltlc.game.check): findings on the paper's specs, vacuity in logic and in
+"""``tltlc check`` (tltlc.analysis.check): findings on the paper's specs, vacuity in logic and in
 a world, language equality, the output formats and exit codes."""
 
 from __future__ import annotations
@@ -12,9 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tltlc.automata.fspa import compile_formula
-from tltlc.errors import TltlcError
-from tltlc.game.check import (
+from tltlc.analysis.check import (
     Finding,
     _equivalent_cubes,
     _equivalent_letters,
@@ -26,6 +24,8 @@ from tltlc.game.check import (
     format_json,
     format_text,
 )
+from tltlc.automata.fspa import compile_formula
+from tltlc.errors import TltlcError
 from tltlc.logic import syntax as S
 from tltlc.logic.parse import parse_formula, parse_spec
 from tltlc.world.model import World
@@ -192,7 +192,7 @@ def test_logic_vacuity_reported_once(world):
 
 
 def test_sites_polarity_and_shared_definitions():
-    from tltlc.game.check import _sites
+    from tltlc.analysis.check import _sites
 
     sites = _sites(parse_formula("!p -> (q <-> X r)"))
     pol = {S_text(s.node): s.polarity for s in sites}
@@ -290,7 +290,7 @@ def test_equivalence_with_many_predicates_is_symbolic():
 
 
 def test_prefix_verdicts_agree_with_the_automaton():
-    from tltlc.game.check import prefix_verdicts
+    from tltlc.analysis.check import prefix_verdicts
 
     rng = random.Random(11)
     nrng = __import__("numpy").random.default_rng(3)
@@ -309,8 +309,8 @@ def test_prefix_verdicts_agree_with_the_automaton():
 
 
 def test_sampled_world_traces_are_world_trajectories(world):
-    from tltlc.game.check import sample_world_traces
-    from tltlc.game.planner import DeltaTable, WorldGraph
+    from tltlc.analysis.check import sample_world_traces
+    from tltlc.product.search import DeltaTable, WorldGraph
 
     fspa = compile_formula(parse_spec(SPEC.read_text()).formula)
     g = WorldGraph(world, fspa.predicates)

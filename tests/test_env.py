@@ -1,8 +1,7 @@
-"""The vectorized FSPA-POSG against the naive one (benchmarks/naive_env.py), and its API."""
+"""The vectorized FSPA-POSG against the naive one (tests/oracles/naive_env.py), and its API."""
 
 from __future__ import annotations
 
-import sys
 from collections import deque
 from pathlib import Path
 
@@ -10,16 +9,16 @@ import numpy as np
 import pytest
 
 import tltlc
+from tests.oracles.naive_env import NaiveEnv
 from tltlc.automata.energy import energy
-from tltlc.game import dynamics, rewards
 from tltlc.game import env as env_module
-from tltlc.game.dynamics import GameError
+from tltlc.game import rewards
 from tltlc.game.env import Episode, VecEnv
+from tltlc.product import dynamics
+from tltlc.product.dynamics import GameError
 from tltlc.world.load import load_world, load_world_text
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
-from naive_env import NaiveEnv  # noqa: E402
 
 ALL_TERMS = "original+robustness+rho+J+Jw+phi"
 

@@ -307,7 +307,9 @@ def parse_dot(text: str) -> dict:
         "red": {q for q, a in nodes.items() if has(a, r"(?<!font)color\s*=\s*\"?red")},
         "init": init,
         "edges": state_edges,
-        "labels": {q: (re.search(r'label\s*=\s*"([^"]*)"', a) or [None, ""])[1]
+        # a quoted label, or an HTML-like one (<...>, the drawing's state labels)
+        "labels": {q: next((g for g in (re.search(r'label\s*=\s*(?:"([^"]*)"|<(.*)>)', a)
+                                        or re.match("()()", "")).groups() if g), "")
                    for q, a in nodes.items()},
     }
 

@@ -11,24 +11,19 @@ import numpy as np
 import pytest
 
 import tltlc
+from tests.oracles.naive_gaps import naive_gaps
 from tltlc.errors import ArtifactError, TltlcError
 from tltlc.game.env import Episode, VecEnv
-from tltlc.game.planner import plan
 from tltlc.learn import ConfigError, TrainConfig, TrainingInterrupted, load_config
 from tltlc.learn import train as train_module
 from tltlc.learn.config import field_doc
 from tltlc.learn.evaluate import evaluate, format_reports, wilson
 from tltlc.learn.gaps import Gaps
-from tltlc.learn.train import (
-    generator,
-    load_game,
-    make_learner,
-    read_checkpoint,
-    run_metadata,
-    seed_sequences,
-    train,
-    write_run_files,
-)
+from tltlc.learn.learner import make_learner
+from tltlc.learn.rng import generator, seed_sequences
+from tltlc.learn.runs import load_game, read_checkpoint, run_metadata, write_run_files
+from tltlc.learn.train import train
+from tltlc.product.plan import plan
 from tltlc.world.load import load_world
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -144,78 +139,30 @@ def test_flag_errors():
 # ------------------------------------------------------------------ GAPS itself
 
 
-def naive_gaps(cfg: TrainConfig, episodes: int) -> list[np.ndarray]:
-    """A step-by-step GAPS from the formulas of docs/learning.md: one seed, one agent at a
-    time, Python loops, the single-episode environment. Returns [theta_a, theta_n] per seed."""
+def reference_gaps(cfg: TrainConfig) -> list[dict[str, np.ndarray]]:
+    """The step-by-step GAPS oracle (tests/oracles/naive_gaps.py: one seed, one agent at a
+    time, Python loops, on the naive environment) with ``cfg``'s settings and tltlc's
+    per-seed random generators. Returns ``{"theta_action", "theta_node"}`` per seed."""
     game = load_game(cfg)
-    world, n = game.world, len(game.world.agents)
-    V, M, H = world.graph.num_vertices, cfg.memory, world.horizon
-    nA = game.num_actions
-    A = int(nA.max())
-    out = []
-    for seed in cfg.seed_list:
-        ta = np.zeros((n, M, V, A))
-        for i in range(n):
-            ta[i, :, :, nA[i]:] = -np.inf
-        tn = np.zeros((n, M, V, M))
-        g = generator(seed_sequences(seed)[0])
-        for _ in range(episodes):
-            u = g.random((H, 2, n))
-            ep = Episode(world, game.fspa, game.energy, cfg.reward, gamma=cfg.gamma)
-            obs = ep.reset()
-            node = [0] * n
-            trace = []  # (t, i, kind, row, choice, probs)
-            rewards = []
-            t = 0
-            while not ep.done:
-                acts = []
-                for i in range(n):
-                    if t > 0:
-                        p = _softmax(tn[i, node[i], obs[i]] / cfg.tau)
-                        new = _inverse_cdf(p, u[t, 0, i])
-                        trace.append((t, i, "node", (node[i], obs[i]), new, p))
-                        node[i] = new
-                    p = _softmax(ta[i, node[i], obs[i]] / cfg.tau)
-                    a = _inverse_cdf(p, u[t, 1, i])
-                    trace.append((t, i, "act", (node[i], obs[i]), a, p))
-                    acts.append(a)
-                obs, r, _, _ = ep.step(acts)
-                rewards.append(r)
-                t += 1
-            R = np.array(rewards)                     # [T, n]
-            T = len(R)
-            G = np.zeros((T, n))
-            for k in range(T - 1, -1, -1):
-                G[k] = R[k] + (cfg.gamma * G[k + 1] if k + 1 < T else 0.0)
-            for (k, i, kind, (nd, o), choice, p) in trace:
-                grad = -p
-                grad[choice] += 1.0
-                step = cfg.alpha / cfg.tau * cfg.gamma ** k * G[k, i] * grad
-                if kind == "act":
-                    ta[i, nd, o] += step
-                else:
-                    tn[i, nd, o] += step
-        out.append((ta, tn))
-    return out
-
-
-def _softmax(x: np.ndarray) -> np.ndarray:
-    e = np.exp(x - x.max())
-    return e / e.sum()
-
-
-def _inverse_cdf(p: np.ndarray, u: float) -> int:
-    return int(np.searchsorted(np.cumsum(p), u * np.cumsum(p)[-1], side="right"))
+    params, _ = naive_gaps(game.world, game.fspa, game.energy, game.energy_world, cfg.reward,
+                           seeds=cfg.seed_list, episodes=cfg.episodes, memory=cfg.memory,
+                           tau=cfg.tau, alpha=cfg.alpha, gamma=cfg.gamma, C=cfg.C,
+                           kappa=cfg.kappa, phi_g=cfg.phi_g, phi_end=cfg.phi_end,
+                           rng=lambda s: generator(seed_sequences(s)[0]))
+    return params
 
 
 def test_gaps_equals_a_naive_step_by_step_reference(tmp_path: Path):
     cfg = paper(seeds=3, seed=5, episodes=6, alpha=0.5, tau=0.7, gamma=0.9, memory=3)
     train(cfg, tmp_path / "run", progress=False)
     got = npz(tmp_path / "run" / "policy.npz")
-    want = naive_gaps(cfg, cfg.episodes)
-    for s, (ta, tn) in enumerate(want):
-        np.testing.assert_allclose(got["theta_action"][s], ta, rtol=1e-10, atol=1e-12)
-        np.testing.assert_allclose(got["theta_node"][s], tn, rtol=1e-10, atol=1e-12)
+    want = reference_gaps(cfg)
+    assert len(want) == cfg.seeds
+    for s, w in enumerate(want):
+        np.testing.assert_allclose(got["theta_action"][s], w["theta_action"], rtol=1e-10,
+                                   atol=1e-12)
+        np.testing.assert_allclose(got["theta_node"][s], w["theta_node"], rtol=1e-10,
+                                   atol=1e-12)
     assert np.abs(got["theta_node"]).max() > 0.01  # the nodes did learn something
 
 
@@ -622,7 +569,9 @@ def test_evaluate_refuses_changed_files(tmp_path: Path, corridor: TrainConfig):
 
 def test_learner_shapes_for_qlearning():
     cfg = train_module.resolve(paper(algo="qlearning", seeds=3, episodes=1))
-    learner = make_learner(cfg, load_game(cfg))
+    game = load_game(cfg)
+    learner = make_learner(cfg, game.num_actions, game.world.graph.num_vertices,
+                           game.world.horizon, game.final)
     assert learner.arrays()["q"].shape == (3, 2, 25, 7)
 
 

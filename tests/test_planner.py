@@ -1,4 +1,4 @@
-"""The exact team planner (tltlc.game.planner): the paper's optimum, replay through the
+"""The exact team planner (tltlc.product.plan): the paper's optimum, replay through the
 dynamics, a naive pure-Python search on tiny worlds, world edges and energy.world.json."""
 
 from __future__ import annotations
@@ -13,20 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tltlc.analysis.plan import format_plan
 from tltlc.automata.energy import energy
 from tltlc.automata.fspa import Fspa, compile_formula
 from tltlc.errors import PlanError
-from tltlc.game.dynamics import Dynamics
-from tltlc.game.planner import (
-    Plan,
-    energy_world_json,
-    format_plan,
-    plan,
-    world_edges,
-    world_energy,
-    world_reach,
-)
 from tltlc.logic.parse import parse_formula, parse_spec
+from tltlc.product.dynamics import Dynamics
+from tltlc.product.plan import Plan, plan
+from tltlc.product.reach import energy_world_json, world_edges, world_energy, world_reach
 from tltlc.world.load import load_world_text
 from tltlc.world.model import World
 from tltlc.world.predicates import bind_predicates

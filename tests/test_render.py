@@ -279,10 +279,10 @@ def test_world_with_a_run_draws_the_greedy_rollout(run: Path, tmp_path: Path) ->
 def test_trajectory_stars_and_paths_on_a_planned_route(tmp_path: Path) -> None:
     """Draw the planner's optimal route as a trajectory: every move an arrow, every
     service a star (the picture a converged run gives, without training one)."""
+    from tltlc.artifacts import read_source
     from tltlc.automata.fspa import compile_formula
-    from tltlc.compile import read_source
-    from tltlc.game.planner import plan
     from tltlc.logic.parse import parse_spec
+    from tltlc.product.plan import plan
     from tltlc.render import save_figure
     from tltlc.render.world import Trajectory, draw_world
     from tltlc.world.load import load_world

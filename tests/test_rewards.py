@@ -10,9 +10,9 @@ import pytest
 
 import tltlc
 from tltlc.automata.energy import energy
-from tltlc.game.dynamics import GameError
 from tltlc.game.env import Episode, VecEnv
 from tltlc.game.rewards import TERMS, FspaTables, RewardParams, energy_vector, parse_reward
+from tltlc.product.dynamics import GameError
 from tltlc.world.load import load_world, load_world_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,11 +71,23 @@ def test_reward_must_be_a_string() -> None:
 
 
 @pytest.mark.parametrize("reward", ["Jw", "original+phi", "phi+Jw"])
-def test_energy_world_is_required(reward: str) -> None:
-    fspa = paper_fspa()
-    with pytest.raises(GameError, match="energy_world") as exc:
-        VecEnv(paper_world(), fspa, energy(fspa), reward)
-    assert ("Jw" in str(exc.value)) or ("phi" in str(exc.value))
+def test_energy_world_defaults_to_the_worlds_own(reward: str) -> None:
+    """Without energy_world, VecEnv uses the world's (tltlc compile --world's J), so the same
+    random episodes earn the same rewards as with it passed explicitly."""
+    from tltlc.product.reach import world_energy
+
+    world, fspa = paper_world(), paper_fspa()
+    en = energy(fspa)
+    given = VecEnv(world, fspa, en, reward, dict(world_energy(world, fspa).J))
+    own = VecEnv(world, fspa, en, reward)
+    rng = np.random.default_rng(3)
+    given.reset(16)
+    own.reset(16)
+    while not given.done.all():
+        a = np.stack([rng.integers(0, own.num_actions(i), 16) for i in range(own.n)], axis=1)
+        _, r1, d1, _ = given.step(a)
+        _, r2, d2, _ = own.step(a)
+        assert np.array_equal(r1, r2) and np.array_equal(d1, d2)
 
 
 @pytest.mark.parametrize(("kw", "message"), [
@@ -143,7 +155,8 @@ def test_worked_example_by_hand() -> None:
     world = load_world_text(LINE_WORLD)
     fspa = paper_fspa()
     en = energy(fspa)
-    ep = Episode(world, fspa, en, "original+rho+J+phi+robustness", energy_world=en.J)
+    ep = Episode(world, fspa, en, "original+rho+J+phi+robustness", energy_world=en.J,
+                 kappa=0.3, phi_g="go", phi_end="zero")   # the settings of the hand numbers
     # x_0: r1 on s1 (go(s1) = 0.5), r2 one step from s3 and s2 -> q_0 = 7
     assert ep.env.q[0] == 7
     # Phi(s_0) = -Jw(7) + 0.3 * g, g = 1 - 1/3 (go(s3) = -0.5: one step away, L = 3)
@@ -238,7 +251,7 @@ def test_phi_telescopes_to_minus_phi0(phi_g: str) -> None:
     en = energy(fspa)
     gamma = 0.9
     env = VecEnv(paper_world(), fspa, en, "phi", energy_world=en.J, gamma=gamma,
-                 phi_g=phi_g)
+                 phi_g=phi_g, phi_end="zero")
     env.reset(200)
     phi0 = env.phi.copy()
     total = np.zeros(200)

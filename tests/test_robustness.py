@@ -1,6 +1,6 @@
 """Robustness of TLTL formulas on finite traces, against a naive oracle and by hand.
 
-The oracle (``tests/naive_robustness.py``) is written straight from the equations of the
+The oracle (``tests/oracles/naive_robustness.py``) is written straight from the equations of the
 quantitative semantics; it shares no code with tltlc. Random formulas use every operator
 and comparisons with arithmetic; traces mix small integers (ties, exact zeros), uniform
 floats and huge values (1e12, +-inf) to exercise clipping.
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from tests.naive_robustness import (
+from tests.oracles.naive_robustness import (
     ALL_OPS,
     Undefined,
     leaves,

@@ -72,3 +72,20 @@ def read_json(path: Path, expected_format: str) -> dict:
             hint="recompile the spec with this tltlc",
         )
     return obj
+
+
+def read_source(spec_path: str, stdin_text: str | None = None) -> tuple[str, str]:
+    """(text, display path) of a spec file, or of standard input for ``-``."""
+    if spec_path == "-":
+        return (stdin_text or ""), "<stdin>"
+    try:
+        return Path(spec_path).read_text(encoding="utf-8"), spec_path
+    except FileNotFoundError:
+        raise ArtifactError(
+            f"{spec_path}: no such spec file",
+            hint="check the path; use - to read the spec from stdin",
+        ) from None
+    except UnicodeDecodeError:
+        raise ArtifactError(f"{spec_path}: not a UTF-8 text file") from None
+    except OSError as exc:
+        raise ArtifactError(f"{spec_path}: cannot read ({exc.strerror})") from None

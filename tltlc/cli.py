@@ -79,7 +79,8 @@ def compile_cmd(
     ] = None,
 ) -> None:
     """Compile SPEC into fspa.json, energy.json and fspa.dot."""
-    from .compile import compile_text, read_source
+    from .artifacts import read_source
+    from .compile import compile_text
 
     try:
         text, display = read_source(spec, sys.stdin.read() if spec == "-" else None)
@@ -125,19 +126,13 @@ def plan_cmd(
     ] = 2_000_000,
 ) -> None:
     """The minimum-makespan team plan (breadth-first search over positions x FSPA state)."""
-    from .automata.fspa import compile_formula
-    from .compile import read_source
-    from .game.planner import format_plan, plan
-    from .logic.parse import parse_spec
-    from .world.load import load_world
-    from .world.predicates import check_spec_against_world
+    from .analysis.plan import format_plan
+    from .product.plan import plan
+    from .task import load_task
 
     try:
-        text, display = read_source(spec, sys.stdin.read() if spec == "-" else None)
-        parsed = parse_spec(text, display)
-        w = load_world(world)
-        check_spec_against_world(parsed, w, spec_path=display)
-        result = plan(w, compile_formula(parsed.formula), max_states=max_states)
+        task = load_task(spec, world, stdin_text=sys.stdin.read() if spec == "-" else None)
+        result = plan(task.need_world(), task.fspa, max_states=max_states)
     except TltlcError as err:
         raise _fail(err) from None
     if json_out:
@@ -162,7 +157,7 @@ def check_cmd(
     ] = 2_000_000,
 ) -> None:
     """Check a spec against a world for CI: exit 0 clean, 1 on findings, 2 on bad input."""
-    from .game.check import check_files, exit_code, format_github, format_json, format_text
+    from .analysis.check import check_files, exit_code, format_github, format_json, format_text
 
     if json_out:
         fmt = "json"

@@ -100,3 +100,27 @@ def guard_text(cover: list[Cube], names: list[str], comparison: list[bool]) -> s
     return " | ".join(
         " & ".join(literal_text(names[v], p, comparison[v]) for v, p in decode(c)) for c in cover
     )
+
+
+def _unicode_literal(atom: str, value: bool) -> str:
+    return atom if value else "¬" + atom
+
+
+def guard_lines(dnf: tuple[tuple[tuple[str, bool], ...], ...], predicates: tuple[str, ...],
+               per_line: int = 3) -> list[str]:
+    """A guard as lines of Unicode: each cube starts a line, ``∨`` in front of all but the
+    first; literals in the order of ``predicates``, joined by ``∧``, at most ``per_line``
+    of them on a line (a longer cube goes on, indented, on the next). ``true`` for the
+    empty cube."""
+    order = {a: k for k, a in enumerate(predicates)}
+    lines = []
+    for k, cube in enumerate(dnf):
+        lits = [_unicode_literal(a, v) for a, v in sorted(cube, key=lambda av: order.get(av[0], 0))]
+        chunks = [lits[i:i + per_line] for i in range(0, len(lits), per_line)] or [["true"]]
+        for j, chunk in enumerate(chunks):
+            text = " ∧ ".join(chunk)
+            if j == 0:
+                lines.append(text if k == 0 else "∨ " + text)
+            else:
+                lines.append("   ∧ " + text)
+    return lines or ["false"]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from .. import __version__
-from .energy import Energy
 from .fspa import Edge, Fspa, State
 
 
@@ -44,36 +43,3 @@ def fspa_from_json(obj: dict) -> Fspa:
             for e in obj["edges"]
         ),
     )
-
-
-def _q(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def fspa_dot(fspa: Fspa, en: Energy | None = None) -> str:
-    """Graphviz source: initial arrow, finals double-circled, the trap in red, J per state."""
-    lines = [
-        "digraph fspa {",
-        "  rankdir=LR;",
-        '  node [shape=circle, fontname="Helvetica"];',
-        '  edge [fontname="Helvetica", fontsize=10];',
-        '  __init [shape=point, label=""];',
-        f"  __init -> q{fspa.initial};",
-    ]
-    for s in fspa.states:
-        j = ""
-        if en is not None:
-            v = en.J[s.id]
-            j = "\\nJ=∞" if v is None else f"\\nJ={v:g}"
-        label = f"{s.id}{' (trap)' if s.trap else ''}{j}"
-        attrs = [f'label="{label}"']
-        if s.final:
-            attrs.append("shape=doublecircle")
-        if s.trap:
-            attrs.append("color=red, fontcolor=red")
-        lines.append(f"  q{s.id} [{', '.join(attrs)}];")
-    for e in fspa.edges:
-        style = ", style=dashed, color=gray50" if e.source == e.target else ""
-        lines.append(f"  q{e.source} -> q{e.target} [label={_q(e.guard)}{style}];")
-    lines.append("}")
-    return "\n".join(lines) + "\n"

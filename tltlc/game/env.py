@@ -3,7 +3,7 @@
 :class:`VecEnv` runs ``B`` independent episodes of ``n`` agents as numpy arrays. A step is a
 handful of array operations, with no Python loop over the batch:
 
-1. the move and serve tables of :mod:`tltlc.game.dynamics` give ``x_{t+1}`` (positions and
+1. the move and serve tables of :mod:`tltlc.product.dynamics` give ``x_{t+1}`` (positions and
    the bitmask of the requests finished in this step);
 2. the automaton reads the letter of ``x_{t+1}``: ``q_{t+1} = δ(q_t, x_{t+1})``;
 3. the reward terms of :mod:`tltlc.game.rewards` are table look-ups, the counterfactual
@@ -19,7 +19,7 @@ Two ways to evaluate predicates (``tables=``):
   counterfactuals stacked into one call), the transition is a ``δ[q, letter]`` look-up (or a
   vectorized DNF evaluation for more than 16 predicates).
 
-Both give the same numbers (the tests check both against ``benchmarks/naive_env.py``).
+Both give the same numbers (the tests check both against ``tests/oracles/naive_env.py``).
 :class:`Episode` is the single-episode API for deployment and rendering.
 """
 
@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,15 +34,20 @@ import numpy as np
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
 from ..logic.robustness import robustness_batch
+from ..product.dynamics import Dynamics, GameError, describe_action, num_actions
+from ..product.reach import world_energy
+from ..task import load_task
 from ..world.model import World
-from .dynamics import Dynamics, GameError, describe_action, num_actions
 from .rewards import (
+    DEFAULT_REWARD,
     NEEDS_ENERGY_WORLD,
     TERMS,
     FspaTables,
     RewardParams,
     parse_reward,
 )
+
+_P = RewardParams  # the one default of every reward knob (tltlc.game.rewards)
 
 MAX_JOINT_ENTRIES = 1 << 22   # joint states × (3 FSPA states + predicates) in "auto" mode
 JOINT_CHUNK = 4096            # joint states tabulated at a time
@@ -62,21 +66,19 @@ class VecEnv:
     """
 
     def __init__(self, world: World, fspa: Fspa, energy: Energy,
-                 reward: str = "original+rho+J",
+                 reward: str = DEFAULT_REWARD,
                  energy_world: Mapping[int, float | None] | None = None, *,
-                 gamma: float = 0.995, kappa: float = 0.3, phi_g: str = "go",
-                 go_range: float | None = None, phi_end: str = "zero", C: float = 1.0,
-                 robustness_scale: float = 1.0, robustness_clip: float = 10.0,
+                 gamma: float = _P.gamma, kappa: float = _P.kappa, phi_g: str = _P.phi_g,
+                 go_range: float | None = None, phi_end: str = _P.phi_end, C: float = _P.C,
+                 robustness_scale: float = _P.robustness_scale,
+                 robustness_clip: float = _P.robustness_clip,
                  auto_reset: bool = False, tables: str = "auto", predicates: Any = None):
         self.world, self.fspa, self.energy = world, fspa, energy
         self.terms = parse_reward(reward)
         self.reward = "+".join(self.terms)
-        needs = [t for t in self.terms if t in NEEDS_ENERGY_WORLD]
-        if needs and energy_world is None:
-            raise GameError(f"the reward term(s) {', '.join(needs)} need an energy table over "
-                            "the edges the world can take: pass energy_world={state: J or None}",
-                            hint="energy_world maps every FSPA state to its energy (None: the "
-                                 "world cannot reach a final state from it)")
+        if energy_world is None and any(t in NEEDS_ENERGY_WORLD for t in self.terms):
+            # J over the edges the world can take, with the weights of ``energy``
+            energy_world = dict(world_energy(world, fspa, energy.weights).J)
         self.params = RewardParams(C=C, gamma=gamma, kappa=kappa, phi_g=phi_g,
                                    go_range=go_range, phi_end=phi_end,
                                    robustness_scale=robustness_scale,
@@ -424,7 +426,7 @@ class Episode:
     """
 
     def __init__(self, world: World, fspa: Fspa, energy: Energy,
-                 reward: str = "original+rho+J", **kwargs: Any):
+                 reward: str = DEFAULT_REWARD, **kwargs: Any):
         kwargs.pop("auto_reset", None)
         self.env = VecEnv(world, fspa, energy, reward, **kwargs)
         self.world = world
@@ -492,7 +494,7 @@ class Episode:
 # ------------------------------------------------------------------ entry points for the CLI
 
 
-def make_env(world_path: str, spec_path: str, reward: str = "original+rho+J", *,
+def make_env(world_path: str, spec_path: str, reward: str = DEFAULT_REWARD, *,
              weights_path: str | None = None,
              energy_world: Mapping[int, float | None] | None = None, **kwargs: Any) -> VecEnv:
     """World file + spec file -> :class:`VecEnv` (compiles the spec in memory).
@@ -500,23 +502,9 @@ def make_env(world_path: str, spec_path: str, reward: str = "original+rho+J", *,
     A spec predicate that the world cannot evaluate is a :class:`~tltlc.errors.SpecError`
     located in the spec; a bad world file a :class:`~tltlc.errors.WorldError`.
     """
-    from ..automata.energy import Weights, energy, load_weights
-    from ..automata.fspa import compile_formula
-    from ..compile import read_source
-    from ..logic.parse import parse_spec
-    from ..world.load import load_world
-    from ..world.predicates import bind_predicates, check_spec_against_world
-
-    world = load_world(world_path)
-    text, shown = read_source(spec_path)
-    spec = parse_spec(text, shown)
-    bound = check_spec_against_world(spec, world, spec_path=shown)
-    fspa = compile_formula(spec.formula)
-    if tuple(bound.names) != tuple(fspa.predicates):  # pragma: no cover - same order
-        bound = bind_predicates(list(fspa.predicates), world)
-    weights = load_weights(Path(weights_path), fspa) if weights_path else Weights()
-    return VecEnv(world, fspa, energy(fspa, weights), reward, energy_world,
-                  predicates=bound, **kwargs)
+    task = load_task(spec_path, world_path, weights_path)
+    return VecEnv(task.need_world(), task.fspa, task.energy, reward, energy_world,
+                  predicates=task.predicates, **kwargs)
 
 
 def simulate(env: VecEnv, episodes: int, seed: int = 0) -> dict:

@@ -20,9 +20,10 @@ from ..automata.energy import Energy, energy
 from ..automata.fspa import Fspa
 from ..world.model import World
 from .env import VecEnv
+from .rewards import DEFAULT_REWARD
 
 
-def parallel_env(world: World, fspa: Fspa, reward: str = "original+rho+J", *,
+def parallel_env(world: World, fspa: Fspa, reward: str = DEFAULT_REWARD, *,
                  energy_table: Energy | None = None,
                  energy_world: Mapping[int, float | None] | None = None,
                  render_mode: str | None = None, **kwargs: Any) -> Any:

@@ -28,12 +28,17 @@ import numpy as np
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
 from ..logic.robustness import DEFAULT_RHO_MAX
-from .dynamics import GameError
+from ..product.dynamics import GameError
 
 TERMS = ("original", "robustness", "rho", "J", "Jw", "phi")
 NEEDS_ENERGY_WORLD = ("Jw", "phi")
 PHI_PROGRESS = ("go", "rho", "go-mean")
 PHI_END = ("zero", "hold")
+# The one default of every reward knob: VecEnv, make_env, the PettingZoo adapter and
+# TrainConfig (tltlc train) all read their defaults from here (tests/test_defaults.py), so
+# the game a user builds is the game `tltlc train` trains on. They are the default recipe's
+# (docs/learning.md); the paper's reward is "original+rho+J" with kappa 0.3, phi_g "go".
+DEFAULT_REWARD = "original+phi"
 MAX_LETTER_BITS = 16  # up to 2^16 letters the transition is one table look-up
 
 _GO = re.compile(r"^go\(\s*([^(),\s]+)\s*\)$")
@@ -64,10 +69,10 @@ class RewardParams:
 
     C: float = 1.0                   # Eq. 1
     gamma: float = 0.995             # discount of the phi shaping term (paper, Sec. 5)
-    kappa: float = 0.3               # weight of g in Phi
-    phi_g: str = "go"                # progress term g of Phi: "go" or "rho"
+    kappa: float = 2.0               # weight of g in Phi
+    phi_g: str = "go-mean"           # progress term g of Phi: "go", "go-mean" or "rho"
     go_range: float | None = None    # L of phi_g="go"; None: the world's largest distance
-    phi_end: str = "zero"            # Phi at an episode's end: 0 (Ng et al.) or "hold" its value
+    phi_end: str = "hold"            # Phi at an episode's end: "zero" (Ng et al.) or "hold"
     robustness_scale: float = 1.0
     robustness_clip: float = 10.0
     rho_max: float = DEFAULT_RHO_MAX  # predicate values are clipped to +-rho_max

@@ -18,6 +18,11 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import Location, TltlcError
+from ..game.rewards import DEFAULT_REWARD, PHI_END, PHI_PROGRESS, RewardParams
+from .gaps import GapsConfig
+from .policy_graph import GraphConfig
+from .ppo import PpoConfig
+from .qlearning import QConfig
 
 ALGOS = ("gaps", "qlearning", "ppo")
 PATH_FIELDS = ("spec", "world", "weights")
@@ -48,7 +53,7 @@ class TrainConfig:
     """Learner: ``ppo`` (policy graphs trained by clipped-surrogate policy gradient, our
     default), ``gaps`` (policy graphs, the paper's method) or ``qlearning`` (independent
     memoryless Q-learning, the paper's baseline)."""
-    reward: str = "original+phi"
+    reward: str = DEFAULT_REWARD
     """Reward terms summed per agent and step (docs/rewards.md), e.g. ``original``,
     ``original+rho``, ``original+rho+J`` (the paper's), ``original+phi`` (the default)."""
     episodes: int = 10_000
@@ -59,67 +64,83 @@ class TrainConfig:
     seed: int = 0
     """First seed: the runs use the seeds ``seed, seed + 1, ..., seed + seeds - 1``. Seed s
     gives the same result alone or in any batch."""
-    memory: int = 4
+    memory: int = GraphConfig.memory
     """Memory nodes M of each agent's policy graph (the paper: 10; the default recipe: 4).
     Node 0 is the first."""
-    tau: float = 1.0
+    tau: float = GraphConfig.tau
     """Boltzmann temperature of the policy graphs: probabilities are softmax(theta / tau)
     (the paper: 1)."""
-    alpha: float = 0.01
+    alpha: float = GapsConfig.alpha
     """GAPS learning rate (the paper: 0.01)."""
-    gamma: float = 0.995
+    gamma: float = RewardParams.gamma
     """GAPS and PPO discount factor (the paper: 0.995); also the gamma of the ``phi`` reward
     term."""
-    C: float = 1.0
+    C: float = RewardParams.C
     """The constant C of the original reward, Eq. 1 (the paper: 1)."""
     checkpoint_every: int = 1000
     """Write ``checkpoint.npz`` every this many episodes (0: only at the end and on Ctrl-C)."""
-    q_epsilon: float = 0.1
+    q_epsilon: float = QConfig.epsilon
     """Q-learning: probability of a uniformly random action (epsilon-greedy exploration)."""
-    q_alpha: float = 0.1
+    q_alpha: float = QConfig.alpha
     """Q-learning: learning rate."""
-    q_gamma: float = 0.995
+    q_gamma: float = RewardParams.gamma
     """Q-learning: discount factor; also the gamma of the ``phi`` reward term."""
     weights: str | None = None
     """Optional YAML file of FSPA edge weights for the energy J (docs/formats.md)."""
-    kappa: float = 2.0
+    kappa: float = RewardParams.kappa
     """Weight of the progress term g in the potential of the ``phi`` reward term,
     ``Phi = -Jw(q) + kappa * g(x, q)`` (docs/rewards.md)."""
-    phi_g: str = "go-mean"
+    phi_g: str = RewardParams.phi_g
     """The progress term g of the ``phi`` potential: ``go`` (the go(s) atoms of the next
     downhill edges), ``go-mean`` (the same, a shared request counting its owners' mean
     distance instead of the largest) or ``rho`` (the robustness of the exit guard)."""
-    phi_end: str = "hold"
+    phi_end: str = RewardParams.phi_end
     """The potential of the ``phi`` reward term once an episode ends: ``zero`` (Ng et al.
     1999; the shaped return then differs from the unshaped one by the constant -Phi(s_0))
     or ``hold`` (the potential of the state the episode ends in, so that the progress
     made by the end is paid for; docs/rewards.md)."""
-    ppo_batch: int = 8
+    ppo_batch: int = PpoConfig.batch
     """PPO: episodes per seed in one update (the leave-one-out baseline compares them);
     ``episodes`` must be a multiple of it."""
-    ppo_epochs: int = 2
+    ppo_epochs: int = PpoConfig.epochs
     """PPO: Adam steps on each batch."""
-    ppo_lr: float = 0.01
+    ppo_lr: float = PpoConfig.lr
     """PPO: Adam step size."""
-    ppo_clip: float = 0.2
+    ppo_clip: float = PpoConfig.clip
     """PPO: the clipping range eps of the probability ratio."""
-    ppo_entropy: float = 0.05
+    ppo_entropy: float = PpoConfig.entropy
     """PPO: entropy bonus weight at the start (decays linearly to ``ppo_entropy_end``)."""
-    ppo_entropy_end: float = 0.01
+    ppo_entropy_end: float = PpoConfig.entropy_end
     """PPO: entropy bonus weight at the last update."""
-    ppo_tau_end: float = 0.3
+    ppo_tau_end: float = PpoConfig.tau_end
     """PPO: temperature at the last update (annealed geometrically from ``tau``); the
     policy file stores the final temperature."""
-    ppo_select_every: int = 25
+    ppo_select_every: int = PpoConfig.select_every
     """PPO: every this many updates (and after the last), roll out each seed's greedy
     policy, as ``tltlc evaluate`` deploys it, and keep the parameters of its fastest
     success so far; ``policy.npz`` holds those (0: the last parameters)."""
-    step_cost: float = 0.2
+    step_cost: float = PpoConfig.step_cost
     """PPO: a cost subtracted from each agent's reward on every step it plays (a time
     preference on top of the discount)."""
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+    # the nested settings each learner module owns (tltlc.learn.learner)
+    def graph(self) -> GraphConfig:
+        return GraphConfig(memory=self.memory, tau=self.tau)
+
+    def gaps(self) -> GapsConfig:
+        return GapsConfig(alpha=self.alpha)
+
+    def ppo(self) -> PpoConfig:
+        return PpoConfig(batch=self.ppo_batch, epochs=self.ppo_epochs, lr=self.ppo_lr,
+                         clip=self.ppo_clip, entropy=self.ppo_entropy,
+                         entropy_end=self.ppo_entropy_end, tau_end=self.ppo_tau_end,
+                         select_every=self.ppo_select_every, step_cost=self.step_cost)
+
+    def qlearning(self) -> QConfig:
+        return QConfig(epsilon=self.q_epsilon, alpha=self.q_alpha)
 
     @property
     def seed_list(self) -> list[int]:
@@ -201,11 +222,12 @@ def _check_values(cfg: TrainConfig, where_of) -> None:
         raise bad("seed", f"must be >= 0, got {cfg.seed}")
     if cfg.checkpoint_every < 0:
         raise bad("checkpoint_every", f"must be >= 0, got {cfg.checkpoint_every}")
-    if cfg.phi_g not in ("go", "go-mean", "rho"):
+    if cfg.phi_g not in PHI_PROGRESS:
         raise bad("phi_g", f"unknown progress term {cfg.phi_g!r}",
-                  "phi_g is go, go-mean or rho")
-    if cfg.phi_end not in ("zero", "hold"):
-        raise bad("phi_end", f"unknown convention {cfg.phi_end!r}", "phi_end is zero or hold")
+                  "phi_g is one of " + ", ".join(PHI_PROGRESS))
+    if cfg.phi_end not in PHI_END:
+        raise bad("phi_end", f"unknown convention {cfg.phi_end!r}",
+                  "phi_end is one of " + ", ".join(PHI_END))
     for key in ("ppo_batch", "ppo_epochs"):
         if getattr(cfg, key) < 1:
             raise bad(key, f"must be at least 1, got {getattr(cfg, key)}")

@@ -5,7 +5,7 @@ In deployment every agent acts from its own vertex and its own memory node only
 
 - the **greedy** rollout: argmax node, argmax action. Success (the FSPA reaches a final
   state), steps, and **optimal**: success within the planner's optimal makespan
-  (:func:`tltlc.game.planner.plan`), and the robustness of its trajectory (the spec's
+  (:func:`tltlc.product.plan.plan`), and the robustness of its trajectory (the spec's
   formula on the predicate values of ``x_0 .. x_T``, :func:`tltlc.robustness_batch`);
 - ``K`` **stochastic** rollouts (the trained distributions: Boltzmann at ``tau`` for policy
   graphs, epsilon-greedy for Q-learning), from the seed's evaluation stream: the success
@@ -28,7 +28,8 @@ from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError
 from .config import config_from_json
 from .policy_graph import Controllers
-from .train import POLICY_FORMAT, generator, load_game, load_npz, read_run, seed_sequences
+from .rng import generator, seed_sequences
+from .runs import POLICY_FORMAT, load_npz, load_run_game, read_run
 
 REPORT_FORMAT = "tltlc.report"
 Z95 = 1.959963984540054
@@ -112,18 +113,14 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True) ->
 
     ``episodes`` is the number ``K`` of stochastic rollouts per seed (0: greedy only)."""
     from ..game.env import VecEnv
-    from ..game.planner import plan
+    from ..product.plan import plan
 
     run = Path(run_dir)
     if episodes < 0:
         raise ArtifactError(f"the number of evaluation episodes must be >= 0, got {episodes}")
     meta = read_run(run)
     cfg = config_from_json(meta["config"], str(run / "config.json"))
-    game = load_game(cfg)
-    for what, sha in meta["sha256"].items():
-        if game.sha256.get(what) != sha:
-            raise ArtifactError(f"{run}: the {what} file changed since the run was trained",
-                                hint=f"restore {getattr(cfg, what, what)} as it was")
+    game = load_run_game(run, meta, cfg)
     policy = load_npz(run / "policy.npz", POLICY_FORMAT)
     ctrl = controllers_of(policy)
     seeds = [int(s) for s in policy["seeds"]]

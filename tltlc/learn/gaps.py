@@ -15,11 +15,21 @@ the order of ``t``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .policy_graph import EpisodeTraces, PolicyGraphs, boltzmann
+from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs, boltzmann
 
 COMPACT_BELOW = 0.5  # below this share of live columns, compute only the live ones
+
+
+@dataclass(frozen=True)
+class GapsConfig:
+    """GAPS's own settings (TrainConfig's ``alpha``); with :class:`GraphConfig` and the
+    discount. The defaults here are the only ones (tests/test_defaults.py)."""
+
+    alpha: float = 0.01  # learning rate (the paper: 0.01)
 
 
 class Gaps(EpisodeTraces):
@@ -32,6 +42,14 @@ class Gaps(EpisodeTraces):
     name = "gaps"
     online = False  # the parameters change only in update(), after the episode
     uniforms_per_step = 2
+    episodes_per_round = 1
+    shared_keys: tuple[str, ...] = ()
+
+    @classmethod
+    def build(cls, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,
+              graph: GraphConfig, config: GapsConfig, gamma: float, **_: object) -> Gaps:
+        return cls(S, n, graph.memory, V, num_actions, horizon, tau=graph.tau,
+                   alpha=config.alpha, gamma=gamma)
 
     def __init__(self, S: int, n: int, M: int, V: int, num_actions: np.ndarray, horizon: int,
                  *, tau: float, alpha: float, gamma: float):
@@ -47,6 +65,9 @@ class Gaps(EpisodeTraces):
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: v.copy() for k, v in self.pg.shaped().items()}
+
+    def checkpoint_arrays(self) -> dict[str, np.ndarray]:
+        return self.arrays()
 
     def load(self, arrays: dict[str, np.ndarray]) -> None:
         self.pg.load(arrays["theta_action"], arrays["theta_node"])

@@ -22,7 +22,18 @@ Deployment (:class:`Controllers`) samples from fixed tables of cumulative probab
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """The policy graphs of GAPS and PPO (TrainConfig's ``memory`` and ``tau``). The defaults
+    here are the only ones (tests/test_defaults.py)."""
+
+    memory: int = 4    # memory nodes M per agent (the paper: 10; the default recipe: 4)
+    tau: float = 1.0   # Boltzmann temperature, softmax(theta / tau) (the paper: 1)
 
 BYTE_SUM = np.uint64(0x0101010101010101)  # x * BYTE_SUM >> 56: the sum of the 8 bytes of x
 

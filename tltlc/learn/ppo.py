@@ -26,12 +26,31 @@ Everything is row-wise or per seed, so seed ``s`` alone equals seed ``s`` in a b
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .policy_graph import EpisodeTraces, PolicyGraphs
+from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs
 
 ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
 LOG_FLOOR = -1e30   # log 0 as a finite number, so that 0 * log 0 = 0
+
+
+@dataclass(frozen=True)
+class PpoConfig:
+    """PPO's own settings (TrainConfig's ``ppo_*`` and ``step_cost``); with
+    :class:`GraphConfig` and the discount. The defaults here are the only ones, those of the
+    default recipe (docs/learning.md; tests/test_defaults.py)."""
+
+    batch: int = 8              # episodes per seed in one update
+    epochs: int = 2             # Adam steps on each batch
+    lr: float = 0.01            # Adam step size
+    clip: float = 0.2           # clipping range eps of the probability ratio
+    entropy: float = 0.05       # entropy bonus weight at the start (linear decay)
+    entropy_end: float = 0.01   # ... at the last update
+    tau_end: float = 0.3        # temperature at the last update (geometric anneal from tau)
+    select_every: int = 25      # greedy selection every this many updates (0: off)
+    step_cost: float = 0.2      # cost subtracted from each agent's reward on every step
 
 
 class Ppo(EpisodeTraces):
@@ -40,6 +59,18 @@ class Ppo(EpisodeTraces):
     name = "ppo"
     online = False
     uniforms_per_step = 2
+    shared_keys = ("tau", "updates_done", "checked")   # state that is not per seed
+
+    @classmethod
+    def build(cls, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,
+              graph: GraphConfig, config: PpoConfig, gamma: float, episodes: int,
+              final: np.ndarray | None = None, **_: object) -> Ppo:
+        c = config
+        return cls(S, n, graph.memory, V, num_actions, horizon, batch=c.batch,
+                   updates=episodes // c.batch, tau=graph.tau, tau_end=c.tau_end, lr=c.lr,
+                   gamma=gamma, clip=c.clip, epochs=c.epochs, entropy=c.entropy,
+                   entropy_end=c.entropy_end, step_cost=c.step_cost,
+                   select_every=c.select_every, final=final)
 
     def __init__(self, S: int, n: int, M: int, V: int, num_actions: np.ndarray, horizon: int,
                  *, batch: int, updates: int, tau: float, tau_end: float, lr: float,

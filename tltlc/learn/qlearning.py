@@ -14,13 +14,32 @@ All seeds step together; within one step the updated cells belong to distinct
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+
+@dataclass(frozen=True)
+class QConfig:
+    """Q-learning's settings (TrainConfig's ``q_epsilon``, ``q_alpha``; its discount is
+    ``q_gamma``). The defaults here are the only ones (tests/test_defaults.py)."""
+
+    epsilon: float = 0.1  # probability of a uniformly random action
+    alpha: float = 0.1    # learning rate
 
 
 class QLearning:
     name = "qlearning"
     online = True  # the parameters change during the episode
     uniforms_per_step = 2  # explore?, and the random action or the tie among the best
+    episodes_per_round = 1
+    shared_keys: tuple[str, ...] = ()
+
+    @classmethod
+    def build(cls, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,
+              config: QConfig, gamma: float, **_: object) -> QLearning:
+        return cls(S, n, V, num_actions, horizon, epsilon=config.epsilon,
+                   alpha=config.alpha, gamma=gamma)
 
     def __init__(self, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,
                  epsilon: float, alpha: float, gamma: float):
@@ -37,6 +56,9 @@ class QLearning:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {"q": self.q.reshape(self.S, self.n, self.V, self.A).copy()}
+
+    def checkpoint_arrays(self) -> dict[str, np.ndarray]:
+        return self.arrays()
 
     def load(self, arrays: dict[str, np.ndarray]) -> None:
         q = arrays["q"]

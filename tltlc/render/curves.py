@@ -55,7 +55,7 @@ class RunCurve:
 
 
 def _load_curves(run: Path) -> tuple[np.ndarray, list[int]]:
-    from ..learn.train import load_npz
+    from ..learn.runs import load_npz
 
     path = run / "curves.npz"
     data = load_npz(path, CURVES_FORMAT)
@@ -74,7 +74,7 @@ def _load_curves(run: Path) -> tuple[np.ndarray, list[int]]:
 def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = False
               ) -> RunCurve:
     """The averaged curve of one run folder (see the module's docstring)."""
-    from ..learn.train import read_run
+    from ..learn.runs import read_run
 
     run = Path(run_dir)
     meta = read_run(run)

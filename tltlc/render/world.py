@@ -117,7 +117,7 @@ class Trajectory:
 
 
 def _load_policy(path: Path) -> dict[str, np.ndarray]:
-    from ..learn.train import POLICY_FORMAT, load_npz
+    from ..learn.runs import POLICY_FORMAT, load_npz
 
     return load_npz(path, POLICY_FORMAT)
 
@@ -139,10 +139,10 @@ def default_seed(run_dir: Path, seeds: list[int]) -> int:
 def greedy_trajectory(run_dir: str | Path, seed: int | None = None) -> Trajectory:
     """Replay the run's policy of ``seed`` (default: :func:`default_seed`) greedily."""
     from ..game.env import VecEnv
-    from ..game.planner import plan
     from ..learn.config import config_from_json
     from ..learn.evaluate import controllers_of, rollout
-    from ..learn.train import load_game, read_run
+    from ..learn.runs import load_run_game, read_run
+    from ..product.plan import plan
 
     run = Path(run_dir)
     meta = read_run(run)
@@ -154,11 +154,7 @@ def greedy_trajectory(run_dir: str | Path, seed: int | None = None) -> Trajector
     if seed not in seeds:
         raise ArtifactError(f"{run}: no seed {seed} in this run",
                             hint="its seeds are " + _ranges(seeds))
-    game = load_game(cfg)
-    for what, sha in meta["sha256"].items():
-        if game.sha256.get(what) != sha:
-            raise ArtifactError(f"{run}: the {what} file changed since the run was trained",
-                                hint=f"restore {getattr(cfg, what, what)} as it was")
+    game = load_run_game(run, meta, cfg)
     ctrl = controllers_of(policy)
     env = VecEnv(game.world, game.fspa, game.energy, "original", None,
                  predicates=game.predicates)
@@ -422,7 +418,7 @@ def render_world(world_path: str | Path, out: str | Path | None = None,
 
     Default output: ``RUN/trajectory-seed<K>.png`` with a run, else
     ``build/<world name>.png``."""
-    from ..learn.train import read_run
+    from ..learn.runs import read_run
     from ..world.load import load_world
 
     world = load_world(world_path)

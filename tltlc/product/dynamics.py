@@ -175,7 +175,7 @@ class Dynamics:
             b, i = map(int, np.argwhere(bad)[0])
             raise GameError(f"episode {b}, agent {self.world.agents[i].name}: action "
                             f"{int(act[b, i])} is out of range [0, {int(self.num_actions[i])})",
-                            hint="see tltlc.game.dynamics for the action numbering")
+                            hint="see tltlc.product.dynamics for the action numbering")
         return act
 
     def step(self, pos: np.ndarray, act: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

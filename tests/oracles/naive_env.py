@@ -18,6 +18,8 @@ from collections.abc import Mapping
 import tltlc
 from tltlc.automata.energy import Energy
 from tltlc.automata.fspa import Fspa
+from tltlc.game.rewards import DEFAULT_REWARD
+from tltlc.game.rewards import RewardParams as _P  # the defaults only, shared with VecEnv
 from tltlc.logic import syntax as S
 from tltlc.world.model import World
 
@@ -41,11 +43,12 @@ def bfs(world: World, agent: int, source: int) -> dict[int, int]:
 
 class NaiveEnv:
     def __init__(self, world: World, fspa: Fspa, energy: Energy,
-                 reward: str = "original+rho+J",
+                 reward: str = DEFAULT_REWARD,
                  energy_world: Mapping[int, float | None] | None = None, *,
-                 gamma: float = 0.995, kappa: float = 0.3, phi_g: str = "go",
-                 go_range: float | None = None, phi_end: str = "zero", C: float = 1.0,
-                 robustness_scale: float = 1.0, robustness_clip: float = 10.0):
+                 gamma: float = _P.gamma, kappa: float = _P.kappa, phi_g: str = _P.phi_g,
+                 go_range: float | None = None, phi_end: str = _P.phi_end, C: float = _P.C,
+                 robustness_scale: float = _P.robustness_scale,
+                 robustness_clip: float = _P.robustness_clip):
         self.world, self.fspa = world, fspa
         self.terms = [t.strip() for t in reward.split("+")]
         for t in self.terms:

@@ -1,7 +1,7 @@
 """``tltlc check``: static findings about a spec, alone and in a world (docs/check.md).
 
 Errors: the task is unsatisfiable (no final state is reachable in the FSPA), or the world
-cannot realize it within the horizon (:func:`tltlc.game.planner.plan`).
+cannot realize it within the horizon (:func:`tltlc.product.plan.plan`).
 
 Warnings: the task holds on every trace; a *vacuous* sub-formula — replacing it by a
 constant leaves the language unchanged (minimal DFAs compared by a product search); a
@@ -38,8 +38,11 @@ from ..automata.fspa import Fspa, compile_formula, cube_masks
 from ..errors import CompileLimitError, PlanError
 from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
+from ..product.plan import plan
+from ..product.reach import world_reach
+from ..product.search import DEFAULT_MAX_STATES, DeltaTable, ProductSearch, WorldGraph
+from ..task import load_task
 from ..world.model import World
-from .planner import DEFAULT_MAX_STATES, DeltaTable, ProductSearch, WorldGraph, plan, world_reach
 
 SEVERITIES = ("error", "warning", "info")
 ENUMERATE_LETTERS_UP_TO = 12  # language equality: all 2^k letters up to here, else symbolic
@@ -710,17 +713,11 @@ def check_files(spec_path: str, world_path: str, *, max_states: int = DEFAULT_MA
                 fspa_max_states: int = DEFAULT_FSPA_MAX_STATES,
                 stdin_text: str | None = None) -> CheckReport:
     """Read, parse, compile and check; every input problem is a TltlcError (exit code 2)."""
-    from ..compile import read_source
-    from ..logic.parse import parse_spec
-    from ..world.load import load_world
-
     t0 = time.perf_counter()
-    text, display = read_source(spec_path, stdin_text)
-    spec = parse_spec(text, display)
-    world = load_world(world_path)
-    from ..world.predicates import check_spec_against_world
-
-    check_spec_against_world(spec, world)  # unknown predicates: SpecError at their position
-    fspa = compile_formula(spec.formula, fspa_max_states)
-    findings = check(spec, world, fspa, max_states=max_states, fspa_max_states=fspa_max_states)
-    return CheckReport(spec, world, fspa, tuple(findings), time.perf_counter() - t0)
+    # unknown predicates: SpecError at their position
+    task = load_task(spec_path, world_path, stdin_text=stdin_text,
+                     fspa_max_states=fspa_max_states)
+    world = task.need_world()
+    findings = check(task.spec, world, task.fspa, max_states=max_states,
+                     fspa_max_states=fspa_max_states)
+    return CheckReport(task.spec, world, task.fspa, tuple(findings), time.perf_counter() - t0)

@@ -1,6 +1,6 @@
-"""Exact team planning in a world: breadth-first search over (team positions, FSPA state).
+"""The team's world as a graph of position tuples, δ as a table, and the product search.
 
-The dynamics are those of :mod:`tltlc.game.dynamics` (the env's tables, one global clock):
+The dynamics are those of :mod:`tltlc.product.dynamics` (the env's tables, one global clock):
 each step every agent moves to a neighbour inside its reach, stays (ε), or stays and serves
 one of its requests; ``x_{t+1}`` = (positions, the set of requests finished *at* this step).
 The FSPA reads every state: ``q_0 = δ(q_init, x_0)`` with ``x_0`` = (starts, nothing
@@ -16,29 +16,26 @@ Everything is vectorized with numpy:
   automaton's predicates (``bind_predicates``) as an int bitmask, numbered densely.
 - :class:`DeltaTable` is δ as an array ``[Q, letters]``, filled by evaluating the guards'
   DNF cubes on the letters the world produces (never all ``2^k`` of them).
-- product searches over (position tuple, q, ...) encode each state as one int64 and
-  deduplicate with ``np.unique``.
+- :class:`ProductSearch` searches over (position tuple, q, ...), encoding each state as one
+  int64 and deduplicating with ``np.unique``.
 
-:func:`plan` is the minimum-makespan team plan (docs/check.md); :func:`world_edges` and
-:func:`world_energy` are the FSPA edges the world can take and the energy J over only them
-(``energy.world.json``).
+Its users: :mod:`tltlc.product.plan` (the minimum-makespan team plan) and
+:mod:`tltlc.product.reach` (the FSPA edges the world can take, and J over only them).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from ..automata.energy import Energy, Weights, energy, energy_json
 from ..automata.fspa import Fspa, cube_masks
 from ..errors import PlanError
 from ..world.model import World
+from ..world.predicates import bind_predicates
+from .dynamics import Dynamics
+from .limits import DEFAULT_MAX_STATES
 
-DEFAULT_MAX_STATES = 2_000_000
 MAX_PREDICATES = 62  # letters are int64 bitmasks
 _CHUNK_ROWS = 1 << 21  # rows of (frontier x joint outcome) handled at once
 _DENSE_TUPLES = 1 << 24  # position tuples up to this: a dense code -> id array
@@ -60,8 +57,6 @@ class WorldGraph:
 
     def __init__(self, world: World, predicates: Sequence[str], *,
                  max_states: int = DEFAULT_MAX_STATES):
-        from ..world.predicates import bind_predicates
-        from .dynamics import Dynamics
 
         self.world = world
         self.max_states = int(max_states)
@@ -450,245 +445,3 @@ class ProductSearch:
         self.count += len(uniq)
         order = np.argsort(first, kind="stable")
         return first[order], uniq[order]
-
-
-# ------------------------------------------------------------------------------ plan
-
-
-@dataclass(frozen=True)
-class PlanStep:
-    vertex: int           # vertex index
-    label: str            # vertex name as users write it
-    service: str | None   # the request this agent served at this step (finished at t)
-
-
-@dataclass(frozen=True)
-class AgentPlan:
-    agent: str
-    steps: tuple[PlanStep, ...]  # z_0 .. z_T (paper, Def. 3.1): z_0 = (start, None)
-
-
-@dataclass(frozen=True)
-class Plan:
-    """The result of :func:`plan`. ``realizable`` is False when no team plan reaches a final
-    state within the horizon; then ``reason`` says why and ``needed`` is the minimum makespan
-    without the horizon, when the search could find it."""
-
-    world: str
-    formula: str
-    horizon: int
-    realizable: bool
-    makespan: int | None
-    agents: tuple[AgentPlan, ...]
-    fspa_states: tuple[int, ...]          # q_0 .. q_T
-    finished: tuple[tuple[str, ...], ...]  # requests finished at each step t = 0 .. T
-    explored: int                          # (positions, q) states the search visited
-    seconds: float
-    reason: str | None = None
-    needed: int | None = None
-
-    def positions(self) -> np.ndarray:
-        """``int64 [T+1, n_agents]`` vertex indices of the plan's team trajectory."""
-        return np.array([[a.steps[t].vertex for a in self.agents]
-                         for t in range(len(self.fspa_states))], dtype=np.int64)
-
-    def to_json(self) -> dict:
-        out = {
-            "format": "tltlc.plan",
-            "version": 1,
-            "world": self.world,
-            "formula": self.formula,
-            "horizon": self.horizon,
-            "realizable": self.realizable,
-            "makespan": self.makespan,
-            "agents": [{"agent": a.agent,
-                        "steps": [{"t": t, "vertex": s.label, "service": s.service}
-                                  for t, s in enumerate(a.steps)]} for a in self.agents],
-            "fspa_states": list(self.fspa_states),
-            "finished": [list(f) for f in self.finished],
-            "explored": self.explored,
-            "seconds": round(self.seconds, 6),
-        }
-        if not self.realizable:
-            out["reason"] = self.reason
-            out["needed"] = self.needed
-        return out
-
-
-def format_plan(p: Plan) -> str:
-    """A readable table: one line per step, one column per agent (``v`` or ``v+s``)."""
-    if not p.realizable:
-        return f"not realizable in world {p.world!r}: {p.reason}"
-    head = ["t", "q"] + [a.agent for a in p.agents]
-    rows = []
-    for t in range(len(p.fspa_states)):
-        cells = [str(t), str(p.fspa_states[t])]
-        for a in p.agents:
-            s = a.steps[t]
-            cells.append(s.label + (f" serve {s.service}" if s.service else ""))
-        rows.append(cells)
-    widths = [max(len(r[c]) for r in rows + [head]) for c in range(len(head))]
-    lines = [f"makespan {p.makespan} (horizon {p.horizon}) in world {p.world!r}, "
-             f"{p.explored} states explored"]
-    lines.append("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip())
-    for r in rows:
-        lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
-    return "\n".join(lines)
-
-
-def plan(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES,
-         horizon: int | None = None, graph: WorldGraph | None = None) -> Plan:
-    """The minimum-makespan team plan whose trajectory drives ``fspa`` into a final state
-    within the horizon (``world.horizon`` unless given). Raises :class:`PlanError` when the
-    search needs more than ``max_states`` states."""
-    t0 = time.perf_counter()
-    H = world.horizon if horizon is None else int(horizon)
-    g = graph if graph is not None else WorldGraph(world, fspa.predicates, max_states=max_states)
-    d = DeltaTable(fspa, g.predicates)
-    ps = ProductSearch(g, [d], max_states)
-    pid, (q,) = ps.initial()
-    levels = [(pid, q, np.full(1, -1, dtype=np.int64), np.full(1, -1, dtype=np.int64))]
-
-    def result(**kw) -> Plan:
-        return Plan(world=world.name, formula=fspa.formula, horizon=H, explored=ps.count,
-                    seconds=time.perf_counter() - t0, **kw)
-
-    def unrealizable(reason: str, needed: int | None = None) -> Plan:
-        return result(realizable=False, makespan=None, agents=(), fspa_states=(),
-                      finished=(), reason=reason, needed=needed)
-
-    if d.final[q[0]]:
-        return _reconstruct(world, g, levels, 0, result)
-    if d.trap[q[0]]:
-        return unrealizable("the first state x_0 already drives the automaton into the trap")
-    t = 0
-    beyond = False
-    while True:
-        pid, q, _, _ = levels[-1]
-        keep = ~d.trap[q]  # finals end the search before they are expanded
-        fi = np.flatnonzero(keep)
-        if len(fi) == 0:
-            break
-        try:
-            rep, eidx, nid, (nq,) = ps.successors(t, pid[fi], [q[fi]])
-            first, _ = ps.new_states(ps.encode(nid, [nq]))
-        except PlanError:
-            if not beyond:
-                raise
-            return unrealizable(f"no team plan reaches a final state within the horizon ({H} "
-                                "steps)")
-        t += 1
-        levels.append((nid[first], nq[first], fi[rep[first]], eidx[first]))
-        hit = np.flatnonzero(d.final[nq[first]])
-        if len(hit):
-            if t <= H:
-                return _reconstruct(world, g, levels, int(hit[0]), result)
-            return unrealizable(f"the shortest team plan needs {t} steps, more than the "
-                                f"horizon ({H})", needed=t)
-        if t >= H and not beyond:
-            beyond = True  # look further only to say how many steps a plan would need
-    return unrealizable("no team plan reaches a final state, at any horizon (every "
-                        "reachable state was explored)")
-
-
-def _reconstruct(world: World, g: WorldGraph, levels, idx: int, result) -> Plan:
-    T = len(levels) - 1
-    path = []
-    for t in range(T, -1, -1):
-        pid, q, parent, edge = levels[t]
-        path.append((int(pid[idx]), int(q[idx]), int(edge[idx])))
-        idx = int(parent[idx])
-    path.reverse()
-    names = [r.name for r in world.requests]
-    owners = [set(r.owners) for r in world.requests]
-    steps: list[list[PlanStep]] = [[] for _ in world.agents]
-    finished = []
-    for pid, _q, edge in path:
-        bits = int(g.e_bits[edge]) if edge >= 0 else 0
-        done = [s for s in range(len(names)) if bits >> s & 1]
-        finished.append(tuple(names[s] for s in done))
-        for i, _ in enumerate(world.agents):
-            v = int(g.pos[pid, i])
-            served = next((names[s] for s in done if i in owners[s]), None)
-            steps[i].append(PlanStep(v, world.graph.labels[v], served))
-    return result(realizable=True, makespan=T,
-                  agents=tuple(AgentPlan(a.name, tuple(steps[i]))
-                               for i, a in enumerate(world.agents)),
-                  fspa_states=tuple(q for _, q, _ in path), finished=tuple(finished))
-
-
-# --------------------------------------------------------------------- world reach
-
-
-@dataclass(frozen=True)
-class WorldReach:
-    """What runs of the world (episodes: they stop in a final state or the trap, or at the
-    horizon) do to an FSPA: the states they visit (``q_init`` included) and the edges
-    between distinct states they take (the first letter's edge ``q_init -> q_0`` included)."""
-
-    states: frozenset[int]
-    edges: frozenset[tuple[int, int]]
-    explored: int
-    letters: np.ndarray  # bool [L, k]: every letter the world produces within the horizon
-
-
-def world_reach(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES,
-                graph: WorldGraph | None = None) -> WorldReach:
-    g = graph if graph is not None else WorldGraph(world, fspa.predicates, max_states=max_states)
-    d = DeltaTable(fspa, g.predicates)
-    ps = ProductSearch(g, [d], max_states)
-    pid, (q,) = ps.initial()
-    states = {fspa.initial, int(q[0])}
-    edges: set[tuple[int, int]] = set()
-    if int(q[0]) != fspa.initial:
-        edges.add((fspa.initial, int(q[0])))
-    H = world.horizon
-    for t in range(H):
-        keep = ~(d.trap[q] | d.final[q])
-        pid, q = pid[keep], q[keep]
-        if len(pid) == 0:
-            break
-        rep, _, nid, (nq,) = ps.successors(t, pid, [q])
-        src = q[rep]
-        moved = src != nq
-        if moved.any():
-            pairs = np.unique(np.stack([src[moved], nq[moved]], axis=1), axis=0)
-            edges.update((int(a), int(b)) for a, b in pairs)
-        states.update(int(x) for x in np.unique(nq))
-        first, _ = ps.new_states(ps.encode(nid, [nq]))
-        pid, q = nid[first], nq[first]
-    # the letters of every world trajectory within the horizon (for atom findings)
-    used = np.zeros(g.num_letters, dtype=bool)
-    if H >= 1:
-        g.ensure_level(H - 1)
-        used = np.zeros(g.num_letters, dtype=bool)
-        used[g.e_letter[: int(g.indptr[g.level_start[H]])]] = True
-    used[g.initial_letter] = True
-    return WorldReach(frozenset(states), frozenset(edges), ps.count,
-                      g.letter_truth[used])
-
-
-def world_edges(world: World, fspa: Fspa, max_states: int = DEFAULT_MAX_STATES
-                ) -> set[tuple[int, int]]:
-    """The FSPA edges between distinct states that some run of the world takes within the
-    horizon (runs stop in a final state or the trap)."""
-    return set(world_reach(world, fspa, max_states=max_states).edges)
-
-
-def world_energy(world: World, fspa: Fspa, weights: Weights | None = None, *,
-                 max_states: int = DEFAULT_MAX_STATES,
-                 edges: set[tuple[int, int]] | frozenset[tuple[int, int]] | None = None
-                 ) -> Energy:
-    """J recomputed over only the world's edges (Dijkstra as in :func:`energy`): states that
-    cannot reach a final state through them get ``None``; ``trap_value = 1 + max finite``."""
-    E = world_edges(world, fspa, max_states) if edges is None else edges
-    sub = dataclasses.replace(fspa, edges=tuple(e for e in fspa.edges
-                                                if (e.source, e.target) in E))
-    return energy(sub, weights)
-
-
-def energy_world_json(en: Energy, fspa_sha256: str, world_path: str, world_sha256: str) -> dict:
-    """``energy.world.json``: the ``tltlc.energy`` format plus ``"world": {path, sha256}``."""
-    out = energy_json(en, fspa_sha256)
-    out["world"] = {"path": str(world_path), "sha256": world_sha256}
-    return out

@@ -1,10 +1,11 @@
 """A naive GAPS trainer: one seed, one episode, one step, one agent at a time, in plain Python.
 
-It is the baseline of ``benchmarks/train.py``: GAPS on policy graphs written the way research
-code usually is, on ``benchmarks/naive_env.py``'s ``NaiveEnv`` (the project's plain-Python
-oracle of the game) and sharing no code with ``tltlc.learn``. The rule is docs/learning.md,
-"GAPS" (the same math as ``naive_gaps`` in tests/test_learn.py): each agent has a policy
-graph of ``M`` memory nodes, node 0 first; at step ``t >= 1`` it first draws its node
+It is the test oracle of ``tltlc.learn.gaps`` (tests/test_learn.py compares tltlc's trained
+parameters with it to 1e-10) and the baseline of ``benchmarks/train.py``: GAPS on policy graphs
+written the way research code usually is, on ``NaiveEnv`` (tests/oracles/naive_env.py, the
+project's plain-Python oracle of the game) and sharing no code with ``tltlc.learn`` or
+``tltlc.game``. The rule is docs/learning.md, "GAPS": each agent has a policy graph of ``M``
+memory nodes, node 0 first; at step ``t >= 1`` it first draws its node
 ``n_t ~ softmax(theta_node[n_{t-1}, o_t] / tau)``, then its action
 ``a_t ~ softmax(theta_action[n_t, o_t] / tau)``, ``o_t`` its own vertex. After each episode,
 for every recorded choice,
@@ -12,22 +13,24 @@ for every recorded choice,
     theta[row] += alpha / tau * gamma^t * G_t * (onehot(choice) - P(. | row))
 
 with ``G_t`` the discounted reward-to-go of the agent's own reward. Seed ``s`` draws from
-``np.random.default_rng(s)`` (``rng=`` changes that), ``H × 2 × n`` uniforms per episode.
+``np.random.default_rng(s)`` (``rng=`` changes that; the test passes tltlc's per-seed
+generators), ``H × 2 × n`` uniforms per episode.
 
-Used as a library::
+Used as a library (the repository root importable, as under pytest and in the benchmarks)::
 
-    from naive_train import naive_train
-    params, agent_steps = naive_train(world, fspa, energy, energy_world, "original+rho+J",
-                                      seeds=2, episodes=100)
+    from tests.oracles.naive_gaps import naive_gaps
+    params, agent_steps = naive_gaps(world, fspa, energy, energy_world, "original+rho+J",
+                                     seeds=2, episodes=100)
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
+from typing import Any
 
 import numpy as np
-from naive_env import NaiveEnv
 
+from tests.oracles.naive_env import NaiveEnv
 from tltlc.automata.energy import Energy
 from tltlc.automata.fspa import Fspa
 from tltlc.world.model import World
@@ -44,20 +47,22 @@ def sample(p: np.ndarray, u: float) -> int:
     return int(np.searchsorted(c, u * c[-1], side="right"))
 
 
-def naive_train(world: World, fspa: Fspa, energy: Energy,
-                energy_world: Mapping[int, float | None] | None, reward: str,
-                seeds: int | Iterable[int], episodes: int, memory: int = 10,
-                tau: float = 1.0, alpha: float = 0.01, gamma: float = 0.995, *,
-                C: float = 1.0,
-                rng: Callable[[int], np.random.Generator] | None = None
-                ) -> tuple[list[dict[str, np.ndarray]], int]:
+def naive_gaps(world: World, fspa: Fspa, energy: Energy,
+               energy_world: Mapping[int, float | None] | None, reward: str,
+               seeds: int | Iterable[int], episodes: int, memory: int = 10,
+               tau: float = 1.0, alpha: float = 0.01, gamma: float = 0.995, *,
+               C: float = 1.0,
+               rng: Callable[[int], np.random.Generator] | None = None,
+               **env_options: Any) -> tuple[list[dict[str, np.ndarray]], int]:
     """Train ``seeds`` (a count, meaning ``0 .. seeds-1``, or a list) one after the other,
-    ``episodes`` episodes each.
+    ``episodes`` episodes each. ``env_options`` go to ``NaiveEnv`` (``kappa``, ``phi_g``,
+    ``phi_end``, ...: its defaults are not tltlc's training defaults).
 
     Returns ``(params, agent_steps)``: per seed ``{"theta_action": [n, M, V, A],
     "theta_node": [n, M, V, M]}`` (tltlc's layout; actions an agent does not have are
     ``-inf``), and the number of agent-steps simulated (steps × agents, over all episodes)."""
-    env = NaiveEnv(world, fspa, energy, reward, energy_world, gamma=gamma, C=C)
+    env = NaiveEnv(world, fspa, energy, reward, energy_world, gamma=gamma, C=C,
+                   **env_options)
     n, V, H, M = env.n, world.graph.num_vertices, world.horizon, memory
     num_actions = [env.base() + 1 + len(a.services) for a in world.agents]
     A = max(num_actions)

@@ -1,0 +1,101 @@
+"""Every knob has exactly one default: read it from every entry point and compare.
+
+The reward knobs live in ``tltlc.game.rewards`` (``DEFAULT_REWARD``, ``RewardParams``); the
+learners' in their own config dataclasses. VecEnv, Episode, make_env, the PettingZoo adapter,
+the naive oracle env and TrainConfig (what ``tltlc train`` reads) must all agree, so that a
+user who builds the env by hand plays the game that ``tltlc train`` trains on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+from typing import Any
+
+import pytest
+
+from tests.conftest import PAPER
+from tests.oracles.naive_env import NaiveEnv
+from tltlc.game import env as env_module
+from tltlc.game import pettingzoo
+from tltlc.game.rewards import DEFAULT_REWARD, RewardParams
+from tltlc.learn.config import TrainConfig
+from tltlc.learn.gaps import GapsConfig
+from tltlc.learn.policy_graph import GraphConfig
+from tltlc.learn.ppo import PpoConfig
+from tltlc.learn.qlearning import QConfig
+from tltlc.learn.runs import load_game
+
+REWARD_KNOBS = ("gamma", "kappa", "phi_g", "phi_end", "C", "robustness_scale",
+                "robustness_clip", "go_range")
+
+
+def defaults(fn: Any) -> dict[str, Any]:
+    return {k: p.default for k, p in inspect.signature(fn).parameters.items()
+            if p.default is not inspect.Parameter.empty}
+
+
+def field_defaults(cls: Any) -> dict[str, Any]:
+    return {f.name: f.default for f in dataclasses.fields(cls)
+            if f.default is not dataclasses.MISSING}
+
+
+def test_the_reward_defaults_are_the_default_recipes() -> None:
+    """The values themselves (docs/learning.md, "The default recipe"; docs/rewards.md)."""
+    assert DEFAULT_REWARD == "original+phi"
+    p = RewardParams()
+    assert (p.kappa, p.phi_g, p.phi_end, p.gamma, p.C) == (2.0, "go-mean", "hold", 0.995, 1.0)
+
+
+@pytest.mark.parametrize("entry", ["VecEnv", "NaiveEnv"])
+def test_envs_take_every_reward_default_from_reward_params(entry: str) -> None:
+    fn = {"VecEnv": env_module.VecEnv.__init__, "NaiveEnv": NaiveEnv.__init__}[entry]
+    got = defaults(fn)
+    want = field_defaults(RewardParams)
+    for knob in REWARD_KNOBS:
+        assert got[knob] == want[knob], (entry, knob)
+    assert got["reward"] == DEFAULT_REWARD
+
+
+@pytest.mark.parametrize("fn", [env_module.Episode.__init__, env_module.make_env,
+                                pettingzoo.parallel_env],
+                         ids=["Episode", "make_env", "parallel_env"])
+def test_every_builder_has_the_default_reward(fn: Any) -> None:
+    got = defaults(fn)
+    assert got["reward"] == DEFAULT_REWARD
+    for knob in REWARD_KNOBS:  # any other reward knob they take must not have its own
+        assert knob not in got, knob
+
+
+def test_train_config_reads_the_reward_defaults() -> None:
+    got = field_defaults(TrainConfig)
+    want = field_defaults(RewardParams)
+    assert got["reward"] == DEFAULT_REWARD
+    for knob in ("gamma", "kappa", "phi_g", "phi_end", "C"):
+        assert got[knob] == want[knob], knob
+    assert got["q_gamma"] == want["gamma"]
+
+
+def test_train_config_reads_each_learners_defaults() -> None:
+    got = field_defaults(TrainConfig)
+    pairs = {("memory", GraphConfig, "memory"), ("tau", GraphConfig, "tau"),
+             ("alpha", GapsConfig, "alpha"), ("q_epsilon", QConfig, "epsilon"),
+             ("q_alpha", QConfig, "alpha"), ("step_cost", PpoConfig, "step_cost")}
+    pairs |= {(f"ppo_{f.name}", PpoConfig, f.name) for f in dataclasses.fields(PpoConfig)
+              if f.name != "step_cost"}
+    for flat, cls, name in sorted(pairs, key=lambda t: t[0]):
+        assert got[flat] == field_defaults(cls)[name], flat
+    # and the nested configs of a default TrainConfig are the learners' defaults
+    cfg = TrainConfig(spec="s.tltl", world="w.yaml")
+    assert cfg.graph() == GraphConfig() and cfg.gaps() == GapsConfig()
+    assert cfg.ppo() == PpoConfig() and cfg.qlearning() == QConfig()
+
+
+def test_tltlc_train_plays_the_default_env() -> None:
+    """The env `tltlc train` builds from a default TrainConfig has the RewardParams of a
+    VecEnv built with no arguments."""
+    cfg = TrainConfig(spec=str(PAPER / "spec.tltl"), world=str(PAPER / "world.yaml"))
+    game = load_game(cfg)
+    trained = game.env(cfg)
+    plain = env_module.VecEnv(game.world, game.fspa, game.energy)
+    assert trained.params == plain.params and trained.reward == plain.reward

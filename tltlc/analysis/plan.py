@@ -1,0 +1,26 @@
+"""The team plan as a readable table (``tltlc plan``)."""
+
+from __future__ import annotations
+
+from ..product.plan import Plan
+
+
+def format_plan(p: Plan) -> str:
+    """A readable table: one line per step, one column per agent (``v`` or ``v+s``)."""
+    if not p.realizable:
+        return f"not realizable in world {p.world!r}: {p.reason}"
+    head = ["t", "q"] + [a.agent for a in p.agents]
+    rows = []
+    for t in range(len(p.fspa_states)):
+        cells = [str(t), str(p.fspa_states[t])]
+        for a in p.agents:
+            s = a.steps[t]
+            cells.append(s.label + (f" serve {s.service}" if s.service else ""))
+        rows.append(cells)
+    widths = [max(len(r[c]) for r in rows + [head]) for c in range(len(head))]
+    lines = [f"makespan {p.makespan} (horizon {p.horizon}) in world {p.world!r}, "
+             f"{p.explored} states explored"]
+    lines.append("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip())
+    for r in rows:
+        lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+    return "\n".join(lines)

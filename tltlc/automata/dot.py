@@ -1,0 +1,101 @@
+"""The one DOT emitter: an FSPA as Graphviz source (``fspa.dot``, ``tltlc render fspa``).
+
+The drawing: an arrow into the initial state, final states double-circled (green), the trap
+red and labelled ``trap`` (and the edges into it red), each state's energy ``J`` and ``Jw``,
+when given, in small type under its id -- inside the circle, where Graphviz's external labels
+would overlap the edges --, guards in Unicode (:func:`tltlc.automata.guards.guard_lines`:
+``go(s1) ∧ ¬do(s1)``, each cube on its own line, ``∨`` in front of all but the first, at most
+three literals a line), the edges leaving one state in one colour (so that a guard can be
+matched with its edge), self-loops light grey and dashed. Deterministic: states and edges in
+file order.
+"""
+
+from __future__ import annotations
+
+from .fspa import Fspa
+from .guards import guard_lines
+
+FONT = "DejaVu Sans"
+LITERALS_PER_LINE = 3
+TRAP_COLOR = "red"
+TRAP_FILL = "#fde4e4"
+TRAP_EDGE_COLOR = "#d62728"
+FINAL_COLOR = "#2e7d32"
+FINAL_FILL = "#e3f4e3"
+LOOP_COLOR = "gray65"
+LOOP_FONT_COLOR = "gray45"
+# dark, mutually distinct colours; no red and no light grey (they mean trap and self-loop)
+EDGE_COLORS = ("#1f5fa8", "#2e8b2e", "#7b3fa0", "#8c564b", "#00838f", "#d9730d",
+               "#455a64", "#7a7a00", "#000000", "#3949ab")
+
+
+def _esc(text: str) -> str:
+    return text.replace("\\", "\\\\").replace('"', '\\"')
+
+
+def _left_lines(lines: list[str]) -> str:
+    """A DOT string of left-justified lines (each ends with ``\\l``)."""
+    return '"' + "".join(_esc(line) + "\\l" for line in lines) + '"'
+
+
+def _num(v: float | None) -> str:
+    return "∞" if v is None else f"{v:g}"
+
+
+def _state_label(sid: int, trap: bool, J: dict[int, float | None] | None,
+                 Jw: dict[int, float | None] | None) -> str:
+    """An HTML-like label: the id, and under it (smaller) ``J`` and ``Jw``."""
+    small = []
+    if J is not None:
+        small.append(f"J={_num(J.get(sid))}")
+    if Jw is not None:
+        small.append(f"Jw={_num(Jw.get(sid))}")
+    color = TRAP_COLOR if trap else "gray25"
+    text = f'<font point-size="15"><b>{sid}</b></font>'
+    if small:
+        text += f'<br/><font point-size="8" color="{color}">' + "<br/>".join(small) + "</font>"
+    return "<" + text + ">"
+
+
+def fspa_to_dot(fspa: Fspa, J: dict[int, float | None] | None = None,
+                Jw: dict[int, float | None] | None = None) -> str:
+    """The Graphviz source of the drawing (deterministic: states and edges in file order).
+
+    Edges leaving one state share a colour (their guards too), so that a guard can be told
+    to belong to its edge; edges into the trap are red, self-loops light grey and dashed."""
+    size = 0.5 if J is None and Jw is None else (0.62 if J is None or Jw is None else 0.72)
+    lines = [
+        "digraph fspa {",
+        "  rankdir=LR;",
+        "  nodesep=0.3; ranksep=1.1; newrank=true;",
+        f'  graph [fontname="{FONT}", fontsize=11];',
+        f'  node [shape=circle, fontname="{FONT}", width={size}, fixedsize=true,'
+        ' style=filled, fillcolor=white, penwidth=1.4];',
+        f'  edge [fontname="{FONT}", fontsize=9, arrowsize=0.7, penwidth=1.1];',
+        '  __init [shape=point, label="", width=0.08, style=filled, fillcolor=black];',
+        f"  __init -> q{fspa.initial} [penwidth=1.4];",
+    ]
+    for s in fspa.states:
+        attrs = [f"label={_state_label(s.id, s.trap, J, Jw)}"]
+        if s.final:
+            attrs.append(f'shape=doublecircle, width={size + 0.08}, color="{FINAL_COLOR}", '
+                         f'fillcolor="{FINAL_FILL}"')
+        if s.trap:
+            attrs.append(f'color={TRAP_COLOR}, fontcolor={TRAP_COLOR}, fillcolor="{TRAP_FILL}",'
+                         ' penwidth=2.2, xlabel=<<font color="red">trap</font>>')
+        lines.append(f"  q{s.id} [{', '.join(attrs)}];")
+    trap = {s.id for s in fspa.states if s.trap}
+    sources = sorted({e.source for e in fspa.edges if e.source != e.target})
+    colour = {q: EDGE_COLORS[k % len(EDGE_COLORS)] for k, q in enumerate(sources)}
+    for e in fspa.edges:
+        attrs = [f"label={_left_lines(guard_lines(e.dnf, fspa.predicates, LITERALS_PER_LINE))}"]
+        if e.source == e.target:
+            attrs.append(f"style=dashed, color={LOOP_COLOR}, fontcolor={LOOP_FONT_COLOR}, "
+                         "fontsize=8, arrowsize=0.5")
+        elif e.target in trap:
+            attrs.append(f'color="{TRAP_EDGE_COLOR}", fontcolor="{TRAP_EDGE_COLOR}"')
+        else:
+            attrs.append(f'color="{colour[e.source]}", fontcolor="{colour[e.source]}"')
+        lines.append(f"  q{e.source} -> q{e.target} [{', '.join(attrs)}];")
+    lines.append("}")
+    return "\n".join(lines) + "\n"

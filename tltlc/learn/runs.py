@@ -1,0 +1,217 @@
+"""Run folders: ``config.json``, ``policy.npz``, ``curves.npz``, ``checkpoint.npz``.
+
+``train(config, out_dir)`` (:mod:`tltlc.learn.train`) writes RUN/:
+
+``config.json``     the resolved configuration, versions, sha256 of spec, world and FSPA;
+``policy.npz``      the learned parameters per seed and agent;
+``curves.npz``      per episode and seed: outcome (+1 success, -1 trap, 0 otherwise, the
+                    normalized original reward), episode length, last FSPA state;
+``checkpoint.npz``  every ``checkpoint_every`` episodes, at the end and on Ctrl-C:
+                    parameters, the exact state of every seed's generator, the episode
+                    counter and the curves so far.
+
+This module reads and writes them (atomically; npz never with pickles), and loads the task a
+run was trained on, refusing input files that changed since (:func:`load_run_game`).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..artifacts import json_bytes, write_atomic
+from ..errors import ArtifactError
+from ..game.env import VecEnv
+from ..game.rewards import NEEDS_ENERGY_WORLD, parse_reward
+from ..product.dynamics import num_actions
+from ..task import changed_inputs, load_task
+from .config import TrainConfig
+
+RUN_FORMAT = "tltlc.run"
+CHECKPOINT_FORMAT = "tltlc.checkpoint"
+POLICY_FORMAT = "tltlc.policy"
+CURVES_FORMAT = "tltlc.curves"
+FORMAT_VERSION = 1
+
+
+# --------------------------------------------------------------------------- the game
+
+
+@dataclass(frozen=True)
+class Game:
+    """Everything built from a configuration's spec and world."""
+
+    world: Any
+    spec: Any
+    fspa: Any
+    energy: Any
+    energy_world: dict | None
+    predicates: Any
+    sha256: dict[str, str]
+    final: np.ndarray   # bool [Q]
+    trap: np.ndarray    # bool [Q]
+
+    def env(self, cfg: TrainConfig):
+        return VecEnv(self.world, self.fspa, self.energy, cfg.reward, self.energy_world,
+                      gamma=cfg.discount, C=cfg.C, kappa=cfg.kappa, phi_g=cfg.phi_g,
+                      phi_end=cfg.phi_end,
+                      predicates=self.predicates)
+
+    @property
+    def num_actions(self) -> np.ndarray:
+        return np.array([num_actions(self.world, i) for i in range(len(self.world.agents))],
+                        dtype=np.int64)
+
+
+def load_game(cfg: TrainConfig) -> Game:
+    """The task of ``cfg`` (:func:`tltlc.task.load_task`), with the world energy table
+    when the reward needs it."""
+    task = load_task(cfg.spec, cfg.world, cfg.weights)
+    ew = None
+    if any(t in NEEDS_ENERGY_WORLD for t in parse_reward(cfg.reward)):
+        ew = dict(task.world_energy().J)
+    return Game(task.need_world(), task.spec, task.fspa, task.energy, ew, task.predicates,
+                task.sha256, task.final, task.trap)
+
+
+def load_run_game(run: Path, meta: dict, cfg: TrainConfig) -> Game:
+    """:func:`load_game` for a trained run, refusing inputs that changed since it was
+    trained (its ``config.json`` keeps their hashes; :func:`tltlc.task.changed_inputs`)."""
+    game = load_game(cfg)
+    changed = changed_inputs(meta["sha256"], game.sha256)
+    if changed:
+        what = changed[0]
+        raise ArtifactError(f"{run}: the {what} file changed since the run was trained",
+                            hint=f"restore {getattr(cfg, what, what)} as it was")
+    return game
+
+
+def run_metadata(cfg: TrainConfig, game: Game) -> dict:
+    """The content of ``config.json``."""
+    w = game.world
+    return {
+        "format": RUN_FORMAT,
+        "version": FORMAT_VERSION,
+        "config": cfg.to_json(),
+        "tltlc_version": __version__,
+        "numpy_version": np.__version__,
+        "python_version": platform.python_version(),
+        "sha256": game.sha256,
+        "game": {
+            "world": w.name,
+            "formula": game.fspa.formula,
+            "agents": [a.name for a in w.agents],
+            "num_actions": [int(k) for k in game.num_actions],
+            "observations": w.graph.num_vertices,
+            "horizon": w.horizon,
+            "fspa_states": game.fspa.num_states,
+        },
+        "seeds": cfg.seed_list,
+    }
+
+
+# ------------------------------------------------------------------------ the files
+
+
+def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)  # type: ignore[arg-type]
+    return buf.getvalue()
+
+
+def load_npz(path: Path, fmt: str) -> dict[str, np.ndarray]:
+    """A run's ``.npz`` artifact (policy, curves, checkpoint), its format and version checked."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except FileNotFoundError:
+        raise ArtifactError(f"{path}: no such file",
+                            hint="pass a run folder written by `tltlc train`") from None
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{path}: not a readable npz file ({exc})") from None
+    if str(data.get("format", "")) != fmt:
+        raise ArtifactError(f"{path}: not a {fmt} file")
+    if int(data.get("version", -1)) != FORMAT_VERSION:
+        raise ArtifactError(f"{path}: unsupported {fmt} version {data.get('version')}")
+    return data
+
+
+def read_run(run_dir: Path) -> dict:
+    """A run's ``config.json``, checked."""
+    path = Path(run_dir) / "config.json"
+    try:
+        obj = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ArtifactError(f"{path}: no such file",
+                            hint="pass a folder written by `tltlc train`") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ArtifactError(f"{path}: not a readable run configuration ({exc})") from None
+    if not isinstance(obj, dict) or obj.get("format") != RUN_FORMAT:
+        raise ArtifactError(f"{path}: not a {RUN_FORMAT} file")
+    if obj.get("version") != FORMAT_VERSION:
+        raise ArtifactError(f"{path}: unsupported {RUN_FORMAT} version {obj.get('version')!r}")
+    return obj
+
+
+def write_run_files(out: Path, meta: dict, params: dict[str, np.ndarray],
+                    curves: dict[str, np.ndarray] | None = None) -> dict[str, Path]:
+    """Write ``policy.npz`` (and ``curves.npz``) atomically; ``config.json`` if missing."""
+    out = Path(out)
+    files = {"config": out / "config.json", "policy": out / "policy.npz"}
+    if not files["config"].exists():
+        write_atomic(files["config"], json_bytes(meta))
+    cfg = meta["config"]
+    policy = {"format": np.array(POLICY_FORMAT), "version": np.array(FORMAT_VERSION),
+              "algo": np.array(cfg["algo"]), "seeds": np.array(meta["seeds"], dtype=np.int64),
+              "agents": np.array(meta["game"]["agents"]),
+              "num_actions": np.array(meta["game"]["num_actions"], dtype=np.int64),
+              "tau": np.array(cfg["tau"]), "epsilon": np.array(cfg["q_epsilon"]), **params}
+    write_atomic(files["policy"], _npz_bytes(policy))
+    if curves is not None:
+        files["curves"] = out / "curves.npz"
+        write_atomic(files["curves"], _npz_bytes(
+            {"format": np.array(CURVES_FORMAT), "version": np.array(FORMAT_VERSION),
+             "seeds": np.array(meta["seeds"], dtype=np.int64), **curves}))
+    return files
+
+
+def write_checkpoint(path: Path, meta: dict, episode: int, params: dict[str, np.ndarray],
+                     rng_states: list[dict], curves: dict[str, np.ndarray]) -> None:
+    arrays = {"format": np.array(CHECKPOINT_FORMAT), "version": np.array(FORMAT_VERSION),
+              "episode": np.array(episode, dtype=np.int64),
+              "config": np.array(json.dumps(meta["config"], sort_keys=True)),
+              "sha256": np.array(json.dumps(meta["sha256"], sort_keys=True)),
+              "rng_states": np.array([json.dumps(s, sort_keys=True) for s in rng_states]),
+              **{"param_" + k: v for k, v in params.items()},
+              **{"curve_" + k: v for k, v in curves.items()}}
+    write_atomic(path, _npz_bytes(arrays))
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    episode: int
+    params: dict[str, np.ndarray]
+    rng_states: list[dict]
+    curves: dict[str, np.ndarray]
+    config: dict
+    sha256: dict
+
+
+def read_checkpoint(path: Path) -> Checkpoint:
+    d = load_npz(Path(path), CHECKPOINT_FORMAT)
+    try:
+        return Checkpoint(
+            episode=int(d["episode"]),
+            params={k[6:]: v for k, v in d.items() if k.startswith("param_")},
+            rng_states=[json.loads(str(s)) for s in d["rng_states"]],
+            curves={k[6:]: v for k, v in d.items() if k.startswith("curve_")},
+            config=json.loads(str(d["config"])), sha256=json.loads(str(d["sha256"])))
+    except (KeyError, ValueError) as exc:
+        raise ArtifactError(f"{path}: incomplete checkpoint ({exc})") from None

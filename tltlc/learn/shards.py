@@ -1,0 +1,293 @@
+"""Seed ranges trained side by side: the shard, the pure unit of work, and executors.
+
+Seeds are independent (each has its own generator and its own rows of every parameter
+array), so a run's seeds split into contiguous ranges, *shards*, that train apart and give,
+merged, the same bytes as one batch of all seeds.
+
+- :class:`Shard` is one range's learner, environment and random streams, live in a process.
+- :func:`run_unit` is the unit of work: ``(run settings, seed range, state, episodes) ->
+  (state, curve rows, agent-steps)``. It is a pure function of its arguments (the state is
+  the learner's :meth:`~tltlc.learn.learner.Learner.checkpoint_arrays` and the generators'
+  exact states), so any process, on any machine, can run any chunk of any shard. It never
+  touches the run folder. A per-process cache keeps the compiled task and environment
+  between calls; that cache never changes a result.
+- Engines drive the shards for :func:`tltlc.learn.train.train`. :class:`InlineShards` runs
+  one shard in this process, round by round. :class:`PoolShards` submits every shard's next
+  chunk to a :class:`concurrent.futures.Executor` (by default a process pool,
+  :func:`local_executor`) and keeps the states that come back. The driver persists those
+  states as the checkpoint and merges the shards at the end. A lost worker is reported as
+  an error, never waited for.
+  A distributed executor (Ray) plugs in as another ``Executor`` that runs :func:`run_unit`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import os
+import signal
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import TltlcError
+from .config import TrainConfig
+from .curves import Curves
+from .learner import episodes_per_round, make_learner, shared_keys
+from .rng import UniformStream, generator, seed_sequences
+from .runs import Game, load_game
+
+WORKER_MIN_SEEDS = 100     # auto: one worker process per this many seeds, at most the CPUs
+WORKER_CHUNK = 50          # episodes of a unit of work (a multiple of the learner's round)
+
+
+def auto_workers(seeds: int) -> int:
+    """The default number of worker processes for ``seeds`` seeds on this machine."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+        (os.cpu_count() or 1)
+    return max(1, min(cpus, seeds // WORKER_MIN_SEEDS))
+
+
+def split_seeds(S: int, workers: int) -> list[tuple[int, int]]:
+    """Contiguous seed ranges ``[lo, hi)`` of nearly equal size."""
+    w = max(1, min(workers, S))
+    edges = [S * k // w for k in range(w + 1)]
+    return [(edges[k], edges[k + 1]) for k in range(w)]
+
+
+def merge_params(parts: list[dict[str, np.ndarray]], algo: str) -> dict[str, np.ndarray]:
+    """The arrays of consecutive shards as one run's (shared keys from the first)."""
+    shared = shared_keys(algo)
+    return {k: (parts[0][k] if k in shared else np.concatenate([p[k] for p in parts]))
+            for k in parts[0]}
+
+
+def slice_params(params: dict[str, np.ndarray], lo: int, hi: int, algo: str
+                 ) -> dict[str, np.ndarray]:
+    """The arrays of seeds ``lo .. hi - 1`` of a run's."""
+    shared = shared_keys(algo)
+    return {k: (v if k in shared else v[lo:hi]) for k, v in params.items()}
+
+
+def shard_config(cfg: TrainConfig, lo: int, hi: int) -> TrainConfig:
+    """The configuration of the run's seeds ``lo .. hi - 1`` (indices into its seed list)."""
+    return dataclasses.replace(cfg, seed=cfg.seed + lo, seeds=hi - lo)
+
+
+class Shard:
+    """The learner, environment and random streams of the seeds of ``cfg`` (a contiguous
+    range of a run's seeds): runs episodes and reports their outcomes."""
+
+    def __init__(self, cfg: TrainConfig, start: int, params: dict | None = None,
+                 rng_states: list[dict] | None = None, game: Game | None = None,
+                 env: Any = None):
+        game = game if game is not None else load_game(cfg)
+        self.game, self.cfg = game, cfg
+        self.env = env if env is not None else game.env(cfg)
+        w = game.world
+        self.learner = make_learner(cfg, game.num_actions, w.graph.num_vertices, w.horizon,
+                                    game.final)
+        self.S, self.n, self.H = cfg.seeds, self.env.n, self.env.horizon
+        gens = [generator(seed_sequences(s)[0]) for s in cfg.seed_list]
+        if params is not None:
+            self.learner.load(params)
+        if rng_states is not None:
+            for g, st in zip(gens, rng_states, strict=True):
+                g.bit_generator.state = st  # type: ignore[assignment]
+        self.stream = UniformStream(gens, self.H, self.learner.uniforms_per_step, self.n,
+                                    start)
+        self.rounds = episodes_per_round(cfg)
+        self.dirty = False
+
+    def uniforms(self, e: int) -> np.ndarray:
+        """The uniforms of episodes e .. e + rounds - 1, columns (seed, copy, agent)."""
+        H, S, n = self.H, self.S, self.n
+        if self.rounds == 1:
+            return self.stream.episode(e)
+        parts = [self.stream.episode(e + b).reshape(H, -1, S, n) for b in range(self.rounds)]
+        return np.stack(parts, axis=3).reshape(H, -1, S * self.rounds * n)
+
+    def run(self, e: int, k: int, curves: Curves) -> int:
+        """Episodes ``e .. e + k - 1`` (``k`` a multiple of ``rounds``), recorded into
+        ``curves`` (rows ``e ..``); returns the agent-steps played."""
+        steps = 0
+        for r in range(e, e + k, self.rounds):
+            u = self.uniforms(r)
+            self.dirty = self.learner.online  # online learners change parameters while acting
+            T = self.learner.rollout(self.env, u)
+            self.dirty = True                 # until the round is recorded: half-new state
+            self.learner.update(T)
+            curves.record(r, self.env, self.game.final, self.game.trap, self.rounds)
+            steps += int(self.env.t.sum()) * self.n
+            self.dirty = False
+        return steps
+
+    def state(self, e: int) -> tuple[dict[str, np.ndarray], list[dict]]:
+        """(learner state, generator states) at the round boundary ``e``."""
+        return self.learner.checkpoint_arrays(), self.stream.states_at(e)
+
+    def policy(self) -> dict[str, np.ndarray]:
+        return self.learner.arrays()
+
+
+# ------------------------------------------------------------------- the unit of work
+
+
+@dataclass(frozen=True)
+class ShardState:
+    """Where one shard stands: episodes done, learner state, generator states (None, None:
+    a fresh start)."""
+
+    episode: int
+    params: dict[str, np.ndarray] | None = None
+    rng_states: list[dict] | None = None
+
+
+@dataclass(frozen=True)
+class UnitResult:
+    state: ShardState
+    curves: dict[str, np.ndarray]   # rows state.episode - k .. state.episode - 1
+    steps: int
+
+
+@functools.lru_cache(maxsize=4)
+def _game_and_env(settings_key: str) -> tuple[Game, Any]:
+    """The compiled task and environment of a run's settings, once per process (the env
+    holds no state between rounds: every rollout resets it)."""
+    cfg = TrainConfig(**json.loads(settings_key))
+    game = load_game(cfg)
+    return game, game.env(cfg)
+
+
+def _settings_key(settings: dict) -> str:
+    # what the task and the environment depend on; the seed range does not matter
+    keep = {k: v for k, v in settings.items() if k not in ("seed", "seeds")}
+    return json.dumps({**keep, "seed": 0, "seeds": 1}, sort_keys=True)
+
+
+def run_unit(settings: dict, lo: int, hi: int, state: ShardState, episodes: int
+             ) -> UnitResult:
+    """Train the run's seeds ``lo .. hi - 1`` (``settings``: ``TrainConfig.to_json()`` of
+    the whole run) for ``episodes`` episodes from ``state``: the unit of work."""
+    cfg = shard_config(TrainConfig(**settings), lo, hi)
+    game, env = _game_and_env(_settings_key(settings))
+    shard = Shard(cfg, state.episode, state.params, state.rng_states, game, env)
+    e = state.episode
+    curves = Curves.empty(e + episodes, shard.S, shard.H, game.fspa.num_states)
+    steps = shard.run(e, episodes, curves)
+    params, rng = shard.state(e + episodes)
+    rows = {k: v[e:e + episodes] for k, v in curves.arrays(e + episodes).items()}
+    return UnitResult(ShardState(e + episodes, params, rng), rows, steps)
+
+
+def policy_unit(settings: dict, lo: int, hi: int, state: ShardState) -> dict[str, np.ndarray]:
+    """The policy (``policy.npz`` arrays) of the seeds ``lo .. hi - 1`` in ``state``."""
+    cfg = shard_config(TrainConfig(**settings), lo, hi)
+    game, env = _game_and_env(_settings_key(settings))
+    return Shard(cfg, state.episode, state.params, state.rng_states, game, env).policy()
+
+
+def _ignore_sigint() -> None:  # pragma: no cover - runs in the worker processes
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's business
+
+
+def local_executor(workers: int) -> Executor:
+    """The default executor: ``workers`` processes on this machine. They are forked, so
+    that a calling script's top level is not run again as spawn would; where there is no
+    fork, spawned. They ignore Ctrl-C, which the driver handles between chunks."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
+
+
+# ------------------------------------------------------------------------ engines
+
+
+class InlineShards:
+    """One shard in this process, driven round by round (``workers=1``)."""
+
+    def __init__(self, cfg: TrainConfig, start: int, params: dict | None,
+                 rng_states: list[dict] | None, game: Game):
+        self.shard = Shard(cfg, start, params, rng_states, game)
+        self.rounds = self.chunk = self.shard.rounds
+
+    @property
+    def dirty(self) -> bool:
+        """Interrupted inside a round that changed the parameters: no consistent state."""
+        return self.shard.dirty
+
+    def run(self, e: int, k: int, curves: Curves) -> int:
+        return self.shard.run(e, k, curves)
+
+    def state(self, e: int) -> tuple[dict[str, np.ndarray], list[dict]]:
+        return self.shard.state(e)
+
+    def policy(self) -> dict[str, np.ndarray]:
+        return self.shard.policy()
+
+    def close(self) -> None:
+        pass
+
+
+class PoolShards:
+    """Every shard's chunks as :func:`run_unit` calls on ``executor``. The driver keeps the
+    state each call returns: that is what a checkpoint holds, so an interrupt at any moment
+    leaves a consistent state (the last chunk every shard finished)."""
+
+    dirty = False
+
+    def __init__(self, cfg: TrainConfig, ranges: list[tuple[int, int]], start: int,
+                 params: dict | None, rng_states: list[dict] | None, executor: Executor):
+        self.cfg, self.ranges, self.executor = cfg, ranges, executor
+        self.settings = cfg.to_json()
+        self.rounds = episodes_per_round(cfg)
+        self.chunk = self.rounds * max(1, WORKER_CHUNK // self.rounds)
+        self.states = [ShardState(start,
+                                  None if params is None else
+                                  slice_params(params, lo, hi, cfg.algo),
+                                  None if rng_states is None else rng_states[lo:hi])
+                       for lo, hi in ranges]
+
+    def _gather(self, futures: list[Future]) -> list:
+        try:
+            return [f.result() for f in futures]
+        except BrokenProcessPool:
+            for f in futures:
+                f.cancel()
+            raise TltlcError("a training worker process died",
+                             hint="run again with --workers 1 to see the error") from None
+
+    def run(self, e: int, k: int, curves: Curves) -> int:
+        futures = [self.executor.submit(run_unit, self.settings, lo, hi, st, k)
+                   for (lo, hi), st in zip(self.ranges, self.states, strict=True)]
+        results = self._gather(futures)
+        steps = 0
+        for (lo, hi), res in zip(self.ranges, results, strict=True):
+            for key, v in res.curves.items():
+                getattr(curves, key)[e:e + k, lo:hi] = v
+            steps += res.steps
+        self.states = [res.state for res in results]   # only once every chunk is back
+        return steps
+
+    def state(self, e: int) -> tuple[dict[str, np.ndarray], list[dict]]:
+        if any(st.episode != e for st in self.states):  # pragma: no cover - a driver bug
+            raise AssertionError(f"shards are not at episode {e}")
+        if any(st.params is None for st in self.states):
+            shard = Shard(self.cfg, e, None, None)      # no chunk has run yet: a fresh state
+            return shard.state(e)
+        return (merge_params([st.params for st in self.states if st.params is not None],
+                             self.cfg.algo),
+                [r for st in self.states for r in (st.rng_states or [])])
+
+    def policy(self) -> dict[str, np.ndarray]:
+        futures = [self.executor.submit(policy_unit, self.settings, lo, hi, st)
+                   for (lo, hi), st in zip(self.ranges, self.states, strict=True)]
+        return merge_params(self._gather(futures), self.cfg.algo)
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True, cancel_futures=True)

@@ -1,0 +1,158 @@
+"""The minimum-makespan team plan (docs/check.md): breadth-first product search until the
+automaton reaches a final state, then the trajectory read back level by level."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..automata.fspa import Fspa
+from ..errors import PlanError
+from ..world.model import World
+from .search import DEFAULT_MAX_STATES, DeltaTable, ProductSearch, WorldGraph
+
+# ------------------------------------------------------------------------------ plan
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    vertex: int           # vertex index
+    label: str            # vertex name as users write it
+    service: str | None   # the request this agent served at this step (finished at t)
+
+
+@dataclass(frozen=True)
+class AgentPlan:
+    agent: str
+    steps: tuple[PlanStep, ...]  # z_0 .. z_T (paper, Def. 3.1): z_0 = (start, None)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The result of :func:`plan`. ``realizable`` is False when no team plan reaches a final
+    state within the horizon; then ``reason`` says why and ``needed`` is the minimum makespan
+    without the horizon, when the search could find it."""
+
+    world: str
+    formula: str
+    horizon: int
+    realizable: bool
+    makespan: int | None
+    agents: tuple[AgentPlan, ...]
+    fspa_states: tuple[int, ...]          # q_0 .. q_T
+    finished: tuple[tuple[str, ...], ...]  # requests finished at each step t = 0 .. T
+    explored: int                          # (positions, q) states the search visited
+    seconds: float
+    reason: str | None = None
+    needed: int | None = None
+
+    def positions(self) -> np.ndarray:
+        """``int64 [T+1, n_agents]`` vertex indices of the plan's team trajectory."""
+        return np.array([[a.steps[t].vertex for a in self.agents]
+                         for t in range(len(self.fspa_states))], dtype=np.int64)
+
+    def to_json(self) -> dict:
+        out = {
+            "format": "tltlc.plan",
+            "version": 1,
+            "world": self.world,
+            "formula": self.formula,
+            "horizon": self.horizon,
+            "realizable": self.realizable,
+            "makespan": self.makespan,
+            "agents": [{"agent": a.agent,
+                        "steps": [{"t": t, "vertex": s.label, "service": s.service}
+                                  for t, s in enumerate(a.steps)]} for a in self.agents],
+            "fspa_states": list(self.fspa_states),
+            "finished": [list(f) for f in self.finished],
+            "explored": self.explored,
+            "seconds": round(self.seconds, 6),
+        }
+        if not self.realizable:
+            out["reason"] = self.reason
+            out["needed"] = self.needed
+        return out
+
+
+
+def plan(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES,
+         horizon: int | None = None, graph: WorldGraph | None = None) -> Plan:
+    """The minimum-makespan team plan whose trajectory drives ``fspa`` into a final state
+    within the horizon (``world.horizon`` unless given). Raises :class:`PlanError` when the
+    search needs more than ``max_states`` states."""
+    t0 = time.perf_counter()
+    H = world.horizon if horizon is None else int(horizon)
+    g = graph if graph is not None else WorldGraph(world, fspa.predicates, max_states=max_states)
+    d = DeltaTable(fspa, g.predicates)
+    ps = ProductSearch(g, [d], max_states)
+    pid, (q,) = ps.initial()
+    levels = [(pid, q, np.full(1, -1, dtype=np.int64), np.full(1, -1, dtype=np.int64))]
+
+    def result(**kw) -> Plan:
+        return Plan(world=world.name, formula=fspa.formula, horizon=H, explored=ps.count,
+                    seconds=time.perf_counter() - t0, **kw)
+
+    def unrealizable(reason: str, needed: int | None = None) -> Plan:
+        return result(realizable=False, makespan=None, agents=(), fspa_states=(),
+                      finished=(), reason=reason, needed=needed)
+
+    if d.final[q[0]]:
+        return _reconstruct(world, g, levels, 0, result)
+    if d.trap[q[0]]:
+        return unrealizable("the first state x_0 already drives the automaton into the trap")
+    t = 0
+    beyond = False
+    while True:
+        pid, q, _, _ = levels[-1]
+        keep = ~d.trap[q]  # finals end the search before they are expanded
+        fi = np.flatnonzero(keep)
+        if len(fi) == 0:
+            break
+        try:
+            rep, eidx, nid, (nq,) = ps.successors(t, pid[fi], [q[fi]])
+            first, _ = ps.new_states(ps.encode(nid, [nq]))
+        except PlanError:
+            if not beyond:
+                raise
+            return unrealizable(f"no team plan reaches a final state within the horizon ({H} "
+                                "steps)")
+        t += 1
+        levels.append((nid[first], nq[first], fi[rep[first]], eidx[first]))
+        hit = np.flatnonzero(d.final[nq[first]])
+        if len(hit):
+            if t <= H:
+                return _reconstruct(world, g, levels, int(hit[0]), result)
+            return unrealizable(f"the shortest team plan needs {t} steps, more than the "
+                                f"horizon ({H})", needed=t)
+        if t >= H and not beyond:
+            beyond = True  # look further only to say how many steps a plan would need
+    return unrealizable("no team plan reaches a final state, at any horizon (every "
+                        "reachable state was explored)")
+
+
+def _reconstruct(world: World, g: WorldGraph, levels, idx: int, result) -> Plan:
+    T = len(levels) - 1
+    path = []
+    for t in range(T, -1, -1):
+        pid, q, parent, edge = levels[t]
+        path.append((int(pid[idx]), int(q[idx]), int(edge[idx])))
+        idx = int(parent[idx])
+    path.reverse()
+    names = [r.name for r in world.requests]
+    owners = [set(r.owners) for r in world.requests]
+    steps: list[list[PlanStep]] = [[] for _ in world.agents]
+    finished = []
+    for pid, _q, edge in path:
+        bits = int(g.e_bits[edge]) if edge >= 0 else 0
+        done = [s for s in range(len(names)) if bits >> s & 1]
+        finished.append(tuple(names[s] for s in done))
+        for i, _ in enumerate(world.agents):
+            v = int(g.pos[pid, i])
+            served = next((names[s] for s in done if i in owners[s]), None)
+            steps[i].append(PlanStep(v, world.graph.labels[v], served))
+    return result(realizable=True, makespan=T,
+                  agents=tuple(AgentPlan(a.name, tuple(steps[i]))
+                               for i, a in enumerate(world.agents)),
+                  fspa_states=tuple(q for _, q, _ in path), finished=tuple(finished))
