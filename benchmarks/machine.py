@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import platform
+import subprocess  # nosec B404 - list argv, no shell
+from collections.abc import Iterator
 from pathlib import Path
 
 
@@ -15,3 +18,17 @@ def cpu_name() -> str:
     except OSError:
         pass
     return platform.processor() or "unknown CPU"
+
+
+@contextlib.contextmanager
+def baseline_worktree(repo: Path, rev: str, scratch: Path) -> Iterator[Path]:
+    """Revision ``rev`` of ``repo`` checked out (detached) in ``scratch/baseline`` for the
+    duration of the block: a baseline to import through ``PYTHONPATH`` in the same run."""
+    base = scratch / "baseline"
+    subprocess.run(["git", "-C", str(repo), "worktree", "add", "--detach", str(base), rev],
+                   check=True, capture_output=True)
+    try:
+        yield base
+    finally:
+        subprocess.run(["git", "-C", str(repo), "worktree", "remove", "--force", str(base)],
+                       check=False, capture_output=True)

@@ -37,7 +37,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from machine import cpu_name  # noqa: E402
+from machine import baseline_worktree, cpu_name  # noqa: E402
 
 SPEC = REPO / "specs" / "paper" / "spec.tltl"
 
@@ -103,15 +103,9 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="tltlc-startup-") as tmp:
         scratch = Path(tmp)
-        base = scratch / "baseline"
-        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(base),
-                        args.baseline], check=True, capture_output=True)
-        try:
+        with baseline_worktree(REPO, args.baseline, scratch) as base:
             got = measure({"baseline": base, "tree": REPO}, args.reps, scratch)
             before, after = got["baseline"], got["tree"]
-        finally:
-            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force",
-                            str(base)], check=False, capture_output=True)
     print(f"machine: {cpu_name()}, {os.cpu_count()} CPUs, Python {sys.version.split()[0]}")
     print(f"baseline {args.baseline} vs this tree, {args.reps} calls each (median / best)")
     print()

@@ -20,6 +20,12 @@ run's seeds × episodes, and the ratios. The clocks see only the episode loops (
 episodes early, and the naive trainer only sees the first, long episodes of training, so the
 per-seed-episode ratio overstates the gain; the per-agent-step ratio does not. This script
 makes no timing assertions; the machine is noisy, compare ratios from one run.
+
+With ``--baseline REV`` it instead trains the same configuration with ``tltlc train`` (a
+subprocess each, ``--reps`` times, alternating) from this tree and from revision ``REV``
+(checked out in a temporary git worktree, on the same interpreter and packages), and reports
+the episode loops' wall times side by side, their ratio, and whether the two trees wrote
+the same ``policy.npz`` and ``curves.npz``, byte for byte.
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from machine import cpu_name  # noqa: E402
+from machine import baseline_worktree, cpu_name  # noqa: E402
 
 from tests.oracles.naive_gaps import naive_gaps  # noqa: E402
 from tltlc.learn.config import TrainConfig, load_config  # noqa: E402
@@ -71,7 +77,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=None,
                     help="vectorized: worker processes (default: tltlc's, one per 100 seeds "
                          "up to the CPUs)")
+    ap.add_argument("--baseline", default=None,
+                    help="compare `tltlc train` of this tree with this git revision instead")
+    ap.add_argument("--reps", type=int, default=2, help="with --baseline: runs per tree")
     args = ap.parse_args(argv)
+    if args.baseline:
+        return side_by_side(args)
 
     cfg = config(args)
     game = load_game(cfg)
@@ -144,6 +155,70 @@ def main(argv: list[str] | None = None) -> int:
     lines += table
     if args.markdown:
         args.markdown.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return 0
+
+
+def _train_cli(tree: Path, scratch: Path, cfg_file: Path, out: Path,
+               workers: int | None) -> dict:
+    import json
+    import subprocess  # nosec B404 - list argv, no shell
+
+    argv = [sys.executable, "-m", "tltlc", "train", "--config", str(cfg_file), "--out",
+            str(out), "--quiet"] + ([] if workers is None else ["--workers", str(workers)])
+    # run from the scratch folder: `python -m` puts the current folder first on sys.path
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    done = subprocess.run(argv, env=env, cwd=scratch, check=True, capture_output=True,
+                          text=True)
+    return json.loads(done.stdout)
+
+
+def side_by_side(args: argparse.Namespace) -> int:
+    import hashlib
+    import statistics
+
+    import yaml
+
+    with tempfile.TemporaryDirectory(prefix="tltlc-bench-train-") as tmp:
+        scratch = Path(tmp)
+        with baseline_worktree(REPO, args.baseline, scratch) as base:
+            cfg_file = scratch / "train.yaml"
+            cfg_file.write_text(yaml.safe_dump({
+                "spec": str(SPEC), "world": str(WORLD), "algo": args.algo,
+                "reward": args.reward, "seeds": args.seeds, "episodes": args.episodes,
+                "memory": 10, "alpha": 0.01, "gamma": 0.995, "tau": 1.0,
+                "checkpoint_every": 0}), encoding="utf-8")
+            times: dict[str, list[float]] = {"baseline": [], "tree": []}
+            workers: dict[str, int] = {}
+            digests: dict[str, set[tuple[str, str]]] = {"baseline": set(), "tree": set()}
+            for rep in range(args.reps):
+                for name, tree in (("baseline", base), ("tree", REPO)):
+                    out = scratch / f"{name}-{rep}"
+                    summary = _train_cli(tree, scratch, cfg_file, out, args.workers)
+                    times[name].append(summary["seconds"])
+                    workers[name] = summary["workers"]
+                    digests[name].add(tuple(
+                        hashlib.sha256((out / f).read_bytes()).hexdigest()
+                        for f in ("policy.npz", "curves.npz")))
+                    print(f"{name} run {rep + 1}: {summary['seconds']:.2f} s", flush=True)
+    bm, tm = statistics.median(times["baseline"]), statistics.median(times["tree"])
+    same = digests["baseline"] == digests["tree"] and len(digests["tree"]) == 1
+    print("\n".join([
+        "",
+        f"- machine: {cpu_name()} ({os.cpu_count()} CPUs), Python {platform.python_version()}, "
+        f"numpy {np.__version__}",
+        f"- `tltlc train`: {args.algo}, {args.reward}, {args.seeds} seeds x {args.episodes} "
+        f"episodes, M = 10, no checkpoints; {args.reps} runs per tree, alternating",
+        "",
+        "| tree | workers | episode loop s (each run) | median s |",
+        "|---|---:|---|---:|",
+        f"| baseline {args.baseline} | {workers['baseline']} | "
+        f"{', '.join(f'{t:.2f}' for t in times['baseline'])} | {bm:.2f} |",
+        f"| this tree | {workers['tree']} | {', '.join(f'{t:.2f}' for t in times['tree'])} "
+        f"| {tm:.2f} |",
+        "",
+        f"- ratio this tree / baseline (median): **{tm / bm:.3f}**",
+        f"- policy.npz and curves.npz byte-identical across trees and runs: **{same}**",
+    ]), flush=True)
     return 0
 
 

@@ -56,3 +56,22 @@ def test_episode_truncates_at_horizon() -> None:
     assert steps == 50
     assert all(truncs.values()) and not any(terms.values())
     assert rewards == {"r1": 0.0, "r2": 0.0}
+
+
+def test_from_files_is_the_default_game_of_the_task_loader(tmp_path: Path) -> None:
+    """parallel_env_from_files goes through load_task: its env has the default reward and
+    parameters (those of tltlc train), and a spec atom the world lacks is the loader's error
+    (a SpecError pointing into the spec)."""
+    from tltlc.errors import SpecError
+    from tltlc.game.pettingzoo import parallel_env_from_files
+    from tltlc.game.rewards import DEFAULT_REWARD, RewardParams
+
+    env = parallel_env_from_files(str(ROOT / "specs/paper/spec.tltl"),
+                                  str(ROOT / "specs/paper/world.yaml"))
+    assert env.vec.reward == DEFAULT_REWARD
+    assert env.vec.params.kappa == RewardParams.kappa
+    parallel_api_test(env, num_cycles=100)
+    bad = tmp_path / "bad.tltl"
+    bad.write_text("spec F go(nowhere)\n")
+    with pytest.raises(SpecError, match="nowhere"):
+        parallel_env_from_files(str(bad), str(ROOT / "specs/paper/world.yaml"))

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..automata.fspa import DEFAULT_MAX_STATES as DEFAULT_FSPA_MAX_STATES
 from ..automata.fspa import Fspa, compile_formula, cube_masks
+from ..automata.nnf import NNF
 from ..errors import CompileLimitError, PlanError
 from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
@@ -416,192 +417,212 @@ def check(spec: S.Spec, world: World, fspa: Fspa | None = None, *,
     """All findings about ``spec`` (parsed, definitions expanded) in ``world``, errors first.
     ``max_states`` bounds each world search (:class:`~tltlc.errors.PlanError` when the
     planner or the world graph exceeds it); ``fspa_max_states`` each automaton built."""
-    fspa = fspa if fspa is not None else compile_formula(spec.formula, fspa_max_states)
-    path = spec.path
-    wname = f"world {world.name!r}"
-    H = world.horizon
-    findings: list[Finding] = []
-    top = _where(spec.formula)
+    c = _Checker(spec, world, fspa, max_states, fspa_max_states)
+    unsat, valid = c.automaton_findings()
+    realizable = c.world_findings(unsat)
+    c.atom_findings()
+    if not (unsat or valid):
+        c.vacuity_findings(realizable)
+    return _sorted(c.findings)
 
-    def add(severity: str, code: str, message: str, where: dict | None = None, **kw) -> None:
-        findings.append(Finding(severity, code, message, path,
-                                **(top if where is None else where), **kw))
 
-    # ---- the automaton alone
-    after = _reach_after_one(fspa)
-    unsat = not any(fspa.states[q].final for q in after)
-    valid = all(fspa.states[q].final for q in after)
-    if unsat:
-        add("error", "unsatisfiable", "the task is unsatisfiable: no trace reaches a final "
-            "state of its automaton")
-    elif valid:
-        add("warning", "valid", "the task holds on every trace: its automaton accepts "
-            "whatever happens")
+class _Checker:
+    """The state one :func:`check` shares between its kinds of findings."""
 
-    # ---- the world
-    graph = WorldGraph(world, fspa.predicates, max_states=max_states)
-    realizable = False
-    if not unsat:
-        p = plan(world, fspa, max_states=max_states, graph=graph)
-        realizable = p.realizable
-        if not p.realizable:
-            add("error", "unrealizable", f"the task is not realizable in {wname} within the "
-                f"horizon ({H} steps): {p.reason}")
-        else:
-            add("info", "makespan", f"{wname} realizes the task in {p.makespan} steps at best "
-                f"(horizon {H})")
-    reach = world_reach(world, fspa, max_states=max_states, graph=graph)
-    unreached = [s.id for s in fspa.states if s.id not in reach.states]
-    if unreached:
-        add("info", "unreached-states", f"{len(unreached)} of {fspa.num_states} automaton "
-            f"states are reached by no run in {wname} within the horizon: "
-            + ", ".join(map(str, unreached)))
-    if fspa.trap is None:
-        add("info", "no-trap", "the automaton has no trap: no trace is rejected for good "
-            "before it ends, so the trap penalty of the rewards never applies")
-    elif fspa.trap not in reach.states:
-        add("info", "trap-unreachable", f"no run in {wname} reaches the trap (state "
-            f"{fspa.trap}) within the horizon")
+    def __init__(self, spec: S.Spec, world: World, fspa: Fspa | None, max_states: int,
+                 fspa_max_states: int):
+        self.spec, self.world = spec, world
+        self.fspa = fspa if fspa is not None else compile_formula(spec.formula, fspa_max_states)
+        self.max_states, self.fspa_max_states = max_states, fspa_max_states
+        self.wname = f"world {world.name!r}"
+        self.H = world.horizon
+        self.findings: list[Finding] = []
+        self.top = _where(spec.formula)
+        self.graph = WorldGraph(world, self.fspa.predicates, max_states=max_states)
+        self.constant_atoms: dict[str, bool] = {}
+        self.sites = _sites(spec.formula)
+        self.limit_hit = 0
 
-    # atoms the world never makes true (or never false)
-    constant_atoms: dict[str, bool] = {}
-    letters = reach.letters
-    for j, name in enumerate(graph.predicates):
-        col = letters[:, j]
-        if not col.any():
-            constant_atoms[name] = False
-        elif col.all():
-            constant_atoms[name] = True
-    sites = _sites(spec.formula)
-    for s in sites:
-        if isinstance(s.node, (S.Atom, S.Compare)):
-            name = predicate_text(s.node)
-            if name in constant_atoms:
-                v = constant_atoms[name]
-                add("info", "atom-never-true" if not v else "atom-always-true",
-                    f"`{_text_of(spec, s.node)}` is {'never' if not v else 'always'} true on "
-                    f"the trajectories of {wname} within the horizon", _where(s.node),
-                    subformula=_text_of(spec, s.node), replacement=v)
+    def add(self, severity: str, code: str, message: str, where: dict | None = None,
+            **kw) -> None:
+        self.findings.append(Finding(severity, code, message, self.spec.path,
+                                     **(self.top if where is None else where), **kw))
 
-    # ---- vacuity
-    if unsat or valid:
-        return _sorted(findings)
-    world_checks = realizable
-    if not world_checks:
-        add("info", "world-vacuity-skipped", f"the world vacuity checks are skipped: the task "
-            f"is not realizable in {wname}")
-    from ..automata.nnf import NNF
+    # ------------------------------------------------------------ the automaton alone
+    def automaton_findings(self) -> tuple[bool, bool]:
+        """(unsatisfiable, valid)."""
+        fspa = self.fspa
+        after = _reach_after_one(fspa)
+        unsat = not any(fspa.states[q].final for q in after)
+        valid = all(fspa.states[q].final for q in after)
+        if unsat:
+            self.add("error", "unsatisfiable", "the task is unsatisfiable: no trace reaches a "
+                     "final state of its automaton")
+        elif valid:
+            self.add("warning", "valid", "the task holds on every trace: its automaton "
+                     "accepts whatever happens")
+        return unsat, valid
 
-    nnf = NNF({a: i for i, a in enumerate(S.predicates(spec.formula))})
-    root_id = nnf.of(spec.formula)
-    compiled: dict[int, Fspa | None] = {}      # NNF id -> automaton (None: over the limit)
-    logic_same: dict[int, bool] = {}           # NNF id -> same language as the task
-    world_same: dict[int, bool | None] = {}    # NNF id -> same verdicts on the world
-    reported: set[int] = set()                 # NNF ids of replacements already reported
-    limit_hit = 0
-    base_table = DeltaTable(fspa, graph.predicates)
+    # ------------------------------------------------------------------- the world
+    def world_findings(self, unsat: bool) -> bool:
+        """Realizability, unreached states, the trap; returns whether it is realizable."""
+        fspa, wname, H, ms = self.fspa, self.wname, self.H, self.max_states
+        realizable = False
+        if not unsat:
+            p = plan(self.world, fspa, max_states=ms, graph=self.graph)
+            realizable = p.realizable
+            if not p.realizable:
+                self.add("error", "unrealizable", f"the task is not realizable in {wname} "
+                         f"within the horizon ({H} steps): {p.reason}")
+            else:
+                self.add("info", "makespan", f"{wname} realizes the task in {p.makespan} "
+                         f"steps at best (horizon {H})")
+        reach = world_reach(self.world, fspa, max_states=ms, graph=self.graph)
+        unreached = [s.id for s in fspa.states if s.id not in reach.states]
+        if unreached:
+            self.add("info", "unreached-states", f"{len(unreached)} of {fspa.num_states} "
+                     f"automaton states are reached by no run in {wname} within the horizon: "
+                     + ", ".join(map(str, unreached)))
+        if fspa.trap is None:
+            self.add("info", "no-trap", "the automaton has no trap: no trace is rejected for "
+                     "good before it ends, so the trap penalty of the rewards never applies")
+        elif fspa.trap not in reach.states:
+            self.add("info", "trap-unreachable", f"no run in {wname} reaches the trap (state "
+                     f"{fspa.trap}) within the horizon")
+        letters = reach.letters
+        for j, name in enumerate(self.graph.predicates):
+            col = letters[:, j]
+            if not col.any():
+                self.constant_atoms[name] = False
+            elif col.all():
+                self.constant_atoms[name] = True
+        return realizable
 
-    # world trajectories on which the task's verdicts are known: a replacement that changes
-    # one of them is neither vacuous in logic nor in the world, without building its DFA
-    samples = None
-    if world_checks:
+    def atom_findings(self) -> None:
+        """Atoms the world never makes true (or never false)."""
+        for s in self.sites:
+            if isinstance(s.node, (S.Atom, S.Compare)):
+                name = predicate_text(s.node)
+                if name in self.constant_atoms:
+                    v = self.constant_atoms[name]
+                    text = _text_of(self.spec, s.node)
+                    self.add("info", "atom-never-true" if not v else "atom-always-true",
+                             f"`{text}` is {'never' if not v else 'always'} true on the "
+                             f"trajectories of {self.wname} within the horizon",
+                             _where(s.node), subformula=text, replacement=v)
+
+    # --------------------------------------------------------------------- vacuity
+    def vacuity_findings(self, world_checks: bool) -> None:
+        """Each subformula replaced by true and by false: vacuous in logic (same language)
+        or, where the task is realizable, in the world (same verdicts on its trajectories)."""
+        if not world_checks:
+            self.add("info", "world-vacuity-skipped", "the world vacuity checks are skipped: "
+                     f"the task is not realizable in {self.wname}")
+        self.world_checks = world_checks
+        self.nnf = NNF({a: i for i, a in enumerate(S.predicates(self.spec.formula))})
+        self.root_id = self.nnf.of(self.spec.formula)
+        self.compiled: dict[int, Fspa | None] = {}    # NNF id -> automaton (None: too big)
+        self.logic_same: dict[int, bool] = {}         # NNF id -> same language as the task
+        self.world_same: dict[int, bool | None] = {}  # NNF id -> same verdicts on the world
+        self.screened: dict[int, bool] = {}
+        self.reported: set[int] = set()               # NNF ids of reported replacements
+        self.base_table = DeltaTable(self.fspa, self.graph.predicates)
+        self.samples = self._samples() if world_checks else None
+        for s in self.sites:
+            self._site(s)
+        if self.limit_hit:
+            self.add("info", "search-limit", f"{self.limit_hit} vacuity checks were left "
+                     "undecided: their automaton or world search exceeded the state limit "
+                     "(--max-states)")
+
+    def _samples(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """World trajectories on which the task's verdicts are known: a replacement that
+        changes one of them is neither vacuous in logic nor in the world, without building
+        its DFA."""
+        g, t = self.graph, self.base_table
         try:
-            letters_ids = sample_world_traces(graph, base_table, H, max_states=max_states)
-            base_table.extend(graph.letter_truth)
-            samples = (graph.letter_truth[letters_ids], _run_table(base_table, letters_ids))
+            letters_ids = sample_world_traces(g, t, self.H, max_states=self.max_states)
+            t.extend(g.letter_truth)
+            return g.letter_truth[letters_ids], _run_table(t, letters_ids)
         except PlanError:
-            samples = None
+            return None
 
-    def refuted(g: S.Formula) -> bool:
-        if samples is None:
-            return False
-        return bool(np.any(prefix_verdicts(g, samples[0], graph.predicates) != samples[1]))
+    def _refuted(self, nid: int, g: S.Formula) -> bool:
+        if nid not in self.screened:
+            self.screened[nid] = self.samples is not None and bool(np.any(
+                prefix_verdicts(g, self.samples[0], self.graph.predicates) != self.samples[1]))
+        return self.screened[nid]
 
-    def automaton(nid: int, g: S.Formula) -> Fspa | None:
-        nonlocal limit_hit
-        if nid not in compiled:
+    def _automaton(self, nid: int, g: S.Formula) -> Fspa | None:
+        if nid not in self.compiled:
             try:
-                compiled[nid] = compile_formula(g, fspa_max_states)
+                self.compiled[nid] = compile_formula(g, self.fspa_max_states)
             except CompileLimitError:
-                compiled[nid] = None
-                limit_hit += 1
-        return compiled[nid]
+                self.compiled[nid] = None
+                self.limit_hit += 1
+        return self.compiled[nid]
 
-    screened: dict[int, bool] = {}
+    def _same_language(self, nid: int, g: S.Formula) -> bool:
+        if nid not in self.logic_same:
+            a = self._automaton(nid, g)
+            self.logic_same[nid] = nid == self.root_id or (a is not None
+                                                          and equivalent(self.fspa, a))
+        return self.logic_same[nid]
 
-    def refuted_by_samples(nid: int, g: S.Formula) -> bool:
-        if nid not in screened:
-            screened[nid] = refuted(g)
-        return screened[nid]
-
-    def same_language(nid: int, g: S.Formula) -> bool:
-        if nid not in logic_same:
-            a = automaton(nid, g)
-            logic_same[nid] = nid == root_id or (a is not None and equivalent(fspa, a))
-        return logic_same[nid]
-
-    def same_in_world(nid: int, g: S.Formula) -> bool:
-        nonlocal limit_hit
-        if nid not in world_same:
-            a = automaton(nid, g)
+    def _same_in_world(self, nid: int, g: S.Formula) -> bool:
+        if nid not in self.world_same:
+            a = self._automaton(nid, g)
             r: bool | None = None
             if a is not None:
                 try:
-                    r = world_equivalent(graph, base_table, DeltaTable(a, graph.predicates),
-                                         H, max_states)
+                    r = world_equivalent(self.graph, self.base_table,
+                                         DeltaTable(a, self.graph.predicates), self.H,
+                                         self.max_states)
                 except PlanError:
-                    limit_hit += 1
-            world_same[nid] = r
-        return bool(world_same[nid])
+                    self.limit_hit += 1
+            self.world_same[nid] = r
+        return bool(self.world_same[nid])
 
-    for s in sites:
-        if s.polarity == {True}:
-            order = (False, True)
-        elif s.polarity == {False}:
-            order = (True, False)
-        else:
-            order = (False, True)
+    def _site(self, s: _Site) -> None:
+        order = (True, False) if s.polarity == {False} else (False, True)
         # a replacement with the same effect as one already reported adds nothing (the
         # operand of a reported negation, the inside of a reported `G`, ...)
         variants = []
         for c in order:
-            g = _replace(spec.formula, s.key, c)
-            nid = nnf.of(g)
-            if nid not in reported:
+            g = _replace(self.spec.formula, s.key, c)
+            nid = self.nnf.of(g)
+            if nid not in self.reported and not self._refuted(nid, g):
                 variants.append((c, g, nid))
-        variants = [v for v in variants if not refuted_by_samples(v[2], v[1])]
         if not variants:
-            continue
-        text = _text_of(spec, s.node)
+            return
+        text = _text_of(self.spec, s.node)
         is_atom = isinstance(s.node, (S.Atom, S.Compare))
-        hit = next(((c, nid) for c, g, nid in variants if same_language(nid, g)), None)
+        hit = next(((c, nid) for c, g, nid in variants if self._same_language(nid, g)), None)
         if hit is not None:
-            add("warning", "vacuous", f"`{text}` is vacuous: replacing it by "
-                f"{str(hit[0]).lower()} leaves the language of the task unchanged",
-                _where(s.node), subformula=text, replacement=hit[0])
-            reported.add(hit[1])
-            continue
-        if not world_checks:
-            continue
-        if is_atom and predicate_text(s.node) in constant_atoms:  # type: ignore[arg-type]
-            continue  # already reported as never / always true
-        hit = next(((c, nid) for c, g, nid in variants if same_in_world(nid, g)), None)
+            self.add("warning", "vacuous", f"`{text}` is vacuous: replacing it by "
+                     f"{str(hit[0]).lower()} leaves the language of the task unchanged",
+                     _where(s.node), subformula=text, replacement=hit[0])
+            self.reported.add(hit[1])
+            return
+        if not self.world_checks:
+            return
+        if is_atom and predicate_text(s.node) in self.constant_atoms:  # type: ignore[arg-type]
+            return  # already reported as never / always true
+        hit = next(((c, nid) for c, g, nid in variants if self._same_in_world(nid, g)), None)
         if hit is None:
-            continue
+            return
         word = str(hit[0]).lower()
-        reported.add(hit[1])
+        self.reported.add(hit[1])
         if is_atom:
-            add("info", "vacuous-atom-in-world", f"`{text}` is redundant in {wname}: "
-                f"replacing it by {word} changes the verdict on no trajectory within the "
-                "horizon", _where(s.node), subformula=text, replacement=hit[0])
+            self.add("info", "vacuous-atom-in-world", f"`{text}` is redundant in "
+                     f"{self.wname}: replacing it by {word} changes the verdict on no "
+                     "trajectory within the horizon", _where(s.node), subformula=text,
+                     replacement=hit[0])
         else:
-            add("warning", "vacuous-in-world", f"`{text}` is vacuous in {wname}: replacing "
-                f"it by {word} changes the verdict on no trajectory within the horizon "
-                f"({H} steps)", _where(s.node), subformula=text, replacement=hit[0])
-    if limit_hit:
-        add("info", "search-limit", f"{limit_hit} vacuity checks were left undecided: their "
-            "automaton or world search exceeded the state limit (--max-states)")
-    return _sorted(findings)
+            self.add("warning", "vacuous-in-world", f"`{text}` is vacuous in {self.wname}: "
+                     f"replacing it by {word} changes the verdict on no trajectory within "
+                     f"the horizon ({self.H} steps)", _where(s.node), subformula=text,
+                     replacement=hit[0])
 
 
 def _sorted(findings: list[Finding]) -> list[Finding]:

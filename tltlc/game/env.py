@@ -282,6 +282,8 @@ class VecEnv:
         """One step of every episode. ``trusted=True`` (for trainers whose actions are valid
         int64 ``[B, n]`` by construction) skips the checks of ``actions`` and returns an
         empty ``info``; the numbers are the same."""
+        # One function of ~100 lines on purpose: this is the trainers' innermost loop (one
+        # call per step of every batch), and splitting it costs measurable call overhead.
         if self.B == 0:
             raise GameError("call reset before step")
         B, n = self.B, self.n

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..automata.energy import Energy, energy
 from ..automata.fspa import Fspa
+from ..task import load_task
 from ..world.model import World
 from .env import VecEnv
 from .rewards import DEFAULT_REWARD
@@ -27,7 +28,10 @@ def parallel_env(world: World, fspa: Fspa, reward: str = DEFAULT_REWARD, *,
                  energy_table: Energy | None = None,
                  energy_world: Mapping[int, float | None] | None = None,
                  render_mode: str | None = None, **kwargs: Any) -> Any:
-    """A PettingZoo ``ParallelEnv`` for ``world`` and ``fspa``."""
+    """A PettingZoo ``ParallelEnv`` for ``world`` and ``fspa``.
+
+    The class is defined inside this function (hence its length): it subclasses PettingZoo's
+    ``ParallelEnv``, which exists only where the optional extra is installed."""
     try:
         from gymnasium import spaces
         from pettingzoo import ParallelEnv
@@ -109,3 +113,13 @@ def parallel_env(world: World, fspa: Fspa, reward: str = DEFAULT_REWARD, *,
             pass
 
     return FspaParallelEnv()
+
+
+def parallel_env_from_files(spec_path: str, world_path: str, reward: str = DEFAULT_REWARD, *,
+                            weights_path: str | None = None, render_mode: str | None = None,
+                            **kwargs: Any) -> Any:
+    """:func:`parallel_env` of a spec file and a world file, through the one task loader
+    (:func:`tltlc.task.load_task`: the same checks and errors as ``tltlc train``)."""
+    task = load_task(spec_path, world_path, weights_path)
+    return parallel_env(task.need_world(), task.fspa, reward, energy_table=task.energy,
+                        render_mode=render_mode, predicates=task.predicates, **kwargs)

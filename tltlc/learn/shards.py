@@ -27,6 +27,7 @@ import functools
 import json
 import os
 import signal
+import uuid
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -139,12 +140,18 @@ class Shard:
 
 @dataclass(frozen=True)
 class ShardState:
-    """Where one shard stands: episodes done, learner state, generator states (None, None:
-    a fresh start)."""
+    """Where one shard stands: episodes done, learner state and generator states (both
+    None with no token: a fresh start). ``token`` names the live shard a worker process
+    keeps after a chunk; a state with a token and no arrays stands for that live state."""
 
     episode: int
     params: dict[str, np.ndarray] | None = None
     rng_states: list[dict] | None = None
+    token: str | None = None
+
+    @property
+    def full(self) -> bool:
+        return self.token is None or self.params is not None
 
 
 @dataclass(frozen=True)
@@ -169,40 +176,80 @@ def _settings_key(settings: dict) -> str:
     return json.dumps({**keep, "seed": 0, "seeds": 1}, sort_keys=True)
 
 
-def run_unit(settings: dict, lo: int, hi: int, state: ShardState, episodes: int
-             ) -> UnitResult:
-    """Train the run's seeds ``lo .. hi - 1`` (``settings``: ``TrainConfig.to_json()`` of
-    the whole run) for ``episodes`` episodes from ``state``: the unit of work."""
+# the live shards of this process: (settings, lo, hi) -> (token, shard). An optimization
+# only: the shard a token names is exactly the state that token's chunk ended in.
+_LIVE: dict[tuple[str, int, int], tuple[str, Shard]] = {}
+
+
+class StateLost(TltlcError):
+    """A token-only state whose live shard this process does not hold (send the arrays)."""
+
+
+def _shard_for(settings: dict, lo: int, hi: int, state: ShardState) -> tuple[tuple, Shard]:
+    key = (_settings_key(settings), lo, hi)
+    live = _LIVE.pop(key, None)
+    if state.token is not None and live is not None and live[0] == state.token:
+        return key, live[1]
+    if not state.full:
+        raise StateLost(f"no live shard {lo}-{hi} with token {state.token}")
     cfg = shard_config(TrainConfig(**settings), lo, hi)
-    game, env = _game_and_env(_settings_key(settings))
-    shard = Shard(cfg, state.episode, state.params, state.rng_states, game, env)
+    game, env = _game_and_env(key[0])
+    return key, Shard(cfg, state.episode, state.params, state.rng_states, game, env)
+
+
+def run_unit(settings: dict, lo: int, hi: int, state: ShardState, episodes: int, *,
+             full: bool = True) -> UnitResult:
+    """Train the run's seeds ``lo .. hi - 1`` (``settings``: ``TrainConfig.to_json()`` of
+    the whole run) for ``episodes`` episodes from ``state``: the unit of work.
+
+    With ``full`` the returned state holds the arrays (what a checkpoint keeps); without,
+    only a token for the live shard this process keeps (:func:`state_unit` gets the arrays
+    later). Either way the numbers are the same as from a fresh process given full states."""
+    key, shard = _shard_for(settings, lo, hi, state)
     e = state.episode
-    curves = Curves.empty(e + episodes, shard.S, shard.H, game.fspa.num_states)
-    steps = shard.run(e, episodes, curves)
-    params, rng = shard.state(e + episodes)
+    curves = Curves.empty(e + episodes, shard.S, shard.H, shard.game.fspa.num_states)
+    steps = shard.run(e, episodes, curves)   # an exception leaves no live shard behind
+    token = uuid.uuid4().hex
+    _LIVE[key] = (token, shard)
     rows = {k: v[e:e + episodes] for k, v in curves.arrays(e + episodes).items()}
-    return UnitResult(ShardState(e + episodes, params, rng), rows, steps)
+    return UnitResult(_state_of(shard, e + episodes, token, full), rows, steps)
+
+
+def _state_of(shard: Shard, e: int, token: str, full: bool) -> ShardState:
+    if not full:
+        return ShardState(e, token=token)
+    params, rng = shard.state(e)
+    return ShardState(e, params, rng, token)
+
+
+def state_unit(settings: dict, lo: int, hi: int, state: ShardState) -> ShardState:
+    """The full state of the live shard ``state`` names (or ``state`` itself if full)."""
+    if state.full:
+        return state
+    key, shard = _shard_for(settings, lo, hi, state)
+    _LIVE[key] = (state.token or "", shard)
+    return _state_of(shard, state.episode, state.token or "", True)
 
 
 def policy_unit(settings: dict, lo: int, hi: int, state: ShardState) -> dict[str, np.ndarray]:
     """The policy (``policy.npz`` arrays) of the seeds ``lo .. hi - 1`` in ``state``."""
-    cfg = shard_config(TrainConfig(**settings), lo, hi)
-    game, env = _game_and_env(_settings_key(settings))
-    return Shard(cfg, state.episode, state.params, state.rng_states, game, env).policy()
+    key, shard = _shard_for(settings, lo, hi, state)
+    _LIVE[key] = (state.token or "", shard)
+    return shard.policy()
 
 
 def _ignore_sigint() -> None:  # pragma: no cover - runs in the worker processes
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's business
 
 
-def local_executor(workers: int) -> Executor:
-    """The default executor: ``workers`` processes on this machine. They are forked, so
-    that a calling script's top level is not run again as spawn would; where there is no
-    fork, spawned. They ignore Ctrl-C, which the driver handles between chunks."""
+def local_executor() -> Executor:
+    """One worker process on this machine (the default executor of a shard). It is forked,
+    so that a calling script's top level is not run again as spawn would; where there is no
+    fork, spawned. It ignores Ctrl-C, which the driver handles between chunks."""
     import multiprocessing as mp
 
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
+    return ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_ignore_sigint)
 
 
 # ------------------------------------------------------------------------ engines
@@ -235,15 +282,17 @@ class InlineShards:
 
 
 class PoolShards:
-    """Every shard's chunks as :func:`run_unit` calls on ``executor``. The driver keeps the
-    state each call returns: that is what a checkpoint holds, so an interrupt at any moment
-    leaves a consistent state (the last chunk every shard finished)."""
+    """Every shard's chunks as :func:`run_unit` calls, each shard on its own executor (one
+    worker process by default, :func:`local_executor`), so that its live state stays in that
+    process between chunks and only curve rows travel. :meth:`state` fetches the arrays
+    (checkpoints, Ctrl-C, the end); a worker that died is reported, never waited for."""
 
     dirty = False
 
     def __init__(self, cfg: TrainConfig, ranges: list[tuple[int, int]], start: int,
-                 params: dict | None, rng_states: list[dict] | None, executor: Executor):
-        self.cfg, self.ranges, self.executor = cfg, ranges, executor
+                 params: dict | None, rng_states: list[dict] | None,
+                 executors: list[Executor]):
+        self.cfg, self.ranges, self.executors = cfg, ranges, executors
         self.settings = cfg.to_json()
         self.rounds = episodes_per_round(cfg)
         self.chunk = self.rounds * max(1, WORKER_CHUNK // self.rounds)
@@ -252,6 +301,8 @@ class PoolShards:
                                   slice_params(params, lo, hi, cfg.algo),
                                   None if rng_states is None else rng_states[lo:hi])
                        for lo, hi in ranges]
+        # start the worker processes now (fork before the caller starts any thread)
+        self._gather([ex.submit(os.getpid) for ex in executors])
 
     def _gather(self, futures: list[Future]) -> list:
         try:
@@ -262,10 +313,13 @@ class PoolShards:
             raise TltlcError("a training worker process died",
                              hint="run again with --workers 1 to see the error") from None
 
+    def _each(self, fn: Any, *args: Any) -> list:
+        return self._gather([ex.submit(fn, self.settings, lo, hi, st, *args)
+                             for ex, (lo, hi), st in zip(self.executors, self.ranges,
+                                                         self.states, strict=True)])
+
     def run(self, e: int, k: int, curves: Curves) -> int:
-        futures = [self.executor.submit(run_unit, self.settings, lo, hi, st, k)
-                   for (lo, hi), st in zip(self.ranges, self.states, strict=True)]
-        results = self._gather(futures)
+        results = self._each(functools.partial(run_unit, full=False), k)
         steps = 0
         for (lo, hi), res in zip(self.ranges, results, strict=True):
             for key, v in res.curves.items():
@@ -277,17 +331,16 @@ class PoolShards:
     def state(self, e: int) -> tuple[dict[str, np.ndarray], list[dict]]:
         if any(st.episode != e for st in self.states):  # pragma: no cover - a driver bug
             raise AssertionError(f"shards are not at episode {e}")
-        if any(st.params is None for st in self.states):
-            shard = Shard(self.cfg, e, None, None)      # no chunk has run yet: a fresh state
-            return shard.state(e)
+        if any(st.params is None and st.token is None for st in self.states):
+            return Shard(self.cfg, e, None, None).state(e)  # no chunk has run: fresh
+        self.states = self._each(state_unit)
         return (merge_params([st.params for st in self.states if st.params is not None],
                              self.cfg.algo),
                 [r for st in self.states for r in (st.rng_states or [])])
 
     def policy(self) -> dict[str, np.ndarray]:
-        futures = [self.executor.submit(policy_unit, self.settings, lo, hi, st)
-                   for (lo, hi), st in zip(self.ranges, self.states, strict=True)]
-        return merge_params(self._gather(futures), self.cfg.algo)
+        return merge_params(self._each(policy_unit), self.cfg.algo)
 
     def close(self) -> None:
-        self.executor.shutdown(wait=True, cancel_futures=True)
+        for ex in self.executors:
+            ex.shutdown(wait=True, cancel_futures=True)

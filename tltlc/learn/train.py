@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError, TltlcError
@@ -169,34 +169,19 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     out = Path(out_dir)
     game = load_game(cfg)
     meta = run_metadata(cfg, game)
-    S, E = cfg.seeds, cfg.episodes
-    H = game.world.horizon
-    curves = Curves.empty(E, S, H, game.fspa.num_states)
+    E = cfg.episodes
+    curves = Curves.empty(E, cfg.seeds, game.world.horizon, game.fspa.num_states)
     ck_path = out / "checkpoint.npz"
-    start = 0
-    resumed_from: int | None = None
-    params = rng_states = None
-    if resume:
-        ck = _resume_state(out, meta, ck_path)
-        params, rng_states = ck.params, ck.rng_states
-        start = resumed_from = ck.episode
-        for k, v in ck.curves.items():
-            getattr(curves, k)[:start] = v
-    else:
-        if ck_path.exists() or (out / "policy.npz").exists():
-            raise ArtifactError(f"{out}: already holds a training run",
-                                hint="resume it, or choose another output folder")
-        write_atomic(out / "config.json", json_bytes(meta))  # (over an aborted start's)
-    W = auto_workers(S) if workers is None else max(1, int(workers))
-    ranges = split_seeds(S, W)
+    start, params, rng_states = _starting_state(out, meta, ck_path, resume, curves)
+    W = auto_workers(cfg.seeds) if workers is None else max(1, int(workers))
+    ranges = split_seeds(cfg.seeds, W)
     engine: InlineShards | PoolShards
     if len(ranges) == 1:
         engine = InlineShards(cfg, start, params, rng_states, game)
     else:
         # the pool's processes are forked here, before the progress bar starts its thread
         engine = PoolShards(cfg, ranges, start, params, rng_states,
-                            local_executor(len(ranges)))
-    rounds, chunk = engine.rounds, engine.chunk
+                            [local_executor() for _ in ranges])
 
     def checkpoint(e: int) -> None:
         p, st = engine.state(e)
@@ -206,18 +191,15 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     e = start
     steps = 0
     t0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
-    ce = cfg.checkpoint_every
     try:
         with _Sigint() as sigint:
             while e < E:
-                end = min(E, e + chunk)
-                if ce:
-                    nxt = (e // ce + 1) * ce          # the next checkpoint, on a round boundary
-                    end = min(end, e + rounds * -(-(nxt - e) // rounds))
+                end = _chunk_end(e, E, engine.chunk, engine.rounds, cfg.checkpoint_every)
                 steps += engine.run(e, end - e, curves)
                 before, e = e, end
                 if on_episode is not None:
                     on_episode(e)
+                ce = cfg.checkpoint_every
                 if ce and e // ce > before // ce and e < E:
                     checkpoint(e)
                 bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9), curves)
@@ -229,19 +211,7 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
         final = engine.policy()
     except KeyboardInterrupt:
         bar.close()
-        if engine.dirty:   # inside a round that changed the parameters (PoolShards: never)
-            kept = read_checkpoint(ck_path).episode if ck_path.exists() else None
-            raise TrainingInterrupted(
-                f"interrupted in the middle of episode {e + 1}; "
-                + (f"the checkpoint of episode {kept} is kept" if kept is not None
-                   else "no checkpoint was written yet"),
-                checkpoint=ck_path if kept is not None else None, episode=kept,
-                hint="resume with the same configuration and --resume") from None
-        checkpoint(e)
-        raise TrainingInterrupted(
-            f"interrupted after episode {e} of {E}; checkpoint written to {ck_path}",
-            checkpoint=ck_path, episode=e,
-            hint="resume with the same configuration and --resume") from None
+        _interrupted(engine.dirty, e, E, ck_path, checkpoint)
     finally:
         bar.close()
         engine.close()
@@ -250,7 +220,52 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     files = write_run_files(out, meta, final, curves.arrays(e))
     files["checkpoint"] = ck_path
     return RunResult(out, cfg, e, seconds, cpu, steps, e - start, success_rate(curves, e),
-                     resumed_from, files, len(ranges))
+                     start if resume else None, files, len(ranges))
+
+
+def _starting_state(out: Path, meta: dict, ck_path: Path, resume: bool, curves: Curves
+                    ) -> tuple[int, dict | None, list[dict] | None]:
+    """(first episode, learner state, generator states): the checkpoint's when resuming
+    (its curves copied into ``curves``), else a fresh start (``config.json`` written)."""
+    if resume:
+        ck = _resume_state(out, meta, ck_path)
+        for k, v in ck.curves.items():
+            getattr(curves, k)[:ck.episode] = v
+        return ck.episode, ck.params, ck.rng_states
+    if ck_path.exists() or (out / "policy.npz").exists():
+        raise ArtifactError(f"{out}: already holds a training run",
+                            hint="resume it, or choose another output folder")
+    write_atomic(out / "config.json", json_bytes(meta))  # (over an aborted start's)
+    return 0, None, None
+
+
+def _chunk_end(e: int, E: int, chunk: int, rounds: int, every: int) -> int:
+    """Where the chunk that starts at ``e`` ends: ``chunk`` episodes on, or sooner at the
+    round boundary of the next checkpoint, or at ``E``."""
+    end = min(E, e + chunk)
+    if every:
+        nxt = (e // every + 1) * every
+        end = min(end, e + rounds * -(-(nxt - e) // rounds))
+    return end
+
+
+def _interrupted(dirty: bool, e: int, E: int, ck_path: Path,
+                 checkpoint: Callable[[int], None]) -> NoReturn:
+    """After Ctrl-C at episode ``e``: write the checkpoint (or, inside a round that changed
+    the parameters, keep the last one) and raise :class:`TrainingInterrupted`."""
+    if dirty:
+        kept = read_checkpoint(ck_path).episode if ck_path.exists() else None
+        raise TrainingInterrupted(
+            f"interrupted in the middle of episode {e + 1}; "
+            + (f"the checkpoint of episode {kept} is kept" if kept is not None
+               else "no checkpoint was written yet"),
+            checkpoint=ck_path if kept is not None else None, episode=kept,
+            hint="resume with the same configuration and --resume") from None
+    checkpoint(e)
+    raise TrainingInterrupted(
+        f"interrupted after episode {e} of {E}; checkpoint written to {ck_path}",
+        checkpoint=ck_path, episode=e,
+        hint="resume with the same configuration and --resume") from None
 
 
 def _resume_state(out: Path, meta: dict, ck_path: Path) -> Checkpoint:

@@ -214,68 +214,84 @@ def _token_loc(text: str, path: str, tok: Token) -> Location:
 
 
 def _syntax_error(text: str, path: str, exc: UnexpectedInput) -> SpecError:
+    """Lark's error as one of the messages of tests/assets/malformed (by kind)."""
     if isinstance(exc, UnexpectedCharacters):
-        pos = exc.pos_in_stream or 0
-        ch = text[pos] if pos < len(text) else "?"
-        hint = (
-            "operators are ! & | -> <-> X F G U T (or ¬ ∧ ∨ ⇒ ⇔ ○ ◇ □, or not and or implies "
-            "iff next eventually always until then); comparisons are <= and >="
-        )
-        if ch in "=<>":
-            hint = "comparisons are written <= or >= (a predicate f >= 0); there is no == < >"
-        elif ch in "~":
-            hint = "negation is written ! or not"
-        return SpecError(
-            f"unknown operator or character {ch!r}",
-            location=_loc(text, path, exc.line, exc.column),
-            hint=hint,
-        )
+        return _character_error(text, path, exc)
     tokens = _tokens(text)
     expected = set(getattr(exc, "expected", ()) or ())
-    operand_expected = "LPAR" in expected
     at_end = isinstance(exc, UnexpectedEOF) or (
         isinstance(exc, UnexpectedToken) and exc.token.type == "$END"
     )
     if at_end:
-        if not tokens:
-            return SpecError(
-                "the file is empty",
-                location=Location(path, 1, 1, ""),
-                hint="write a line `spec <formula>`",
-            )
-        last = tokens[-1]
-        loc = _token_loc(text, path, last)
-        if last.type == "SPEC":
-            return SpecError(
-                "missing formula after `spec`",
-                location=loc,
-                hint="write the task after the keyword, e.g. `spec F go(s1)`",
-            )
-        if last.type == "DEFINE":
-            return SpecError(
-                "missing formula after ':='",
-                location=loc,
-                hint="a definition looks like `phi1 := go(s1) T do(s1)`",
-            )
-        if "DEFINE" in expected and last.type == "NAME":
-            return SpecError(
-                f"missing operator before {str(last)!r}",
-                location=loc,
-                hint="two formulas cannot stand side by side; join them with an "
-                "operator such as & or |",
-            )
-        if operand_expected:
-            return SpecError(
-                f"missing operand after {_TOKEN_WORDS.get(last.type, repr(str(last)))}"
-                if last.type
-                in _BINARY_OPS | {"NOT", "NEXT", "EVENTUALLY", "ALWAYS", "MINUS", "LPAR"}
-                else "missing operand at the end of the formula",
-                location=loc,
-                hint="an operator needs a formula after it",
-            )
-        return SpecError("unexpected end of file", location=loc, hint="finish the formula")
+        return _end_error(text, path, tokens, expected)
     assert isinstance(exc, UnexpectedToken)
-    tok: Token = exc.token
+    return _token_error(text, path, exc.token, tokens, expected)
+
+
+def _character_error(text: str, path: str, exc: UnexpectedCharacters) -> SpecError:
+    pos = exc.pos_in_stream or 0
+    ch = text[pos] if pos < len(text) else "?"
+    hint = (
+        "operators are ! & | -> <-> X F G U T (or ¬ ∧ ∨ ⇒ ⇔ ○ ◇ □, or not and or implies "
+        "iff next eventually always until then); comparisons are <= and >="
+    )
+    if ch in "=<>":
+        hint = "comparisons are written <= or >= (a predicate f >= 0); there is no == < >"
+    elif ch in "~":
+        hint = "negation is written ! or not"
+    return SpecError(
+        f"unknown operator or character {ch!r}",
+        location=_loc(text, path, exc.line, exc.column),
+        hint=hint,
+    )
+
+
+def _end_error(text: str, path: str, tokens: list[Token], expected: set[str]) -> SpecError:
+    """The file ends where the grammar wants more."""
+    operand_expected = "LPAR" in expected
+    if not tokens:
+        return SpecError(
+            "the file is empty",
+            location=Location(path, 1, 1, ""),
+            hint="write a line `spec <formula>`",
+        )
+    last = tokens[-1]
+    loc = _token_loc(text, path, last)
+    if last.type == "SPEC":
+        return SpecError(
+            "missing formula after `spec`",
+            location=loc,
+            hint="write the task after the keyword, e.g. `spec F go(s1)`",
+        )
+    if last.type == "DEFINE":
+        return SpecError(
+            "missing formula after ':='",
+            location=loc,
+            hint="a definition looks like `phi1 := go(s1) T do(s1)`",
+        )
+    if "DEFINE" in expected and last.type == "NAME":
+        return SpecError(
+            f"missing operator before {str(last)!r}",
+            location=loc,
+            hint="two formulas cannot stand side by side; join them with an "
+            "operator such as & or |",
+        )
+    if operand_expected:
+        return SpecError(
+            f"missing operand after {_TOKEN_WORDS.get(last.type, repr(str(last)))}"
+            if last.type
+            in _BINARY_OPS | {"NOT", "NEXT", "EVENTUALLY", "ALWAYS", "MINUS", "LPAR"}
+            else "missing operand at the end of the formula",
+            location=loc,
+            hint="an operator needs a formula after it",
+        )
+    return SpecError("unexpected end of file", location=loc, hint="finish the formula")
+
+
+def _token_error(text: str, path: str, tok: Token, tokens: list[Token], expected: set[str]
+                 ) -> SpecError:
+    """A token where the grammar wants another."""
+    operand_expected = "LPAR" in expected
     idx = next((i for i, t in enumerate(tokens) if t.start_pos == tok.start_pos), None)
     prev = tokens[idx - 1] if idx else None
     loc = _token_loc(text, path, tok)

@@ -71,46 +71,10 @@ class WorldGraph:
         if n == 0:
             raise PlanError(f"world {world.name!r} has no agents")
 
-        # position tuple code: mixed radix over each agent's reach index
         V = world.graph.num_vertices
-        self._rindex = np.full((n, V), -1, dtype=np.int64)
-        self._reach = []
-        radix = []
-        for i, ag in enumerate(world.agents):
-            r = np.array(sorted(set(ag.reach) | {ag.start}), dtype=np.int64)
-            self._reach.append(r)
-            self._rindex[i, r] = np.arange(len(r))
-            radix.append(len(r))
-        self._radix = np.array(radix, dtype=np.int64)
-        total = 1
-        for size in radix:
-            total *= size
-        if total >= 1 << 62:
-            raise PlanError(f"world {world.name!r}: {total} position tuples are too many to index")
-        self.num_tuples = total
-        self._mult = np.ones(n, dtype=np.int64)
-        for i in range(n - 2, -1, -1):
-            self._mult[i] = self._mult[i + 1] * self._radix[i + 1]
-
-        # each agent's distinct local choices per vertex (move target, served request)
-        dyn = self.dyn
-        reps: list[list[list[int]]] = []
-        for i in range(n):
-            per_v = []
-            for v in range(V):
-                seen: dict[tuple[int, int], int] = {}
-                for a in range(int(dyn.num_actions[i])):
-                    key = (int(dyn.move[i, v, a]), int(dyn.serve[i, v, a]))
-                    seen.setdefault(key, a)
-                per_v.append(sorted(seen.values()))
-            reps.append(per_v)
-        self._lmax = [max(len(x) for x in reps[i]) for i in range(n)]
-        self._opt = [np.full((V, self._lmax[i]), -1, dtype=np.int64) for i in range(n)]
-        for i in range(n):
-            for v in range(V):
-                self._opt[i][v, : len(reps[i][v])] = reps[i][v]
-        self._cnt = [np.array([len(x) for x in reps[i]], dtype=np.int64) for i in range(n)]
-        self.num_joint = int(np.prod(self._lmax))  # an upper bound of outcomes per tuple
+        self._init_codes(world, V)
+        self._init_choices(V)
+        total = self.num_tuples
 
         # letters
         self._bitw = (np.int64(1) << np.arange(self.k, dtype=np.int64)) if self.k else \
@@ -138,6 +102,51 @@ class WorldGraph:
         self.expanded_levels = 0  # levels 0 .. expanded_levels-1 have their edges
         none = np.zeros((1, len(world.requests)), dtype=bool)
         self.initial_letter = int(self._letter_ids(self._truth(starts[None, :], none))[0])
+
+    def _init_codes(self, world: World, V: int) -> None:
+        """Position tuple codes: mixed radix over each agent's reach index."""
+        n = self.n
+        self._rindex = np.full((n, V), -1, dtype=np.int64)
+        self._reach = []
+        radix = []
+        for i, ag in enumerate(world.agents):
+            r = np.array(sorted(set(ag.reach) | {ag.start}), dtype=np.int64)
+            self._reach.append(r)
+            self._rindex[i, r] = np.arange(len(r))
+            radix.append(len(r))
+        self._radix = np.array(radix, dtype=np.int64)
+        total = 1
+        for size in radix:
+            total *= size
+        if total >= 1 << 62:
+            raise PlanError(f"world {world.name!r}: {total} position tuples are too many to index")
+        self.num_tuples = total
+        self._mult = np.ones(n, dtype=np.int64)
+        for i in range(n - 2, -1, -1):
+            self._mult[i] = self._mult[i + 1] * self._radix[i + 1]
+
+
+    def _init_choices(self, V: int) -> None:
+        """Each agent's distinct local choices per vertex (move target, served request)."""
+        dyn, n = self.dyn, self.n
+        reps: list[list[list[int]]] = []
+        for i in range(n):
+            per_v = []
+            for v in range(V):
+                seen: dict[tuple[int, int], int] = {}
+                for a in range(int(dyn.num_actions[i])):
+                    key = (int(dyn.move[i, v, a]), int(dyn.serve[i, v, a]))
+                    seen.setdefault(key, a)
+                per_v.append(sorted(seen.values()))
+            reps.append(per_v)
+        self._lmax = [max(len(x) for x in reps[i]) for i in range(n)]
+        self._opt = [np.full((V, self._lmax[i]), -1, dtype=np.int64) for i in range(n)]
+        for i in range(n):
+            for v in range(V):
+                self._opt[i][v, : len(reps[i][v])] = reps[i][v]
+        self._cnt = [np.array([len(x) for x in reps[i]], dtype=np.int64) for i in range(n)]
+        self.num_joint = int(np.prod(self._lmax))  # an upper bound of outcomes per tuple
+
 
     # -- encoding
     @property

@@ -234,82 +234,13 @@ def _request_colors(world: World) -> dict[int, tuple[str, list[str]]]:
 def draw_world(world: World, trajectory: Trajectory | None = None) -> Any:
     """The figure (matplotlib) of ``world``, with ``trajectory`` drawn over it if given."""
     plt = pyplot()
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import FancyArrowPatch, Patch, Rectangle
-
-    g = world.graph
-    n = len(world.agents)
+    fig, ax, xy = _canvas(plt, world)
     requests = _request_colors(world)
-    if g.grid is not None:
-        rows, cols = g.grid
-        xy = grid_xy(world)
-        unit = 1.0
-        fig, ax = plt.subplots(figsize=(1.0 + 0.95 * cols + 2.4, 0.8 + 0.95 * rows))
+    if world.graph.grid is not None:
+        _draw_grid(ax, world, xy, requests)
     else:
-        xy = graph_layout(world)
-        V = g.num_vertices
-        unit = 1.0 / max(2.0, math.sqrt(V) * 1.6)
-        xy = xy / unit            # one unit per "cell" so sizes below work for both
-        span = xy.max(axis=0)
-        fig, ax = plt.subplots(figsize=(1.0 + 0.95 * (span[0] + 1) + 2.4,
-                                        0.8 + 0.95 * (span[1] + 1)))
-    ax.set_aspect("equal")
-    ax.axis("off")
-    fs = 9
-
-    if g.grid is not None:
-        rows, cols = g.grid
-        for v in range(g.num_vertices):
-            x, y = xy[v]
-            if not g.present[v]:
-                face = BLOCKED_COLOR
-            else:
-                face = requests.get(v, ("white", []))[0]
-            ax.add_patch(Rectangle((x - 0.5, y - 0.5), 1, 1, facecolor=face, edgecolor="#b0b0b0",
-                                   linewidth=0.8, zorder=1, gid=f"cell-{g.labels[v]}"))
-            ax.text(x + 0.44, y - 0.44, g.labels[v], ha="right", va="bottom", fontsize=fs - 2,
-                    color="white" if not g.present[v] else "#555555", zorder=2)
-        # walls: two present 4-neighbour cells without an edge between them
-        for v in range(g.num_vertices):
-            if not g.present[v]:
-                continue
-            r, c = divmod(v, cols)
-            x, y = xy[v]
-            for w, seg in ((v + 1 if c < cols - 1 else None,          # east
-                            ((x + 0.5, x + 0.5), (y - 0.5, y + 0.5))),
-                           (v + cols if r < rows - 1 else None,       # south
-                            ((x - 0.5, x + 0.5), (y - 0.5, y - 0.5)))):
-                if w is None or not g.present[w]:
-                    continue
-                if w not in g.neighbors[v]:
-                    ax.plot(*seg, color=WALL_COLOR, linewidth=4.5, solid_capstyle="round",
-                            zorder=3, gid=f"wall-{g.labels[v]}-{g.labels[w]}")
-        ax.add_patch(Rectangle((-0.5, -0.5), cols, rows, fill=False, edgecolor="black",
-                               linewidth=2.5, zorder=3))
-        ax.set_xlim(-0.6, cols - 0.4)
-        ax.set_ylim(-0.6, rows - 0.4)
-        for v, (_, names) in requests.items():
-            x, y = xy[v]
-            ax.text(x - 0.42, y + 0.42, ", ".join(names), ha="left", va="top", fontsize=fs,
-                    fontweight="bold", zorder=4, gid=f"request-{g.labels[v]}")
-    else:
-        for a, b in _edges(world):
-            ax.plot(xy[[a, b], 0], xy[[a, b], 1], color="#9a9a9a", linewidth=1.4, zorder=1)
-        rad = VERTEX_RADIUS
-        for v in range(g.num_vertices):
-            face = requests.get(v, ("white", []))[0]
-            ax.add_patch(plt.Circle(tuple(xy[v]), rad, facecolor=face, edgecolor="#555555",
-                                    linewidth=1.2, zorder=2, gid=f"vertex-{g.labels[v]}"))
-            ax.text(xy[v, 0], xy[v, 1], g.labels[v], ha="center", va="center",
-                    fontsize=fs - 1, color="#333333", zorder=3)
-        for v, (_, names) in requests.items():
-            ax.text(xy[v, 0], xy[v, 1] + rad + 0.06, ", ".join(names), ha="center",
-                    va="bottom", fontsize=fs, fontweight="bold", zorder=4,
-                    gid=f"request-{g.labels[v]}")
-        lo, hi = xy.min(axis=0) - 0.8, xy.max(axis=0) + 0.8
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-
+        _draw_graph(plt, ax, world, xy, requests)
+    n = len(world.agents)
     dirs = _agent_dirs(n)
     shift = SHIFT if n > 1 and trajectory is not None else 0.0
     colours = [AGENT_COLORS[i % len(AGENT_COLORS)] for i in range(n)]
@@ -318,39 +249,144 @@ def draw_world(world: World, trajectory: Trajectory | None = None) -> Any:
         return xy[v] + dirs[i] * shift * scale
 
     if trajectory is not None:
-        P = trajectory.positions
-        for i in range(n):
-            col = colours[i]
-            path = P[:, i]
-            for t in range(len(path) - 1):
-                a, b = int(path[t]), int(path[t + 1])
-                if a != b:
-                    pa, pb = at(a, i), at(b, i)
-                    if g.grid is None:   # from disc edge to disc edge, clear of the names
-                        u = (pb - pa) / max(float(np.linalg.norm(pb - pa)), 1e-9)
-                        pa, pb = pa + u * VERTEX_RADIUS, pb - u * VERTEX_RADIUS
-                    ax.add_patch(FancyArrowPatch(
-                        tuple(pa), tuple(pb), arrowstyle="-|>", mutation_scale=13,
-                        color=col, linewidth=2.4, shrinkA=3, shrinkB=3, zorder=6,
-                        gid=f"move-{world.agents[i].name}-{t}"))
-            visits: dict[int, list[int]] = {}
-            for t, v in enumerate(path):
-                visits.setdefault(int(v), []).append(t)
-            sx, sy, ha = LABEL_SPOTS[i % len(LABEL_SPOTS)]
-            spot = np.array([sx, sy]) * (1.0 if g.grid is not None else 1.2)
-            for v, ts in visits.items():
-                p = xy[v] + spot
-                ax.text(p[0], p[1], _step_ranges(ts), ha=ha, va="center",
-                        fontsize=fs - 1.5, color=col, fontweight="bold", zorder=8,
-                        bbox={"boxstyle": "round,pad=0.12", "facecolor": "white",
-                              "edgecolor": col, "linewidth": 0.6, "alpha": 0.9})
-        for t, i, _r in trajectory.services:
-            v = int(P[t, i])   # a graph's star sits on the disc's rim, off the vertex name
-            p = at(v, i) if g.grid is not None else xy[v] + dirs[i] * VERTEX_RADIUS
-            ax.plot(p[0], p[1], marker="*", markersize=17, markerfacecolor=colours[i],
-                    markeredgecolor="black", markeredgewidth=0.8, zorder=9, linestyle="none",
-                    gid=f"service-{world.agents[i].name}-{t}")
+        _draw_trajectory(ax, world, xy, trajectory, at, dirs, colours)
+    _draw_agents(ax, world, xy, at, dirs, colours)
+    _draw_legend(ax, world, colours, trajectory)
+    ax.set_title(_title(world, trajectory), fontsize=FONT_SIZE + 1, loc="left")
+    return fig
 
+
+FONT_SIZE = 9
+
+
+def _canvas(plt: Any, world: World) -> tuple[Any, Any, np.ndarray]:
+    """The figure, its axes and the vertices' positions (one unit per cell)."""
+    g = world.graph
+    if g.grid is not None:
+        rows, cols = g.grid
+        xy = grid_xy(world)
+        fig, ax = plt.subplots(figsize=(1.0 + 0.95 * cols + 2.4, 0.8 + 0.95 * rows))
+    else:
+        xy = graph_layout(world)
+        unit = 1.0 / max(2.0, math.sqrt(g.num_vertices) * 1.6)
+        xy = xy / unit            # one unit per "cell" so sizes below work for both
+        span = xy.max(axis=0)
+        fig, ax = plt.subplots(figsize=(1.0 + 0.95 * (span[0] + 1) + 2.4,
+                                        0.8 + 0.95 * (span[1] + 1)))
+    ax.set_aspect("equal")
+    ax.axis("off")
+    return fig, ax, xy
+
+
+def _draw_grid(ax: Any, world: World, xy: np.ndarray, requests: dict) -> None:
+    """Cells (blocked ones dark), walls, the frame and the request names."""
+    from matplotlib.patches import Rectangle
+
+    g, fs = world.graph, FONT_SIZE
+    assert g.grid is not None
+    rows, cols = g.grid
+    for v in range(g.num_vertices):
+        x, y = xy[v]
+        if not g.present[v]:
+            face = BLOCKED_COLOR
+        else:
+            face = requests.get(v, ("white", []))[0]
+        ax.add_patch(Rectangle((x - 0.5, y - 0.5), 1, 1, facecolor=face, edgecolor="#b0b0b0",
+                               linewidth=0.8, zorder=1, gid=f"cell-{g.labels[v]}"))
+        ax.text(x + 0.44, y - 0.44, g.labels[v], ha="right", va="bottom", fontsize=fs - 2,
+                color="white" if not g.present[v] else "#555555", zorder=2)
+    # walls: two present 4-neighbour cells without an edge between them
+    for v in range(g.num_vertices):
+        if not g.present[v]:
+            continue
+        r, c = divmod(v, cols)
+        x, y = xy[v]
+        for w, seg in ((v + 1 if c < cols - 1 else None,          # east
+                        ((x + 0.5, x + 0.5), (y - 0.5, y + 0.5))),
+                       (v + cols if r < rows - 1 else None,       # south
+                        ((x - 0.5, x + 0.5), (y - 0.5, y - 0.5)))):
+            if w is None or not g.present[w]:
+                continue
+            if w not in g.neighbors[v]:
+                ax.plot(*seg, color=WALL_COLOR, linewidth=4.5, solid_capstyle="round",
+                        zorder=3, gid=f"wall-{g.labels[v]}-{g.labels[w]}")
+    ax.add_patch(Rectangle((-0.5, -0.5), cols, rows, fill=False, edgecolor="black",
+                           linewidth=2.5, zorder=3))
+    ax.set_xlim(-0.6, cols - 0.4)
+    ax.set_ylim(-0.6, rows - 0.4)
+    for v, (_, names) in requests.items():
+        x, y = xy[v]
+        ax.text(x - 0.42, y + 0.42, ", ".join(names), ha="left", va="top", fontsize=fs,
+                fontweight="bold", zorder=4, gid=f"request-{g.labels[v]}")
+
+
+def _draw_graph(plt: Any, ax: Any, world: World, xy: np.ndarray, requests: dict) -> None:
+    """Edges, vertex discs and the request names of a general graph."""
+    g, fs = world.graph, FONT_SIZE
+    for a, b in _edges(world):
+        ax.plot(xy[[a, b], 0], xy[[a, b], 1], color="#9a9a9a", linewidth=1.4, zorder=1)
+    rad = VERTEX_RADIUS
+    for v in range(g.num_vertices):
+        face = requests.get(v, ("white", []))[0]
+        ax.add_patch(plt.Circle(tuple(xy[v]), rad, facecolor=face, edgecolor="#555555",
+                                linewidth=1.2, zorder=2, gid=f"vertex-{g.labels[v]}"))
+        ax.text(xy[v, 0], xy[v, 1], g.labels[v], ha="center", va="center",
+                fontsize=fs - 1, color="#333333", zorder=3)
+    for v, (_, names) in requests.items():
+        ax.text(xy[v, 0], xy[v, 1] + rad + 0.06, ", ".join(names), ha="center",
+                va="bottom", fontsize=fs, fontweight="bold", zorder=4,
+                gid=f"request-{g.labels[v]}")
+    lo, hi = xy.min(axis=0) - 0.8, xy.max(axis=0) + 0.8
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+
+
+
+def _draw_trajectory(ax: Any, world: World, xy: np.ndarray, trajectory: Trajectory,
+                     at: Any, dirs: np.ndarray, colours: list[str]) -> None:
+    """Every move an arrow, the steps at each visited vertex, every service a star."""
+    from matplotlib.patches import FancyArrowPatch
+
+    g, fs, n = world.graph, FONT_SIZE, len(world.agents)
+    P = trajectory.positions
+    for i in range(n):
+        col = colours[i]
+        path = P[:, i]
+        for t in range(len(path) - 1):
+            a, b = int(path[t]), int(path[t + 1])
+            if a != b:
+                pa, pb = at(a, i), at(b, i)
+                if g.grid is None:   # from disc edge to disc edge, clear of the names
+                    u = (pb - pa) / max(float(np.linalg.norm(pb - pa)), 1e-9)
+                    pa, pb = pa + u * VERTEX_RADIUS, pb - u * VERTEX_RADIUS
+                ax.add_patch(FancyArrowPatch(
+                    tuple(pa), tuple(pb), arrowstyle="-|>", mutation_scale=13,
+                    color=col, linewidth=2.4, shrinkA=3, shrinkB=3, zorder=6,
+                    gid=f"move-{world.agents[i].name}-{t}"))
+        visits: dict[int, list[int]] = {}
+        for t, v in enumerate(path):
+            visits.setdefault(int(v), []).append(t)
+        sx, sy, ha = LABEL_SPOTS[i % len(LABEL_SPOTS)]
+        spot = np.array([sx, sy]) * (1.0 if g.grid is not None else 1.2)
+        for v, ts in visits.items():
+            p = xy[v] + spot
+            ax.text(p[0], p[1], _step_ranges(ts), ha=ha, va="center",
+                    fontsize=fs - 1.5, color=col, fontweight="bold", zorder=8,
+                    bbox={"boxstyle": "round,pad=0.12", "facecolor": "white",
+                          "edgecolor": col, "linewidth": 0.6, "alpha": 0.9})
+    for t, i, _r in trajectory.services:
+        v = int(P[t, i])   # a graph's star sits on the disc's rim, off the vertex name
+        p = at(v, i) if g.grid is not None else xy[v] + dirs[i] * VERTEX_RADIUS
+        ax.plot(p[0], p[1], marker="*", markersize=17, markerfacecolor=colours[i],
+                markeredgecolor="black", markeredgewidth=0.8, zorder=9, linestyle="none",
+                gid=f"service-{world.agents[i].name}-{t}")
+
+
+
+def _draw_agents(ax: Any, world: World, xy: np.ndarray, at: Any, dirs: np.ndarray,
+                 colours: list[str]) -> None:
+    """Each agent's disc at its start, with its name."""
+    g, fs = world.graph, FONT_SIZE
     for i, agent in enumerate(world.agents):
         # on a grid the disc sits in the start cell; on a graph beside the vertex's disc
         p = at(agent.start, i) if g.grid is not None else xy[agent.start] + dirs[i] * 0.5
@@ -369,6 +405,14 @@ def draw_world(world: World, trajectory: Trajectory | None = None) -> Any:
                     va="bottom" if dirs[i][1] > 0 else "top", fontsize=fs - 2,
                     color=colours[i], fontweight="bold", zorder=7.5)
 
+
+
+def _draw_legend(ax: Any, world: World, colours: list[str],
+                 trajectory: Trajectory | None) -> None:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    g, fs = world.graph, FONT_SIZE
     handles: list[Any] = []
     if any(not r.shared for r in world.requests):
         handles.append(Patch(facecolor=INDEPENDENT_COLOR, edgecolor="#b0b0b0",
@@ -392,6 +436,9 @@ def draw_world(world: World, trajectory: Trajectory | None = None) -> Any:
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=fs - 1,
               frameon=False, borderaxespad=0.0, handlelength=1.6)
 
+
+
+def _title(world: World, trajectory: Trajectory | None) -> str:
     title = world.name
     if trajectory is not None:
         tr = trajectory
@@ -404,8 +451,7 @@ def draw_world(world: World, trajectory: Trajectory | None = None) -> Any:
         best = "" if tr.optimal_makespan is None else f" (optimal: {tr.optimal_makespan})"
         title = (f"{world.name}: greedy deployment, seed {tr.seed}\n"
                  f"{tr.algo}, {tr.reward}: {outcome}{best}")
-    ax.set_title(title, fontsize=fs + 1, loc="left")
-    return fig
+    return title
 
 
 # ---------------------------------------------------------------------------- main
