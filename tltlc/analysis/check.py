@@ -34,8 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..automata.fspa import DEFAULT_MAX_STATES as DEFAULT_FSPA_MAX_STATES
-from ..automata.fspa import Fspa, compile_formula, cube_masks
+from ..automata.fspa import Fspa, compile_formula
 from ..automata.nnf import NNF
+from ..automata.tables import CubeTable
 from ..errors import CompileLimitError, PlanError
 from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
@@ -204,16 +205,8 @@ def _equivalent_letters(a: Fspa, b: Fspa, names: list[str]) -> bool:
     return True
 
 
-def _cubes(fspa: Fspa, col: dict[str, int]) -> list[list[tuple[int, list[tuple[int, int]]]]]:
-    out: list[list[tuple[int, list[tuple[int, int]]]]] = [[] for _ in fspa.states]
-    for e in fspa.edges:
-        out[e.source].append((e.target, [cube_masks(cube, col) for cube in e.dnf]))
-    return out
-
-
 def _equivalent_cubes(a: Fspa, b: Fspa, names: list[str]) -> bool:
-    col = {p: i for i, p in enumerate(names)}
-    ea, eb = _cubes(a, col), _cubes(b, col)
+    ea, eb = CubeTable(a, names).by_state(), CubeTable(b, names).by_state()
     fa = [s.final for s in a.states]
     fb = [s.final for s in b.states]
     seen = {(a.initial, b.initial)}

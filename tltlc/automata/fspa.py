@@ -7,8 +7,10 @@ the order of their guards), so the same formula always gives the same automaton.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
@@ -16,6 +18,9 @@ from .dfa import minimize
 from .guards import Covers, decode, guard_text
 from .nnf import NNF, empty_trace_value
 from .progression import explore
+
+if TYPE_CHECKING:
+    from .tables import CubeTable
 
 DEFAULT_MAX_STATES = 100_000
 
@@ -37,18 +42,6 @@ class Edge:
 
     def holds(self, valuation: Mapping[str, bool]) -> bool:
         return any(all(bool(valuation[a]) == v for a, v in cube) for cube in self.dnf)
-
-
-def cube_masks(cube: tuple[tuple[str, bool], ...], column: Mapping[str, int]) -> tuple[int, int]:
-    """A DNF cube as bitmasks over predicate columns: (which bits it constrains, their values).
-    A letter ``x`` (bitmask of true predicates) satisfies the cube iff ``x & care == val``."""
-    care = val = 0
-    for name, positive in cube:
-        bit = 1 << column[name]
-        care |= bit
-        if positive:
-            val |= bit
-    return care, val
 
 
 @dataclass(frozen=True)
@@ -77,12 +70,29 @@ class Fspa:
     def outgoing(self, state: int) -> list[Edge]:
         return [e for e in self.edges if e.source == state]
 
+    @functools.cached_property
+    def table(self) -> CubeTable:
+        """The automaton's one stepping table (:mod:`tltlc.automata.tables`), built on first
+        use. Imported here, not at the top: it needs numpy, which `tltlc compile` of a spec
+        alone never loads (about 60 ms of its start-up)."""
+        from .tables import CubeTable
+
+        return CubeTable(self)
+
+    @functools.cached_property
+    def predicate_nodes(self) -> tuple[S.Predicate, ...]:
+        """The predicates as typed AST nodes (``predicates`` holds their canonical text)."""
+        from ..logic.parse import parse_predicate
+
+        return tuple(parse_predicate(p) for p in self.predicates)
+
     def step(self, state: int, valuation: Mapping[str, bool]) -> int:
         """The successor of ``state`` on one letter (every predicate -> truth value)."""
-        for e in self.outgoing(state):
-            if e.holds(valuation):
-                return e.target
-        raise AssertionError(f"guards of state {state} do not cover {dict(valuation)}")
+        x = sum(1 << j for j, p in enumerate(self.predicates) if valuation[p])
+        t = int(self.table.step([state], [x])[0])
+        if t < 0:
+            raise AssertionError(f"guards of state {state} do not cover {dict(valuation)}")
+        return t
 
     def run(self, trace: Iterable[Mapping[str, bool]]) -> list[int]:
         """The states after each letter, starting from the initial state (not included)."""

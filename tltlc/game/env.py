@@ -33,10 +33,12 @@ import numpy as np
 
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
-from ..logic.robustness import robustness_batch
+from ..logic import syntax as S
+from ..logic.robustness import robustness_of_prefixes
 from ..product.dynamics import Dynamics, GameError, describe_action, num_actions
 from ..product.reach import world_energy
 from ..task import load_task
+from ..world.graph import distances
 from ..world.model import World
 from .rewards import (
     DEFAULT_REWARD,
@@ -172,19 +174,16 @@ class VecEnv:
         self._go_mean: list[tuple[int, np.ndarray, np.ndarray]] = []
         if self.params.phi_g != "go-mean":
             return
-        from ..world.graph import distances
-        from .rewards import _GO
-
         w = self.world
         V = w.graph.num_vertices
         d = distances(w)
         d = np.where(np.isfinite(d), d, float(V))
         names = {r.name: j for j, r in enumerate(w.requests)}
-        for col, pred in enumerate(self.fspa.predicates):
-            m = _GO.match(pred)
-            if not m or m.group(1) not in names:
+        for col, pred in enumerate(self.fspa.predicate_nodes):
+            target = S.go_request(pred)
+            if target is None or target not in names:
                 continue
-            req = w.requests[names[m.group(1)]]
+            req = w.requests[names[target]]
             if not req.shared:
                 continue
             owners = np.array(req.owners, dtype=np.int64)
@@ -389,12 +388,14 @@ class VecEnv:
         out = np.zeros(self.B)
         rows = np.flatnonzero(ended)
         p = self.params
-        for T in np.unique(t1[rows]):
-            r = rows[t1[rows] == T]
-            hist = self._hist[r, :T + 1]
-            vals = self._jvals[hist] if self.joint else hist
-            rho = robustness_batch(self._formula, vals, list(self.fspa.predicates))
-            out[r] = p.robustness_scale * np.clip(rho, -p.robustness_clip, p.robustness_clip)
+
+        def trace(r: np.ndarray, T: int) -> np.ndarray:
+            hist = self._hist[rows[r], :T + 1]
+            return self._jvals[hist] if self.joint else hist
+
+        rho = robustness_of_prefixes(self._formula, trace, t1[rows],
+                                     list(self.fspa.predicates))
+        out[rows] = p.robustness_scale * np.clip(rho, -p.robustness_clip, p.robustness_clip)
         return out
 
     def _reset_rows(self, rows: np.ndarray) -> None:

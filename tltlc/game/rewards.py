@@ -19,7 +19,6 @@ progress term ``g`` of ``phi``.
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -27,6 +26,8 @@ import numpy as np
 
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
+from ..automata.tables import MAX_COLUMNS
+from ..logic import syntax as S
 from ..logic.robustness import DEFAULT_RHO_MAX
 from ..product.dynamics import GameError
 
@@ -41,7 +42,6 @@ PHI_END = ("zero", "hold")
 DEFAULT_REWARD = "original+phi"
 MAX_LETTER_BITS = 16  # up to 2^16 letters the transition is one table look-up
 
-_GO = re.compile(r"^go\(\s*([^(),\s]+)\s*\)$")
 
 
 def parse_reward(text: str) -> tuple[str, ...]:
@@ -143,7 +143,6 @@ class FspaTables:
         Q, k = fspa.num_states, len(fspa.predicates)
         self.Q, self.k = Q, k
         col = {p: j for j, p in enumerate(fspa.predicates)}
-        trap = fspa.trap
         self.final = np.array([s.final for s in fspa.states])
         self.trap = np.array([s.trap for s in fspa.states])
         self.terminal = self.final | self.trap
@@ -158,25 +157,24 @@ class FspaTables:
         if self.Jw is not None:
             self.pair["Jw"] = (self.Jw[:, None] - self.Jw[None, :]).reshape(-1)
 
-        # transition: δ[q, letter] for k <= 16, else padded DNF tables over truths
-        self.letter_weights = (1 << np.arange(min(k, 62), dtype=np.int64))
+        # transition: δ[q, letter] for k <= 16, else the cubes row by row; both from the
+        # automaton's one stepping table
+        if k > MAX_COLUMNS:
+            raise GameError(f"the automaton reads {k} predicates; the game supports at most "
+                            f"{MAX_COLUMNS}", hint="split the task, or name fewer atoms")
+        self.cubes = fspa.table
+        self.letter_weights = (1 << np.arange(k, dtype=np.int64))
         self.use_letters = k <= MAX_LETTER_BITS
         if self.use_letters:
             self.delta = self._delta_table()
             self._delta_flat = self.delta.reshape(-1)
-        else:
-            self._build_dnf_step(col)
 
         # exit guards D_q: edges q -> q', q' != q, q' not the trap
         K = 2 * k
         exits: list[list[list[int]]] = []
         for q in range(Q):
-            cubes = []
-            for e in fspa.outgoing(q):
-                if e.target == q or e.target == trap:
-                    continue
-                for cube in e.dnf:
-                    cubes.append([col[a] if v else k + col[a] for a, v in cube] or [K])
+            cubes = [[j if v else k + j for j, v in cube] or [K]
+                     for cube in self.cubes.exit_literals(q)]
             exits.append(cubes if cubes else [[K + 2]])  # no exit: rho(., D_q) = 0
         self.exit_lits = _pad(exits, fill_lit=K, fill_cube=K + 1)
         self._exit_lits_T = np.ascontiguousarray(self.exit_lits.transpose(2, 1, 0))  # [L, C, Q]
@@ -184,56 +182,23 @@ class FspaTables:
 
         # progress term g of phi (go mode): downhill edges by Jw and the requests they need
         self.go_constant, self.go_range = float(go_constant), float(go_range)
-        self.go_cols = np.array([j for j, p in enumerate(fspa.predicates) if _GO.match(p)],
-                                dtype=np.int64)
+        self.go_cols = np.array([j for j, p in enumerate(fspa.predicate_nodes)
+                                 if S.go_request(p) is not None], dtype=np.int64)
         if self.Jw is not None:
             self._build_progress(col)
 
     # ------------------------------------------------------------------ construction
 
     def _delta_table(self) -> np.ndarray:
-        Q, k = self.Q, self.k
-        letters = np.arange(1 << k, dtype=np.int64)
-        bits = ((letters[:, None] >> np.arange(k, dtype=np.int64)) & 1).astype(bool)
-        col = {p: j for j, p in enumerate(self.fspa.predicates)}
-        delta = np.full((Q, 1 << k), -1, dtype=np.int64)
-        for e in self.fspa.edges:
-            for cube in e.dnf:
-                m = np.ones(1 << k, dtype=bool)
-                for a, v in cube:
-                    m &= bits[:, col[a]] == v
-                delta[e.source, m] = e.target
+        delta = self.cubes.delta(self.cubes.all_letters())
         if (delta < 0).any():  # pragma: no cover - compiled FSPAs are complete
             q = int(np.argwhere(delta < 0)[0, 0])
             raise GameError(f"the guards of FSPA state {q} do not cover every letter")
         return delta
 
-    def _build_dnf_step(self, col: dict[str, int]) -> None:
-        k = self.k
-        T, F = 2 * k, 2 * k + 1  # always-true and always-false columns of the truth row
-        per_state: list[list[list[list[int]]]] = []
-        targets: list[list[int]] = []
-        for q in range(self.Q):
-            es = self.fspa.outgoing(q)
-            per_state.append([[[col[a] if v else k + col[a] for a, v in cube] or [T]
-                               for cube in e.dnf] for e in es])
-            targets.append([e.target for e in es])
-        E = max(len(t) for t in targets)
-        C = max(len(c) for s in per_state for c in s)
-        L = max(max((len(x) for s in per_state for c in s for x in c), default=1), 1)
-        lits = np.full((self.Q, E, C, L), T, dtype=np.int64)
-        lits[..., 0] = F
-        tgt = np.zeros((self.Q, E), dtype=np.int64)
-        for q, edges in enumerate(per_state):
-            for e, cubes in enumerate(edges):
-                tgt[q, e] = targets[q][e]
-                for c, lit in enumerate(cubes):
-                    lits[q, e, c, :] = T
-                    lits[q, e, c, :len(lit)] = lit
-        self._dnf_lits, self._dnf_targets = lits, tgt
-
     def _build_progress(self, col: dict[str, int]) -> None:
         Jw, k = self.Jw, self.k
+        nodes = self.fspa.predicate_nodes
         assert Jw is not None
         rows: list[list[tuple[list[int], float]]] = []
         for q in range(self.Q):
@@ -242,7 +207,7 @@ class FspaTables:
                 if e.target == q or not Jw[e.target] < Jw[q]:
                     continue
                 need = sorted({col[a] for cube in e.dnf for a, v in cube
-                               if v and _GO.match(a)})
+                               if v and S.go_request(nodes[col[a]]) is not None})
                 edges.append((need, 0.0 if need else 1.0))
             rows.append(edges)
         E = max(1, max(len(r) for r in rows))
@@ -264,21 +229,14 @@ class FspaTables:
         return np.clip(vals, -r, r)
 
     def letters(self, vals: np.ndarray) -> np.ndarray:
-        """Bitmask of the predicate truths (``value > 0``), ``[N]`` (only for k <= 16)."""
+        """Bitmask of the predicate truths (``value > 0``), ``[N]``."""
         return (vals > 0) @ self.letter_weights
 
     def next_state(self, q: np.ndarray, vals: np.ndarray) -> np.ndarray:
         """δ(q, x) for rows ``q[N]``, ``vals[N, k]``."""
         if self.use_letters:
             return self._delta_flat[(q << self.k) + self.letters(vals)]
-        truth = vals > 0
-        row = np.concatenate([truth, ~truth, np.ones((len(q), 1), bool),
-                              np.zeros((len(q), 1), bool)], axis=1)
-        lits = self._dnf_lits[q]                       # [N, E, C, L]
-        N, E, C, L = lits.shape
-        hold = np.take_along_axis(row, lits.reshape(N, -1), axis=1).reshape(N, E, C, L)
-        edge = np.any(np.all(hold, axis=3), axis=2)
-        return self._dnf_targets[q, edge.argmax(axis=1)]
+        return self.cubes.step(q, self.letters(vals))
 
     def _exit_row(self, vals: np.ndarray) -> np.ndarray:
         r = self.params.rho_max

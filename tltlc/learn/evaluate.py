@@ -26,8 +26,9 @@ import numpy as np
 
 from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError
+from ..logic.robustness import DEFAULT_RHO_MAX, robustness_of_prefixes
 from .config import config_from_json
-from .policy_graph import Controllers
+from .policy_graph import Controllers, greedy, run_policy_graphs
 from .rng import generator, seed_sequences
 from .runs import POLICY_FORMAT, load_npz, load_run_game, read_run
 
@@ -61,51 +62,29 @@ def controllers_of(policy: dict[str, np.ndarray]) -> Controllers:
 
 def rollout(ctrl: Controllers, env, seed_index: np.ndarray, u: np.ndarray | None = None,
             record: bool = False):
-    """Run one episode per entry of ``seed_index`` (indices into the controllers' seeds).
+    """Run one episode per entry of ``seed_index`` (indices into the controllers' seeds):
+    :func:`~tltlc.learn.policy_graph.run_policy_graphs` with ``ctrl``'s tables.
 
     ``u`` is ``None`` for the greedy rollout, else the uniforms ``[H, 2, B * n]`` (node,
     action). Returns ``(q_end [B], steps [B], trajectory)``; with ``record`` the trajectory
     is ``(positions [B, H+1, n], finished [B, H+1, R])`` (rows frozen after their end)."""
-    B, n, V = len(seed_index), env.n, ctrl.V
-    base = ((np.asarray(seed_index)[:, None] * n + np.arange(n)) * (ctrl.M * V)).reshape(-1)
-    obs = env.reset(B).reshape(-1)
-    node = np.zeros(B * n, dtype=np.int64)
-    H = env.horizon
-    pos = fin = None
-    if record:
-        pos = np.repeat(env.pos[:, None, :], H + 1, axis=1)
-        fin = np.zeros((B, H + 1, len(env.world.requests)), dtype=bool)
-    for t in range(H):
-        if env.done.all():
-            break
-        if t > 0:
-            rn = base + node * V + obs
-            node = (ctrl.greedy_node.take(rn) if u is None
-                    else ctrl.node_cdf.sample(rn, u[t, 0]))
-        ra = base + node * V + obs
-        a = ctrl.greedy_action.take(ra) if u is None else ctrl.action_cdf.sample(ra, u[t, 1])
-        obs = env.step(a.reshape(B, n))[0].reshape(-1)
-        if record:
-            assert pos is not None and fin is not None
-            pos[:, t + 1:] = env.pos[:, None, :]
-            fin[:, t + 1:] = env.finished[:, None, :]
-    return env.q.copy(), env.t.copy(), (pos, fin)
+    n, V = env.n, ctrl.V
+    base = (np.asarray(seed_index)[:, None] * n + np.arange(n)) * (ctrl.M * V)
+    if u is None:
+        return run_policy_graphs(env, base, V, greedy(ctrl.greedy_node),
+                                 greedy(ctrl.greedy_action), record=record)
+    return run_policy_graphs(env, base, V, lambda t, r: ctrl.node_cdf.sample(r, u[t, 0]),
+                             lambda t, r: ctrl.action_cdf.sample(r, u[t, 1]), record=record)
 
 
 def trajectory_robustness(game, pos: np.ndarray, fin: np.ndarray, steps: np.ndarray
                           ) -> np.ndarray:
     """rho(x_{0:T}, phi) of each row's trajectory (its own length ``T = steps``)."""
-    from ..logic.robustness import DEFAULT_RHO_MAX, robustness_batch
-
     B, H1, n = pos.shape
     vals = game.predicates.values(pos.reshape(-1, n), fin.reshape(B * H1, -1))
     vals = np.clip(vals, -DEFAULT_RHO_MAX, DEFAULT_RHO_MAX).reshape(B, H1, -1)
-    out = np.zeros(B)
-    names = list(game.fspa.predicates)
-    for T in np.unique(steps):
-        rows = np.flatnonzero(steps == T)
-        out[rows] = robustness_batch(game.spec.formula, vals[rows, :T + 1], names)
-    return out
+    return robustness_of_prefixes(game.spec.formula, lambda r, T: vals[r, :T + 1], steps,
+                                  list(game.fspa.predicates))
 
 
 def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True) -> dict:

@@ -22,7 +22,9 @@ Deployment (:class:`Controllers`) samples from fixed tables of cumulative probab
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -165,6 +167,51 @@ class EpisodeTraces:
         act, self.z_act[t] = boltzmann(pg.theta_action, ra, tau, u[1], self.p_act[t],
                                        self.act[t])
         return node, act
+
+
+# ------------------------------------------------------------------------- rollouts
+
+
+Chooser = Callable[[int, np.ndarray], np.ndarray]   # (step t, table rows) -> choices
+
+
+def run_policy_graphs(env: Any, base: np.ndarray, V: int, node_of: Chooser,
+                      action_of: Chooser, *, record: bool = False, trusted: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray, tuple[Any, Any]]:
+    """The one rollout of policy graphs in ``env``: one episode per row of ``base [B, n]``
+    (each agent's first table row; its row for memory node ``m`` and observation ``o`` is
+    ``base + m * V + o``). Node 0 first; at ``t >= 1`` the node is ``node_of(t, rows)``, then
+    the action ``action_of(t, rows)``: argmax tables for the greedy deployment rollout
+    (``tltlc evaluate``, PPO's selection), CDF samples for stochastic ones.
+
+    Returns ``(q_end [B], steps [B], trajectory)``; with ``record`` the trajectory is
+    ``(positions [B, H+1, n], finished [B, H+1, R])`` (rows frozen after their end)."""
+    B, n = base.shape
+    flat = base.reshape(-1)
+    obs = env.reset(B).reshape(-1)
+    node = np.zeros(B * n, dtype=np.int64)
+    H = env.horizon
+    pos = fin = None
+    if record:
+        pos = np.repeat(env.pos[:, None, :], H + 1, axis=1)
+        fin = np.zeros((B, H + 1, len(env.world.requests)), dtype=bool)
+    for t in range(H):
+        if env.done.all():
+            break
+        if t > 0:
+            node = node_of(t, flat + node * V + obs)
+        a = action_of(t, flat + node * V + obs)
+        obs = env.step(a.reshape(B, n), trusted=trusted)[0].reshape(-1)
+        if record:
+            assert pos is not None and fin is not None
+            pos[:, t + 1:] = env.pos[:, None, :]
+            fin[:, t + 1:] = env.finished[:, None, :]
+    return env.q.copy(), env.t.copy(), (pos, fin)
+
+
+def greedy(table: np.ndarray) -> Chooser:
+    """The chooser that reads an argmax table (one choice per row)."""
+    return lambda _t, rows: table.take(rows)
 
 
 # -------------------------------------------------------------------- deployment

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs
+from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs, greedy, run_policy_graphs
 
 ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
 LOG_FLOOR = -1e30   # log 0 as a finite number, so that 0 * log 0 = 0
@@ -173,19 +173,12 @@ class Ppo(EpisodeTraces):
             return
         self.checked[0] = self.count[0]
         S, B, n, V = self.S, self.B, self.n, self.V
-        th_a, th_n, base = self.pg.theta_action, self.pg.theta_node, self.col_base
-        obs = env.reset(S * B).reshape(-1)
-        node = np.zeros(S * B * n, dtype=np.int64)
-        for t in range(self.H):
-            if env.done.all():
-                break
-            bo = base + obs
-            if t > 0:
-                node = th_n.take(bo + node * V, axis=0).argmax(axis=1)
-            act = th_a.take(bo + node * V, axis=0).argmax(axis=1)
-            obs = env.step(act.reshape(S * B, n), trusted=True)[0].reshape(-1)
+        th_a, th_n = self.pg.theta_action, self.pg.theta_node
+        q, steps, _ = run_policy_graphs(env, self.col_base.reshape(S * B, n), V,
+                                        greedy(th_n.argmax(axis=1)),
+                                        greedy(th_a.argmax(axis=1)), trusted=True)
         assert self.final is not None
-        q, steps = env.q.reshape(S, B)[:, 0], env.t.reshape(S, B)[:, 0]
+        q, steps = q.reshape(S, B)[:, 0], steps.reshape(S, B)[:, 0]
         got = np.where(self.final[q], steps.astype(np.float64), np.inf)
         better = got <= self.best_steps
         better &= np.isfinite(got)

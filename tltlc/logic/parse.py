@@ -125,6 +125,15 @@ def parse_formula(text: str, path: str = "<formula>") -> S.Formula:
     return _Builder(text, path).formula(tree.children[0])
 
 
+def parse_predicate(text: str, path: str = "<predicate>") -> S.Predicate:
+    """Parse the canonical text of one predicate (an automaton's ``predicates`` entry)."""
+    f = parse_formula(text, path)
+    if not isinstance(f, (S.Atom, S.Compare)):
+        raise SpecError(f"{text!r} is not a predicate", location=Location(path),
+                        hint="a predicate is an atom such as go(s1) or a comparison")
+    return f
+
+
 # --------------------------------------------------------------------------- errors
 
 

@@ -7,7 +7,7 @@ Atom values are clipped to ``[-rho_max, rho_max]`` so that no inf or NaN ever le
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -156,6 +156,26 @@ def robustness_batch(
         raise TraceError(f"the batch has {values.shape[2]} columns but {len(names)} names")
     out = _eval(formula, _Columns(values, names, float(rho_max)), {})
     return out if all_positions else out[:, 0].copy()
+
+
+def robustness_of_prefixes(
+    formula: S.Formula,
+    trace_values: Callable[[np.ndarray, int], np.ndarray],
+    lengths: np.ndarray,
+    names: Sequence[str] | None = None,
+    rho_max: float = DEFAULT_RHO_MAX,
+) -> np.ndarray:
+    """Robustness of ``formula`` on traces of different lengths: row ``i`` is the trace
+    ``x_0 .. x_{T_i}`` (``T_i = lengths[i]``), whose values ``[len(rows), T + 1, k]``
+    ``trace_values(rows, T)`` gives for the rows of one length at a time. Returns ``[B]``.
+    The one trajectory robustness of the game (the ``robustness`` reward) and of
+    ``tltlc evaluate``."""
+    lengths = np.asarray(lengths)
+    out = np.zeros(len(lengths))
+    for T in np.unique(lengths):
+        rows = np.flatnonzero(lengths == T)
+        out[rows] = robustness_batch(formula, trace_values(rows, int(T)), names, rho_max)
+    return out
 
 
 def robustness(

@@ -213,3 +213,11 @@ def predicates(f: Formula) -> list[Predicate]:
             continue
         stack.extend(reversed(children(g)))
     return out
+
+
+def go_request(p: Predicate) -> str | None:
+    """The request ``s`` of the atom ``go(s)``, else None (a comparison, another call)."""
+    if (isinstance(p, Atom) and isinstance(p.term, Call) and p.term.name == "go"
+            and len(p.term.args) == 1 and isinstance(p.term.args[0], Name)):
+        return p.term.args[0].id
+    return None

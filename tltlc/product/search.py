@@ -29,7 +29,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..automata.fspa import Fspa, cube_masks
+from ..automata.fspa import Fspa
+from ..automata.tables import CubeTable
 from ..errors import PlanError
 from ..world.model import World
 from ..world.predicates import bind_predicates
@@ -302,61 +303,31 @@ class WorldGraph:
 
 class DeltaTable:
     """δ of an FSPA as ``table[q, letter id]`` over the letters of a :class:`WorldGraph`
-    (or any list of letters over ``names``), filled lazily as letters appear."""
+    (or any list of letters over ``names``), filled lazily as letters appear, from the
+    automaton's one stepping table (:class:`tltlc.automata.tables.CubeTable`)."""
 
     def __init__(self, fspa: Fspa, names: Sequence[str]):
         self.fspa = fspa
-        col = {p: i for i, p in enumerate(names)}
-        missing = [p for p in fspa.predicates if p not in col]
-        if missing:
+        try:
+            self.cubes = CubeTable(fspa, names)
+        except KeyError as exc:
             raise PlanError(f"the automaton reads predicates the search does not evaluate: "
-                            f"{', '.join(missing)}")
-        if len(names) > MAX_PREDICATES:
+                            f"{exc.args[0]}") from None
+        except ValueError:
             raise PlanError(f"{len(names)} predicates are too many for letter bitmasks "
-                            f"(at most {MAX_PREDICATES})")
-        self.Q = fspa.num_states
-        self.initial = fspa.initial
-        self.final = np.array([s.final for s in fspa.states], dtype=bool)
-        self.trap = np.array([s.trap for s in fspa.states], dtype=bool)
-        self.absorbing = np.array([s.absorbing for s in fspa.states], dtype=bool)
-        self.k = len(names)
-        care: list[int] = []
-        val: list[int] = []
-        starts: list[int] = []
-        src: list[int] = []
-        tgt: list[int] = []
-        for e in fspa.edges:
-            starts.append(len(care))
-            src.append(e.source)
-            tgt.append(e.target)
-            for cube in e.dnf:
-                c, v = cube_masks(cube, col)
-                care.append(c)
-                val.append(v)
-        self._care = np.array(care, dtype=np.int64)
-        self._val = np.array(val, dtype=np.int64)
-        self._starts = np.array(starts, dtype=np.int64)
-        self._src = np.array(src, dtype=np.int64)
-        self._tgt = np.array(tgt, dtype=np.int64)
+                            f"(at most {MAX_PREDICATES})") from None
+        t = self.cubes
+        self.Q, self.initial, self.k = t.Q, t.initial, t.k
+        self.final, self.trap, self.absorbing = t.final, t.trap, t.absorbing
         self.table = np.zeros((self.Q, 0), dtype=np.int64)
 
     def extend(self, letter_truth: np.ndarray) -> None:
-        """Fill the columns of letters ``table.shape[1] .. len(letter_truth)-1``: a letter
-        (bitmask ``x``) meets a cube (care mask ``c``, values ``v``) iff ``(x ^ v) & c == 0``."""
+        """Fill the columns of letters ``table.shape[1] .. len(letter_truth)-1``."""
         done = self.table.shape[1]
         new = np.asarray(letter_truth[done:], dtype=bool)
         if new.shape[0] == 0:
             return
-        codes = new.astype(np.int64) @ (np.int64(1) << np.arange(self.k, dtype=np.int64)) \
-            if self.k else np.zeros(new.shape[0], dtype=np.int64)
-        cols = np.full((self.Q, new.shape[0]), -1, dtype=np.int64)
-        step = max(1, (1 << 22) // max(1, len(self._care)))
-        for l0 in range(0, len(codes), step):
-            x = codes[l0:l0 + step]
-            meets = ((x[:, None] ^ self._val[None, :]) & self._care[None, :]) == 0
-            holds = np.logical_or.reduceat(meets, self._starts, axis=1)  # [L, edges]
-            li, ei = np.nonzero(holds)
-            cols[self._src[ei], l0 + li] = self._tgt[ei]
+        cols = self.cubes.delta(self.cubes.codes(new))
         if (cols < 0).any():  # pragma: no cover - guards of an FSPA cover every letter
             raise PlanError("the automaton's guards do not cover a letter of the world")
         self.table = np.concatenate([self.table, cols], axis=1)
