@@ -2,6 +2,10 @@
 
 This is the only module that turns :class:`~tltlc.errors.TltlcError` into messages and
 exit codes (2 for bad input), and it never shows a traceback for them.
+
+Each command imports its stage inside its function: a call loads only what its command
+needs (`tltlc compile SPEC` never loads numpy, matplotlib or the learners; numpy alone is
+about 60 ms of a ~270 ms call, `python -X importtime`).
 """
 
 from __future__ import annotations

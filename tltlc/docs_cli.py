@@ -7,14 +7,16 @@ from __future__ import annotations
 
 import os
 
+from typer.testing import CliRunner
+
+from .cli import app
+
 COMMANDS = [[], ["compile"], ["plan"], ["check"], ["train"], ["evaluate"], ["render"],
             ["render", "fspa"], ["render", "world"], ["render", "curves"]]
 
 
 def cli_reference() -> str:
-    from typer.testing import CliRunner
 
-    from .cli import app
 
     env = {"COLUMNS": "100", "TERM": "dumb", "NO_COLOR": "1"}
     old = {k: os.environ.get(k) for k in env}

@@ -39,6 +39,7 @@ from ..automata.nnf import NNF
 from ..automata.tables import CubeTable
 from ..errors import CompileLimitError, PlanError
 from ..logic import syntax as S
+from ..logic.parse import deep_recursion
 from ..logic.printer import predicate_text, to_text
 from ..product.plan import plan
 from ..product.reach import world_reach
@@ -130,7 +131,6 @@ def _sites(formula: S.Formula) -> list[_Site]:
 
 def _replace(formula: S.Formula, key: tuple, value: bool) -> S.Formula:
     """``formula`` with every occurrence of the sub-formula at ``key`` replaced by a constant."""
-    from ..logic.parse import deep_recursion
 
     deep_recursion()
     memo: dict[tuple[int, tuple[int, ...] | None], S.Formula] = {}
@@ -255,7 +255,6 @@ def prefix_verdicts(formula: S.Formula, truth: np.ndarray, names: Sequence[str])
     semantics (docs/semantics.md), all prefixes at once: every sub-formula is an array
     ``[B, e, t]`` (its truth at position ``t`` of the prefix ending at ``e``), False where
     ``t > e``."""
-    from ..logic.parse import deep_recursion
 
     deep_recursion()
     B, N, _ = truth.shape

@@ -34,12 +34,14 @@ import numpy as np
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
 from ..logic import syntax as S
+from ..logic.parse import parse_formula
 from ..logic.robustness import robustness_of_prefixes
 from ..product.dynamics import Dynamics, GameError, describe_action, num_actions
 from ..product.reach import world_energy
 from ..task import load_task
 from ..world.graph import distances
 from ..world.model import World
+from ..world.predicates import bind_predicates
 from .rewards import (
     DEFAULT_REWARD,
     NEEDS_ENERGY_WORLD,
@@ -91,7 +93,6 @@ class VecEnv:
         self.n = self.dyn.n
         self.horizon = int(world.horizon)
         if predicates is None:
-            from ..world.predicates import bind_predicates
             predicates = bind_predicates(list(fspa.predicates), world)
         self.predicates = predicates
         if go_range is None:
@@ -102,7 +103,6 @@ class VecEnv:
         self._want_rob = "robustness" in self.terms
         self._pair_terms = [t for t in self.terms if t in ("original", "J", "Jw")]
         if self._want_rob:
-            from ..logic.parse import parse_formula
             self._formula = parse_formula(fspa.formula)
         self._agents = np.arange(self.n)
         self._build_go_mean()
@@ -413,7 +413,6 @@ class VecEnv:
 
 def _largest_distance(world: World) -> float:
     """The largest finite hop distance inside any agent's reach (at least 1)."""
-    from ..world.graph import distances
 
     d = distances(world)
     finite = d[np.isfinite(d)]

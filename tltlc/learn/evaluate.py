@@ -26,7 +26,9 @@ import numpy as np
 
 from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError
+from ..game.env import VecEnv
 from ..logic.robustness import DEFAULT_RHO_MAX, robustness_of_prefixes
+from ..product.plan import plan
 from .config import config_from_json
 from .policy_graph import Controllers, greedy, run_policy_graphs
 from .rng import generator, seed_sequences
@@ -91,8 +93,6 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True) ->
     """Evaluate the run in ``run_dir`` in deployment mode; writes ``report.json``.
 
     ``episodes`` is the number ``K`` of stochastic rollouts per seed (0: greedy only)."""
-    from ..game.env import VecEnv
-    from ..product.plan import plan
 
     run = Path(run_dir)
     if episodes < 0:

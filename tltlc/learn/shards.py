@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import multiprocessing as mp
 import os
 import signal
 import uuid
@@ -246,7 +247,6 @@ def local_executor() -> Executor:
     """One worker process on this machine (the default executor of a shard). It is forked,
     so that a calling script's top level is not run again as spawn would; where there is no
     fork, spawned. It ignores Ctrl-C, which the driver handles between chunks."""
-    import multiprocessing as mp
 
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
     return ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_ignore_sigint)

@@ -85,6 +85,7 @@ class _Progress:
         self.last = 0.0
         if not enabled:
             return
+        # rich's progress machinery only when a bar is shown (library callers, --quiet)
         from rich.console import Console
         from rich.progress import (
             BarColumn,

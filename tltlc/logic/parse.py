@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import math
 import re
+import sys
 from dataclasses import dataclass
 
 from lark import Lark, Token, Tree
@@ -80,7 +81,6 @@ MAX_DEPTH = 1000
 
 def deep_recursion() -> None:
     """Allow the recursive passes (builder, printer, compiler) formulas MAX_DEPTH deep."""
-    import sys
 
     need = 8 * MAX_DEPTH + 2000
     if sys.getrecursionlimit() < need:

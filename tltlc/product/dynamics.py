@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import TltlcError
-from ..world.model import World
+from ..world.model import GRID_DIRECTIONS, World
 
 MAX_REQUESTS = 62  # finished sets are int64 bitmasks
 
@@ -61,7 +61,6 @@ def describe_action(world: World, i: int, a: int) -> str:
         if world.actions == "vertices":
             return f"->{world.graph.labels[a]}"
         if world.graph.grid is not None and base == 4:
-            from ..world.model import GRID_DIRECTIONS
             return GRID_DIRECTIONS[a]
         return f"nb{a}"
     if a == base:

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..artifacts import read_json
 from ..errors import ArtifactError
+from ..learn.runs import load_npz, read_run
 from . import FIGURE_FORMATS, output_path, pyplot, save_figure
 
 MAX_DEFAULT_WINDOW = 100
@@ -55,7 +56,6 @@ class RunCurve:
 
 
 def _load_curves(run: Path) -> tuple[np.ndarray, list[int]]:
-    from ..learn.runs import load_npz
 
     path = run / "curves.npz"
     data = load_npz(path, CURVES_FORMAT)
@@ -74,7 +74,6 @@ def _load_curves(run: Path) -> tuple[np.ndarray, list[int]]:
 def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = False
               ) -> RunCurve:
     """The averaged curve of one run folder (see the module's docstring)."""
-    from ..learn.runs import read_run
 
     run = Path(run_dir)
     meta = read_run(run)

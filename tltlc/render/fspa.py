@@ -21,6 +21,7 @@ from pathlib import Path
 from ..artifacts import read_json, sha256_bytes, write_atomic
 from ..automata.dot import fspa_to_dot
 from ..automata.fspa import Fspa
+from ..automata.serialize import fspa_from_json
 from ..errors import ArtifactError
 from . import RenderError, output_path
 
@@ -50,7 +51,6 @@ class FspaRender:
 
 def load_fspa(path: str | Path) -> tuple[Fspa, bytes, Path]:
     """``fspa.json`` (or a folder holding one) -> (automaton, its bytes, its path)."""
-    from ..automata.serialize import fspa_from_json
 
     p = Path(path)
     if p.is_dir():

@@ -24,6 +24,12 @@ import numpy as np
 from ..artifacts import read_json, sha256_bytes
 from ..errors import ArtifactError
 from ..filenames import path_under, safe_filename
+from ..game.env import VecEnv
+from ..learn.config import config_from_json
+from ..learn.evaluate import controllers_of, rollout
+from ..learn.runs import POLICY_FORMAT, load_npz, load_run_game, read_run
+from ..product.plan import plan
+from ..world.load import load_world
 from ..world.model import World
 from . import FIGURE_FORMATS, output_path, pyplot, save_figure
 
@@ -117,7 +123,6 @@ class Trajectory:
 
 
 def _load_policy(path: Path) -> dict[str, np.ndarray]:
-    from ..learn.runs import POLICY_FORMAT, load_npz
 
     return load_npz(path, POLICY_FORMAT)
 
@@ -138,11 +143,6 @@ def default_seed(run_dir: Path, seeds: list[int]) -> int:
 
 def greedy_trajectory(run_dir: str | Path, seed: int | None = None) -> Trajectory:
     """Replay the run's policy of ``seed`` (default: :func:`default_seed`) greedily."""
-    from ..game.env import VecEnv
-    from ..learn.config import config_from_json
-    from ..learn.evaluate import controllers_of, rollout
-    from ..learn.runs import load_run_game, read_run
-    from ..product.plan import plan
 
     run = Path(run_dir)
     meta = read_run(run)
@@ -464,8 +464,6 @@ def render_world(world_path: str | Path, out: str | Path | None = None,
 
     Default output: ``RUN/trajectory-seed<K>.png`` with a run, else
     ``build/<world name>.png``."""
-    from ..learn.runs import read_run
-    from ..world.load import load_world
 
     world = load_world(world_path)
     if seed is not None and run is None:

@@ -31,6 +31,8 @@ import numpy as np
 
 from ..errors import Location, SpecError, TltlcError, WorldError
 from ..logic import syntax as S
+from ..logic.parse import parse_formula, parse_spec
+from ..logic.printer import predicate_text, term_text
 from .graph import distances
 from .model import World
 
@@ -173,7 +175,6 @@ def bind_predicates(names: Sequence[str], world: World, *, spec_text: str | None
     spec_atoms: dict[str, S.Predicate] = {}
     path = spec_path or "<spec>"
     if spec_text is not None:
-        from ..logic.parse import parse_spec
 
         spec = parse_spec(spec_text, path)
         spec_atoms = _atoms_by_text(spec)
@@ -186,8 +187,6 @@ def check_spec_against_world(spec: str | S.Spec, world: World, *,
     bind every atom of its formula to ``world``, in order of first appearance (the order of
     an FSPA's ``predicates``). The first atom the world cannot evaluate raises a
     :class:`~tltlc.errors.SpecError` at its position in the spec."""
-    from ..logic.parse import parse_spec
-    from ..logic.printer import predicate_text
 
     if isinstance(spec, str):
         spec = parse_spec(spec, spec_path or "<spec>")
@@ -202,7 +201,6 @@ def check_spec_against_world(spec: str | S.Spec, world: World, *,
 
 def _atoms_by_text(spec: S.Spec) -> dict[str, S.Predicate]:
     """Canonical text -> the atom node (with its spans), formula first, then definitions."""
-    from ..logic.printer import predicate_text
 
     out: dict[str, S.Predicate] = {}
     for f in (spec.formula, *(d.formula for d in spec.definitions)):
@@ -221,7 +219,6 @@ class _Fail(Exception):
 
 def _bind(names: list[str], world: World, spec_atoms: dict[str, S.Predicate],
           spec_text: str | None, spec_path: str) -> BoundPredicates:
-    from ..logic.parse import parse_formula
 
     binder = _Binder(world)
     atoms: list[S.Predicate] = []
@@ -357,7 +354,6 @@ class _Binder:
 
     # -- arguments
     def _arg_text(self, t: S.Term) -> str:
-        from ..logic.printer import term_text
 
         return term_text(t)
 
@@ -430,6 +426,5 @@ def _signature(fn: str) -> str:
 
 
 def _short(c: S.Call) -> str:
-    from ..logic.printer import term_text
 
     return term_text(c)
