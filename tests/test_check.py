@@ -12,18 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from tltlc.analysis.check import (
-    Finding,
-    _equivalent_cubes,
-    _equivalent_letters,
-    check,
-    check_files,
-    equivalent,
-    exit_code,
-    format_github,
-    format_json,
-    format_text,
-)
+from tltlc.analysis.check import check, check_files
+from tltlc.analysis.equivalence import _equivalent_cubes, _equivalent_letters, equivalent
+from tltlc.analysis.report import Finding, exit_code, format_github, format_json, format_text
 from tltlc.automata.fspa import compile_formula
 from tltlc.errors import TltlcError
 from tltlc.logic import syntax as S
@@ -290,7 +281,7 @@ def test_equivalence_with_many_predicates_is_symbolic():
 
 
 def test_prefix_verdicts_agree_with_the_automaton():
-    from tltlc.analysis.check import prefix_verdicts
+    from tltlc.analysis.traces import prefix_verdicts
 
     rng = random.Random(11)
     nrng = __import__("numpy").random.default_rng(3)
@@ -309,7 +300,7 @@ def test_prefix_verdicts_agree_with_the_automaton():
 
 
 def test_sampled_world_traces_are_world_trajectories(world):
-    from tltlc.analysis.check import sample_world_traces
+    from tltlc.analysis.traces import sample_world_traces
     from tltlc.product.search import DeltaTable, WorldGraph
 
     fspa = compile_formula(parse_spec(SPEC.read_text()).formula)

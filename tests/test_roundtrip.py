@@ -20,8 +20,8 @@ from lark.grammar import NonTerminal, Terminal
 
 from tltlc import parse_formula, to_text
 from tltlc.errors import SpecError
+from tltlc.logic import parser_tables
 from tltlc.logic import syntax as S
-from tltlc.logic import tables as parser_tables
 from tltlc.logic.parse import KEYWORDS
 
 SETTINGS = settings(max_examples=300, deadline=None, derandomize=True, database=None)

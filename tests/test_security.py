@@ -30,7 +30,7 @@ from typer.testing import CliRunner
 from tltlc.cli import app
 from tltlc.errors import ArtifactError
 from tltlc.filenames import MAX_BYTES, path_under, safe_filename
-from tltlc.logic import tables
+from tltlc.logic import parser_tables as tables
 from tltlc.logic.parse import parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -68,7 +68,7 @@ def _lark_cache_names(env: dict[str, str], cwd: Path) -> list[str]:
     letting Lark write them in the sandbox's temp folder), plus the ``cache_grammar``
     variant of each."""
     code = (
-        "import tempfile; from lark import Lark; from tltlc.logic import tables as T\n"
+        "import tempfile; from lark import Lark; from tltlc.logic import parser_tables as T\n"
         "Lark(T.grammar_text(), cache=True, **T.OPTIONS)\n"
         "Lark(T.grammar_text(), cache=True, cache_grammar=True, **T.OPTIONS)\n"
     )
@@ -108,7 +108,7 @@ def test_planted_parser_cache_pickle_never_runs(tmp_path: Path) -> None:
     assert len(planted) == 2 * len(folders)
 
     # control: the plant is live, Lark's own cache=True runs it
-    code = ("from lark import Lark; from tltlc.logic import tables as T\n"
+    code = ("from lark import Lark; from tltlc.logic import parser_tables as T\n"
             "try:\n    Lark(T.grammar_text(), cache=True, **T.OPTIONS)\nexcept Exception:\n"
             "    pass\n")
     subprocess.run([sys.executable, "-c", code], env=env, cwd=work, check=False,
@@ -182,7 +182,7 @@ GOOD = sorted(ROOT.glob("specs/*/*.tltl"))
 
 def test_shipped_tables_are_current_and_load() -> None:
     """parser_tables.json fits this grammar and this Lark (else every CLI call pays the
-    build): regenerate with `python -m tltlc.logic.tables` after editing the grammar."""
+    build): regenerate with `python -m tltlc.logic.parser_tables` after editing the grammar."""
     assert tables.load_shipped() is not None
 
 

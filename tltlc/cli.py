@@ -161,7 +161,8 @@ def check_cmd(
     ] = 2_000_000,
 ) -> None:
     """Check a spec against a world for CI: exit 0 clean, 1 on findings, 2 on bad input."""
-    from .analysis.check import check_files, exit_code, format_github, format_json, format_text
+    from .analysis.check import check_files
+    from .analysis.report import exit_code, format_github, format_json, format_text
 
     if json_out:
         fmt = "json"

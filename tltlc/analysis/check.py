@@ -26,9 +26,7 @@ inside of a reported ``G``) is not reported again.
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,40 +34,20 @@ import numpy as np
 from ..automata.fspa import DEFAULT_MAX_STATES as DEFAULT_FSPA_MAX_STATES
 from ..automata.fspa import Fspa, compile_formula
 from ..automata.nnf import NNF
-from ..automata.tables import CubeTable
 from ..errors import CompileLimitError, PlanError
 from ..logic import syntax as S
 from ..logic.parse import deep_recursion
 from ..logic.printer import predicate_text, to_text
 from ..product.plan import plan
 from ..product.reach import world_reach
-from ..product.search import DEFAULT_MAX_STATES, DeltaTable, ProductSearch, WorldGraph
+from ..product.search import DEFAULT_MAX_STATES, DeltaTable, WorldGraph
 from ..task import load_task
 from ..world.model import World
+from .equivalence import equivalent, reach_after_one, world_equivalent
+from .report import SEVERITIES, Finding, exit_code, format_github, format_json, format_text
+from .traces import prefix_verdicts, run_table, sample_world_traces
 
-SEVERITIES = ("error", "warning", "info")
-ENUMERATE_LETTERS_UP_TO = 12  # language equality: all 2^k letters up to here, else symbolic
 MAX_SITES = 10_000            # occurrences walked in the expanded formula
-
-
-@dataclass(frozen=True)
-class Finding:
-    severity: str          # "error" | "warning" | "info"
-    code: str              # e.g. "vacuous-in-world"
-    message: str
-    file: str
-    line: int | None = None
-    column: int | None = None
-    end_line: int | None = None
-    end_column: int | None = None
-    subformula: str | None = None    # the source text of the sub-formula
-    replacement: bool | None = None  # the constant that replaces it without a change
-
-    def to_json(self) -> dict:
-        return {"severity": self.severity, "code": self.code, "message": self.message,
-                "file": self.file, "line": self.line, "column": self.column,
-                "end_line": self.end_line, "end_column": self.end_column,
-                "subformula": self.subformula, "replacement": self.replacement}
 
 
 # ------------------------------------------------------------------------ sites
@@ -158,230 +136,6 @@ def _replace(formula: S.Formula, key: tuple, value: bool) -> S.Formula:
     return go(formula, ())
 
 
-# ------------------------------------------------------------- language equality
-
-
-def _reach_after_one(fspa: Fspa) -> set[int]:
-    out = {e.target for e in fspa.outgoing(fspa.initial)}
-    todo = list(out)
-    while todo:
-        q = todo.pop()
-        for e in fspa.outgoing(q):
-            if e.target not in out:
-                out.add(e.target)
-                todo.append(e.target)
-    return out
-
-
-def equivalent(a: Fspa, b: Fspa) -> bool:
-    """Do two FSPAs accept the same non-empty traces? A product search from the initial
-    pair; by all letters when there are at most 12 predicates, else symbolically by
-    compatible guard cubes."""
-    names = list(a.predicates) + [p for p in b.predicates if p not in a.predicates]
-    if len(names) <= ENUMERATE_LETTERS_UP_TO:
-        return _equivalent_letters(a, b, names)
-    return _equivalent_cubes(a, b, names)
-
-
-def _equivalent_letters(a: Fspa, b: Fspa, names: list[str]) -> bool:
-    k = len(names)
-    letters = ((np.arange(1 << k)[:, None] >> np.arange(k)) & 1).astype(bool)
-    ta, tb = DeltaTable(a, names), DeltaTable(b, names)
-    ta.extend(letters)
-    tb.extend(letters)
-    Qb = tb.Q
-    q1 = np.array([a.initial])
-    q2 = np.array([b.initial])
-    seen = np.zeros(ta.Q * Qb, dtype=bool)
-    while len(q1):
-        n1 = ta.table[q1].reshape(-1)
-        n2 = tb.table[q2].reshape(-1)
-        if np.any(ta.final[n1] != tb.final[n2]):
-            return False
-        code = np.unique(n1 * Qb + n2)
-        code = code[~seen[code]]
-        seen[code] = True
-        q1, q2 = np.divmod(code, Qb)
-    return True
-
-
-def _equivalent_cubes(a: Fspa, b: Fspa, names: list[str]) -> bool:
-    ea, eb = CubeTable(a, names).by_state(), CubeTable(b, names).by_state()
-    fa = [s.final for s in a.states]
-    fb = [s.final for s in b.states]
-    seen = {(a.initial, b.initial)}
-    todo = [(a.initial, b.initial)]
-    while todo:
-        q1, q2 = todo.pop()
-        for t1, c1 in ea[q1]:
-            for t2, c2 in eb[q2]:
-                if (t1, t2) in seen:
-                    continue
-                if any(((v1 ^ v2) & k1 & k2) == 0 for k1, v1 in c1 for k2, v2 in c2):
-                    if fa[t1] != fb[t2]:
-                        return False
-                    seen.add((t1, t2))
-                    todo.append((t1, t2))
-    return True
-
-
-def world_equivalent(graph: WorldGraph, ta: DeltaTable, tb: DeltaTable, horizon: int,
-                     max_states: int) -> bool:
-    """Do two FSPAs judge every world trajectory ``x_0 .. x_t`` (t <= horizon) alike?"""
-    ps = ProductSearch(graph, [ta, tb], max_states)
-    pid, (q1, q2) = ps.initial()
-    if ta.final[q1[0]] != tb.final[q2[0]]:
-        return False
-    for t in range(horizon):
-        # pairs that can never disagree again: both in the trap, both absorbing-final
-        live = ~((ta.trap[q1] & tb.trap[q2]) | (ta.absorbing[q1] & tb.absorbing[q2]))
-        pid, q1, q2 = pid[live], q1[live], q2[live]
-        if len(pid) == 0:
-            return True
-        _, _, nid, (n1, n2) = ps.successors(t, pid, [q1, q2])
-        if np.any(ta.final[n1] != tb.final[n2]):
-            return False
-        first, _ = ps.new_states(ps.encode(nid, [n1, n2]))
-        pid, q1, q2 = nid[first], n1[first], n2[first]
-    return True
-
-
-# --------------------------------------------------------- screening by samples
-
-
-def prefix_verdicts(formula: S.Formula, truth: np.ndarray, names: Sequence[str]) -> np.ndarray:
-    """``bool [B, N]``: does the trace ``b`` cut after position ``e`` satisfy ``formula``?
-    ``truth`` is ``bool [B, N, k]`` (atom ``names[j]`` at each position). Standard LTLf
-    semantics (docs/semantics.md), all prefixes at once: every sub-formula is an array
-    ``[B, e, t]`` (its truth at position ``t`` of the prefix ending at ``e``), False where
-    ``t > e``."""
-
-    deep_recursion()
-    B, N, _ = truth.shape
-    col = {p: i for i, p in enumerate(names)}
-    tt = np.arange(N)
-    valid = tt[None, :] <= tt[:, None]                     # [e, t]
-    big = N + 1
-    memo: dict[int, np.ndarray] = {}
-
-    def first_at_or_after(x: np.ndarray) -> np.ndarray:   # min t' >= t with x (else big)
-        idx = np.where(x, tt, big)
-        return np.minimum.accumulate(idx[..., ::-1], axis=-1)[..., ::-1]
-
-    def ev(f: S.Formula) -> np.ndarray:
-        r = memo.get(id(f))
-        if r is not None:
-            return r
-        if isinstance(f, S.Const):
-            r = np.broadcast_to(valid if f.value else np.zeros_like(valid), (B, N, N))
-        elif isinstance(f, (S.Atom, S.Compare)):
-            r = truth[:, None, :, col[predicate_text(f)]] & valid
-        elif isinstance(f, S.Not):
-            r = ~ev(f.operand) & valid
-        elif isinstance(f, S.And):
-            r = ev(f.left) & ev(f.right)
-        elif isinstance(f, S.Or):
-            r = ev(f.left) | ev(f.right)
-        elif isinstance(f, S.Implies):
-            r = (~ev(f.left) | ev(f.right)) & valid
-        elif isinstance(f, S.Iff):
-            r = ~(ev(f.left) ^ ev(f.right)) & valid
-        elif isinstance(f, S.Next):  # strong: false at the last position
-            a = ev(f.operand)
-            r = np.zeros((B, N, N), dtype=bool)
-            r[..., :-1] = a[..., 1:]
-        elif isinstance(f, S.Eventually):
-            a = ev(f.operand)
-            r = np.logical_or.accumulate(a[..., ::-1], axis=-1)[..., ::-1] & valid
-        elif isinstance(f, S.Always):
-            na = ~ev(f.operand) & valid
-            r = ~np.logical_or.accumulate(na[..., ::-1], axis=-1)[..., ::-1] & valid
-        elif isinstance(f, S.Until):
-            # the first b at or after t comes before (or at) the first !a
-            nb = first_at_or_after(ev(f.right))
-            nna = first_at_or_after(~ev(f.left) & valid)
-            r = (nb < big) & (nb <= nna) & valid
-        elif isinstance(f, S.Then):
-            # some a at t'' >= t and some b at t' > t'' (t' <= e): the first a before the last b
-            fa = first_at_or_after(ev(f.left))
-            lb = np.where(ev(f.right), tt, -1).max(axis=-1)  # [B, e]
-            r = (fa < lb[..., None]) & valid
-        else:  # pragma: no cover
-            raise TypeError(f"not a formula: {f!r}")
-        memo[id(f)] = r
-        return r
-
-    return ev(formula)[:, tt, 0]
-
-
-def sample_world_traces(graph: WorldGraph, table: DeltaTable, horizon: int, *,
-                        per_state: int = 6, random_walks: int = 48, max_states: int,
-                        seed: int = 0) -> np.ndarray:
-    """Letter ids ``[B, min(horizon, 31) + 1]`` of world trajectories: for every automaton
-    state the world reaches, shortest trajectories to a few (position, state) pairs that
-    have it, and random walks; each is continued by a random walk to full length."""
-    rng = np.random.default_rng(seed)
-    N = min(horizon, 31) + 1
-    ps = ProductSearch(graph, [table], max_states)
-    pid, (q,) = ps.initial()
-    levels = [(pid, q, np.full(1, -1), np.full(1, -1))]
-    for t in range(N - 1):
-        rep, eidx, nid, (nq,) = ps.successors(t, pid, [q])
-        first, _ = ps.new_states(ps.encode(nid, [nq]))
-        if len(first) == 0:
-            break
-        pid, q = nid[first], nq[first]
-        levels.append((pid, q, rep[first], eidx[first]))
-    graph.ensure_level(N - 1)
-    # choose targets: per automaton state, a few (level, index) pairs at random
-    picks: dict[int, list[tuple[int, int]]] = {}
-    for t, (_, q, _, _) in enumerate(levels):
-        for i in rng.permutation(len(q)):
-            lst = picks.setdefault(int(q[i]), [])
-            if len(lst) < per_state * 4:
-                lst.append((t, int(i)))
-    chosen = [(0, 0)] * random_walks
-    for lst in picks.values():
-        for j in rng.permutation(len(lst))[:per_state]:
-            chosen.append(lst[j])
-    B = len(chosen)
-    letters = np.empty((B, N), dtype=np.int64)
-    letters[:, 0] = graph.initial_letter
-    end_pid = np.empty(B, dtype=np.int64)
-    for b, (t, i) in enumerate(chosen):
-        for s in range(t, 0, -1):
-            pid_s, _, parent, eidx = levels[s]
-            if s == t:
-                end_pid[b] = pid_s[i]
-            letters[b, s] = graph.e_letter[eidx[i]]
-            i = int(parent[i])
-        if t == 0:
-            end_pid[b] = 0
-    depth = np.array([t for t, _ in chosen])
-    cur = end_pid.copy()
-    for s in range(1, N):
-        walk = depth < s
-        if not walk.any():
-            continue
-        p = cur[walk]
-        lo, hi = graph.indptr[p], graph.indptr[p + 1]
-        e = lo + (rng.random(len(p)) * (hi - lo)).astype(np.int64)
-        letters[walk, s] = graph.e_letter[e]
-        cur[walk] = graph.e_next[e]
-    return letters
-
-
-def _run_table(table: DeltaTable, letters: np.ndarray) -> np.ndarray:
-    """``bool [B, N]``: acceptance of every prefix, by the automaton."""
-    q = table.table[np.full(letters.shape[0], table.initial), letters[:, 0]]
-    out = np.empty(letters.shape, dtype=bool)
-    out[:, 0] = table.final[q]
-    for s in range(1, letters.shape[1]):
-        q = table.table[q, letters[:, s]]
-        out[:, s] = table.final[q]
-    return out
-
-
 # ------------------------------------------------------------------------- check
 
 
@@ -444,7 +198,7 @@ class _Checker:
     def automaton_findings(self) -> tuple[bool, bool]:
         """(unsatisfiable, valid)."""
         fspa = self.fspa
-        after = _reach_after_one(fspa)
+        after = reach_after_one(fspa)
         unsat = not any(fspa.states[q].final for q in after)
         valid = all(fspa.states[q].final for q in after)
         if unsat:
@@ -535,7 +289,7 @@ class _Checker:
         try:
             letters_ids = sample_world_traces(g, t, self.H, max_states=self.max_states)
             t.extend(g.letter_truth)
-            return g.letter_truth[letters_ids], _run_table(t, letters_ids)
+            return g.letter_truth[letters_ids], run_table(t, letters_ids)
         except PlanError:
             return None
 
@@ -621,80 +375,6 @@ def _sorted(findings: list[Finding]) -> list[Finding]:
     rank = {s: i for i, s in enumerate(SEVERITIES)}
     return sorted(findings, key=lambda f: (rank[f.severity], f.line or 0, f.column or 0,
                                            f.end_line or 0, f.end_column or 0, f.code))
-
-
-# -------------------------------------------------------------------- formatting
-
-
-def summary(findings: Sequence[Finding]) -> dict[str, int]:
-    return {"errors": sum(f.severity == "error" for f in findings),
-            "warnings": sum(f.severity == "warning" for f in findings),
-            "infos": sum(f.severity == "info" for f in findings)}
-
-
-def format_text(findings: Sequence[Finding], source: str | None = None) -> str:
-    """``file:line:col: severity: message [code]``, the source line with carets when
-    ``source`` (the spec text) is given, then a count line."""
-    lines_of = source.split("\n") if source else []
-    out = []
-    for f in findings:
-        where = f.file + (f":{f.line}:{f.column}" if f.line is not None else "")
-        out.append(f"{where}: {f.severity}: {f.message} [{f.code}]")
-        if f.line is not None and f.column is not None and 0 < f.line <= len(lines_of):
-            src = lines_of[f.line - 1].rstrip("\r")
-            width = 1
-            if f.end_line == f.line and f.end_column and f.end_column > f.column:
-                width = f.end_column - f.column
-            pad = "".join(ch if ch == "\t" else " " for ch in src[: f.column - 1])
-            out.append("    " + src)
-            out.append("    " + pad + "^" * width)
-    n = summary(findings)
-    out.append(f"{n['errors']} error{'s' * (n['errors'] != 1)}, "
-               f"{n['warnings']} warning{'s' * (n['warnings'] != 1)}, "
-               f"{n['infos']} info{'s' * (n['infos'] != 1)}")
-    return "\n".join(out) + "\n"
-
-
-def format_json(findings: Sequence[Finding], *, spec_path: str | None = None,
-                world_path: str | None = None) -> str:
-    obj = {"format": "tltlc.check", "version": 1, "spec": spec_path, "world": world_path,
-           "summary": summary(findings), "findings": [f.to_json() for f in findings]}
-    return json.dumps(obj, indent=2, ensure_ascii=False) + "\n"
-
-
-def _gh_escape(text: str, prop: bool = False) -> str:
-    text = text.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
-    if prop:
-        text = text.replace(":", "%3A").replace(",", "%2C")
-    return text
-
-
-def format_github(findings: Sequence[Finding]) -> str:
-    """GitHub Actions workflow commands: ``::error file=F,line=L,col=C,...::message``."""
-    kind = {"error": "error", "warning": "warning", "info": "notice"}
-    out = []
-    for f in findings:
-        props = [f"file={_gh_escape(f.file, True)}"]
-        if f.line is not None:
-            props.append(f"line={f.line}")
-            if f.column is not None:
-                props.append(f"col={f.column}")
-            if f.end_line is not None:
-                props.append(f"endLine={f.end_line}")
-            if f.end_column is not None:
-                props.append(f"endColumn={f.end_column}")
-        props.append(f"title={_gh_escape('tltlc ' + f.code, True)}")
-        out.append(f"::{kind[f.severity]} {','.join(props)}::{_gh_escape(f.message)}")
-    return "\n".join(out) + ("\n" if out else "")
-
-
-def exit_code(findings: Sequence[Finding], strict: bool = False) -> int:
-    """0 when clean; 1 on errors, or with ``strict`` on warnings too."""
-    if any(f.severity == "error" for f in findings):
-        return 1
-    if strict and any(f.severity == "warning" for f in findings):
-        return 1
-    return 0
 
 
 FORMATS = ("text", "json", "github")

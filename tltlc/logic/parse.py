@@ -18,8 +18,8 @@ from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from ..errors import Location, SpecError
+from . import parser_tables
 from . import syntax as S
-from . import tables as parser_tables
 
 KEYWORDS = frozenset(
     "spec true false not and or implies iff next eventually always until then X F G U T".split()
@@ -69,7 +69,7 @@ _TOKEN_WORDS = {
 @functools.lru_cache(maxsize=1)
 def _lark() -> Lark:
     """The LALR parser, loaded on first use (never at import time) from the tables shipped
-    in the package, never from a cache file anyone else could write (:mod:`.tables`)."""
+    in the package, never from a cache file anyone else could write (:mod:`.parser_tables`)."""
     return parser_tables.parser()
 
 

@@ -5,7 +5,7 @@ Lark's own ``cache=True`` avoids that with a *pickle* under a predictable name i
 shared temp folder, which anyone who writes that file first can use to run code as the
 user (see docs/security.md). tltlc never unpickles anything. Instead, the parser's tables
 are serialized once, as plain JSON, into ``parser_tables.json`` next to the grammar
-(regenerate with ``python -m tltlc.logic.tables``; a test checks the file is current).
+(regenerate with ``python -m tltlc.logic.parser_tables``; a test checks the file is current).
 
 Loading JSON cannot execute code, and the file lives in the installed package, writable
 only by whoever installed it. The file records the grammar's sha256 and the Lark version
