@@ -85,42 +85,47 @@ class Covers:
         return cover, func
 
 
-def literal_text(name: str, positive: bool, is_comparison: bool) -> str:
+# The one guard printer, in two styles: ASCII, parseable by the formula parser (the
+# ``guard`` of fspa.json), and Unicode lines for drawings (fspa.dot, ``tltlc render fspa``).
+_STYLES = {"ascii": ("!", " & ", " | "), "unicode": ("¬", " ∧ ", "∨ ")}
+
+
+def literal_text(name: str, positive: bool, is_comparison: bool, style: str = "ascii") -> str:
     if positive:
         return name
-    return f"!({name})" if is_comparison else f"!{name}"
+    neg = _STYLES[style][0]
+    return f"{neg}({name})" if is_comparison and style == "ascii" else f"{neg}{name}"
 
 
 def guard_text(cover: list[Cube], names: list[str], comparison: list[bool]) -> str:
-    """ASCII text of a DNF; parseable by the formula parser."""
+    """ASCII text of a DNF (cubes of ``(column, polarity)``); parseable by the parser."""
     if not cover:
         return "false"
     if cover == [()]:
         return "true"
-    return " | ".join(
-        " & ".join(literal_text(names[v], p, comparison[v]) for v, p in decode(c)) for c in cover
+    _, conj, disj = _STYLES["ascii"]
+    return disj.join(
+        conj.join(literal_text(names[v], p, comparison[v]) for v, p in decode(c)) for c in cover
     )
 
 
-def _unicode_literal(atom: str, value: bool) -> str:
-    return atom if value else "¬" + atom
-
-
 def guard_lines(dnf: tuple[tuple[tuple[str, bool], ...], ...], predicates: tuple[str, ...],
-               per_line: int = 3) -> list[str]:
+                per_line: int = 3) -> list[str]:
     """A guard as lines of Unicode: each cube starts a line, ``∨`` in front of all but the
     first; literals in the order of ``predicates``, joined by ``∧``, at most ``per_line``
     of them on a line (a longer cube goes on, indented, on the next). ``true`` for the
     empty cube."""
+    _, conj, disj = _STYLES["unicode"]
     order = {a: k for k, a in enumerate(predicates)}
     lines = []
     for k, cube in enumerate(dnf):
-        lits = [_unicode_literal(a, v) for a, v in sorted(cube, key=lambda av: order.get(av[0], 0))]
+        lits = [literal_text(a, v, False, "unicode")
+                for a, v in sorted(cube, key=lambda av: order.get(av[0], 0))]
         chunks = [lits[i:i + per_line] for i in range(0, len(lits), per_line)] or [["true"]]
         for j, chunk in enumerate(chunks):
-            text = " ∧ ".join(chunk)
+            text = conj.join(chunk)
             if j == 0:
-                lines.append(text if k == 0 else "∨ " + text)
+                lines.append(text if k == 0 else disj + text)
             else:
-                lines.append("   ∧ " + text)
+                lines.append("  " + conj + text)
     return lines or ["false"]

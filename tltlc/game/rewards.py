@@ -142,7 +142,6 @@ class FspaTables:
         self.params = params
         Q, k = fspa.num_states, len(fspa.predicates)
         self.Q, self.k = Q, k
-        col = {p: j for j, p in enumerate(fspa.predicates)}
         self.final = np.array([s.final for s in fspa.states])
         self.trap = np.array([s.trap for s in fspa.states])
         self.terminal = self.final | self.trap
@@ -185,7 +184,7 @@ class FspaTables:
         self.go_cols = np.array([j for j, p in enumerate(fspa.predicate_nodes)
                                  if S.go_request(p) is not None], dtype=np.int64)
         if self.Jw is not None:
-            self._build_progress(col)
+            self._build_progress(self.cubes.column)
 
     # ------------------------------------------------------------------ construction
 
@@ -196,7 +195,7 @@ class FspaTables:
             raise GameError(f"the guards of FSPA state {q} do not cover every letter")
         return delta
 
-    def _build_progress(self, col: dict[str, int]) -> None:
+    def _build_progress(self, col: Mapping[str, int]) -> None:
         Jw, k = self.Jw, self.k
         nodes = self.fspa.predicate_nodes
         assert Jw is not None
