@@ -123,7 +123,7 @@ def test_config_file_must_be_a_mapping(tmp_path: Path):
     with pytest.raises(ConfigError, match="mapping"):
         load_config(path)
     path.write_text("spec: [unclosed\n")
-    with pytest.raises(ConfigError, match="not valid YAML"):
+    with pytest.raises(ConfigError, match="invalid YAML"):
         load_config(path)
     with pytest.raises(ConfigError, match="no such"):
         load_config(tmp_path / "missing.yaml")
@@ -287,6 +287,30 @@ def test_workers_interrupt_and_resume(tmp_path: Path):
     train(cfg, run, resume=True, progress=False, workers=3)
     for name in ("policy.npz", "curves.npz"):
         assert_same_arrays(npz(tmp_path / "full" / name), npz(run / name))
+
+
+def test_a_killed_worker_is_an_error_not_a_hang(tmp_path: Path):
+    """SIGKILL one worker process mid-run: the driver reports it (TltlcError) at the next
+    chunk instead of waiting for it, and stops the other worker."""
+    import multiprocessing
+    import os
+    import signal
+    import time
+
+    cfg = paper(seeds=4, episodes=200, checkpoint_every=0)
+    killed: list[int] = []
+
+    def kill_one(e: int) -> None:
+        if not killed:
+            child = multiprocessing.active_children()[0]
+            killed.append(child.pid or 0)
+            os.kill(child.pid or 0, signal.SIGKILL)
+
+    t0 = time.perf_counter()
+    with pytest.raises(TltlcError, match="worker process died"):
+        train(cfg, tmp_path / "run", progress=False, on_episode=kill_one, workers=2)
+    assert killed and time.perf_counter() - t0 < 60
+    assert not [c for c in multiprocessing.active_children() if c.is_alive()]
 
 
 # ---------------------------------------------------------- checkpoints and resume
