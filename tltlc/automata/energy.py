@@ -12,9 +12,13 @@ import heapq
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..errors import ArtifactError, Location
+from ..errors import ArtifactError
 from .fspa import Fspa
+
+if TYPE_CHECKING:
+    from ..schema import Record
 
 
 @dataclass(frozen=True)
@@ -85,64 +89,59 @@ def energy_json(en: Energy, fspa_sha256: str) -> dict:
     }
 
 
+_WEIGHTS_HINT = "weights are positive numbers on existing FSPA edges (docs/formats.md)"
+
+
+def _weights_schema() -> tuple[Record, Record]:
+    """The declared schema of a weights file (docs/formats.md), and that of one edge."""
+    # imported here, as in load_weights: tltlc.schema reads YAML nodes (it imports yaml)
+    from ..schema import Field, Integer, ListOf, Number, Record
+
+    weight = Number(exclusive_minimum=0)
+    edge = Record({
+        "source": Field(Integer(), required=True, what="a state id",
+                        hint="source and target are FSPA state ids (integers)"),
+        "target": Field(Integer(), required=True, what="a state id",
+                        hint="source and target are FSPA state ids (integers)"),
+        "weight": Field(weight, required=True, hint=_WEIGHTS_HINT),
+    })
+    return Record({
+        "default": Field(weight, default=1, hint=_WEIGHTS_HINT),
+        "edges": Field(ListOf(edge)),
+    }), edge
+
+
 def load_weights(path: Path, fspa: Fspa) -> Weights:
-    """Read a weights YAML file: ``default: w`` and ``edges: [{source, target, weight}]``."""
-    import yaml
+    """Read a weights YAML file: ``default: w`` and ``edges: [{source, target, weight}]``.
 
-    p = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ArtifactError(f"{p}: cannot read the weights file ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        loc = Location(p, mark.line + 1, mark.column + 1) if mark else Location(p)
-        raise ArtifactError(
-            "the weights file is not valid YAML",
-            location=loc,
-            hint="see docs/formats.md for the weights format",
-        ) from None
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ArtifactError(
-            "the weights file must be a mapping",
-            location=Location(p, 1),
-            hint="write `default: 1` and `edges: [...]`",
-        )
+    The file goes through the positioned YAML layer (:mod:`tltlc.positioned`), so every
+    mistake is an :class:`ArtifactError` at ``file:line`` that starts with the YAML path of
+    the value (``edges[2].weight``)."""
+    # imported here: `tltlc compile SPEC` without weights loads no yaml (docs/architecture.md)
+    from ..positioned import Document, raising
 
-    def bad(where: str, msg: str) -> ArtifactError:
-        return ArtifactError(
-            f"{where}: {msg}",
-            location=Location(p),
-            hint="weights are positive numbers on existing FSPA edges (docs/formats.md)",
-        )
-
-    for key in data:
-        if key not in ("default", "edges"):
-            raise bad(str(key), "unknown key (expected `default` or `edges`)")
-
-    def positive(where: str, w: object) -> float:
-        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (0 < w < math.inf):
-            raise bad(where, f"weight must be a positive finite number, got {w!r}")
-        return float(w)
-
-    default = positive("default", data.get("default", 1))
+    doc = Document.from_file(path, raising(ArtifactError), noun="weights file",
+                             docs="docs/formats.md")
+    schema, edge = _weights_schema()
+    root = doc.root()
+    if root is None:  # an empty file: every edge weighs 1
+        return Weights()
+    top = schema.keys(doc, root, "a weights file", "{default: 1, edges: [...]}")
+    default = 1.0
+    if "default" in top:
+        default = schema.fields["default"].check(doc, top["default"])
     existing = {(e.source, e.target) for e in fspa.edges if e.source != e.target}
     edges: dict[tuple[int, int], float] = {}
-    items = data.get("edges", []) or []
-    if not isinstance(items, list):
-        raise bad("edges", "must be a list of {source, target, weight}")
-    for i, item in enumerate(items):
-        where = f"edges[{i}]"
-        if not isinstance(item, dict) or set(item) != {"source", "target", "weight"}:
-            raise bad(where, "must have exactly the keys source, target, weight")
-        s, t = item["source"], item["target"]
-        if not all(isinstance(x, int) and not isinstance(x, bool) for x in (s, t)):
-            raise bad(where, "source and target must be state ids (integers)")
-        if (s, t) not in existing:
-            raise bad(where, f"the FSPA has no edge {s!r} -> {t!r} between distinct states")
-        edges[(s, t)] = positive(where + ".weight", item["weight"])
+    ey = top.get("edges")
+    if ey is not None and not ey.is_null:  # `edges:` with nothing after it: no edges
+        doc.expect(ey, "seq", "a list of edges", "write edges: [{source: 0, target: 1, "
+                   "weight: 2.5}]")
+        for item in ey.value:
+            entry = edge.keys(doc, item, "an edge", "{source: 0, target: 1, weight: 2.5}")
+            s = edge.fields["source"].check(doc, entry["source"])
+            t = edge.fields["target"].check(doc, entry["target"])
+            if (s, t) not in existing:
+                raise doc.fail_at(item, f"the FSPA has no edge {s!r} -> {t!r} between "
+                                  "distinct states", _WEIGHTS_HINT)
+            edges[(s, t)] = edge.fields["weight"].check(doc, entry["weight"])
     return Weights(default, edges)

@@ -2,16 +2,19 @@
 
 :class:`TrainConfig` is frozen; every field has a docstring (read by ``docs/learning.md`` and
 by the command line's help). :func:`load_config` merges, in this order, the defaults, a YAML
-file (unknown keys, duplicate keys and wrong types are :class:`ConfigError` located at the
-file and line) and explicit overrides (flags win; ``None`` means "not given"). Paths in a
-YAML file are relative to the file's folder, paths given as flags to the working directory;
-the resolved configuration holds absolute paths.
+file and explicit overrides (flags win; ``None`` means "not given"). Paths in a YAML file are
+relative to the file's folder, paths given as flags to the working directory; the resolved
+configuration holds absolute paths.
+
+The file goes through the positioned YAML layer (:mod:`tltlc.positioned`), and every value,
+from the file or a flag, is checked against :data:`SCHEMA`, the :class:`~tltlc.schema.Record`
+built from the dataclass's real type hints (:func:`tltlc.schema.record_of`). Unknown keys,
+duplicate keys and wrong types are :class:`ConfigError` located at the file and line.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -19,6 +22,8 @@ from typing import Any
 
 from ..errors import Location, TltlcError
 from ..game.rewards import DEFAULT_REWARD, PHI_END, PHI_PROGRESS, RewardParams
+from ..positioned import Document, Problem, describe
+from ..schema import Mismatch, Record, record_of
 from .gaps import GapsConfig
 from .policy_graph import GraphConfig
 from .ppo import PpoConfig
@@ -177,30 +182,19 @@ def field_doc(name: str) -> str:
     return FIELD_DOCS.get(name, "")
 
 
-_TYPES = {f.name: f.type for f in fields(TrainConfig)}
-_REQUIRED = tuple(f.name for f in fields(TrainConfig)
-                  if f.default is dataclasses.MISSING)
+# the schema of a configuration: one field per TrainConfig field, typed from its real type
+# hints (int, float, str, str | None), required when it has no default (tltlc.schema)
+SCHEMA: Record = record_of(TrainConfig)
+_REQUIRED = SCHEMA.required
 
 
 def _check_type(key: str, value: Any, where: dict) -> Any:
-    kind = _TYPES[key]
-    if kind in ("str", "str | None"):
-        if value is None and kind == "str | None":
-            return None
-        if not isinstance(value, str) or not value:
-            raise ConfigError(f"expected a non-empty string, got {value!r}", key=key, **where)
-        return value
-    if kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"expected an integer, got {value!r}", key=key, **where)
-        return value
-    if kind == "float":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"expected a number, got {value!r}", key=key, **where)
-        if not math.isfinite(value):
-            raise ConfigError(f"expected a finite number, got {value!r}", key=key, **where)
-        return float(value)
-    raise AssertionError(kind)  # pragma: no cover
+    """A value given in Python (a flag, a field of a built TrainConfig), checked and
+    converted by the field's schema type."""
+    try:
+        return SCHEMA.fields[key].conform(value)
+    except Mismatch as m:
+        raise ConfigError(m.message, key=key, hint=m.hint, **where) from None
 
 
 def _check_values(cfg: TrainConfig, where_of) -> None:
@@ -251,55 +245,27 @@ def _check_values(cfg: TrainConfig, where_of) -> None:
         raise bad("C", f"must be >= 0, got {cfg.C}")
 
 
+def _config_error(p: Problem) -> ConfigError:
+    return ConfigError(p.message, key=p.key_path or p.ypath or None, path=p.path, line=p.line,
+                       hint=p.hint)
+
+
 def _read_yaml(path: Path) -> tuple[dict[str, Any], dict[str, int]]:
-    """The top-level mapping of a YAML file and the line of each key."""
-    import yaml
-
-    shown = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("no such configuration file", path=shown) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read the configuration file ({exc})", path=shown) from None
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        raise ConfigError(f"not valid YAML: {exc.problem or exc.context}", path=shown,
-                          line=mark.line + 1 if mark else None) from None
-    if node is None:
+    """The settings of a YAML file, checked against :data:`SCHEMA`, and the line of each."""
+    doc = Document.from_file(path, _config_error, noun="configuration file",
+                             docs="docs/learning.md")
+    root = doc.root()
+    if root is None:
         return {}, {}
-    if not isinstance(node, yaml.MappingNode):
-        raise ConfigError("a configuration file is a mapping of settings (key: value)",
-                          path=shown, line=node.start_mark.line + 1)
-    from yaml.constructor import SafeConstructor
-
-    constructor = SafeConstructor()
+    nodes = SCHEMA.keys(doc, root, "a configuration file of settings", "`episodes: 1000`",
+                        required=False)  # required settings may come as flags
     values: dict[str, Any] = {}
-    lines: dict[str, int] = {}
-    known = [f.name for f in fields(TrainConfig)]
-    for knode, vnode in node.value:
-        key = constructor.construct_object(knode, deep=True)
-        line = knode.start_mark.line + 1
-        if not isinstance(key, str):
-            raise ConfigError(f"setting names are strings, got {key!r}", path=shown, line=line)
-        if key not in known:
-            import difflib
-
-            close = difflib.get_close_matches(key, known, n=1)
-            hint = (f"did you mean {close[0]!r}? " if close else "") + "settings: " + \
-                ", ".join(known)
-            raise ConfigError("unknown setting", key=key, path=shown, line=line, hint=hint)
-        if key in values:
-            raise ConfigError(f"given twice (first on line {lines[key]})", key=key, path=shown,
-                              line=line)
-        if not isinstance(vnode, yaml.ScalarNode):
-            raise ConfigError("expected a single value, not a list or mapping", key=key,
-                              path=shown, line=vnode.start_mark.line + 1)
-        values[key] = constructor.construct_object(vnode, deep=True)
-        lines[key] = line
-    return values, lines
+    for key, node in nodes.items():
+        if node.kind != "scalar":
+            raise doc.fail_at(node, f"expected a single value, not {describe(node)}",
+                              f"write {key}: VALUE on one line")
+        values[key] = SCHEMA.fields[key].check(doc, node)
+    return values, dict(root.key_lines)
 
 
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
@@ -316,7 +282,7 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
         values, lines = _read_yaml(p)
         for key, value in values.items():
             origin[key] = {"path": str(p), "line": lines[key]}
-            merged[key] = _check_type(key, value, origin[key])
+            merged[key] = value  # checked against the schema by _read_yaml
             base[key] = p.parent
     known = {f.name for f in fields(TrainConfig)}
     for key, value in (overrides or {}).items():
@@ -347,7 +313,7 @@ def resolve(cfg: TrainConfig) -> TrainConfig:
     changes: dict[str, Any] = {k: str(Path(getattr(cfg, k)).resolve()) for k in PATH_FIELDS
                                if getattr(cfg, k) is not None}
     out = dataclasses.replace(cfg, **changes)
-    for key in _TYPES:
+    for key in SCHEMA.fields:
         _check_type(key, getattr(out, key), {})
     _check_values(out, lambda key: {})
     return out

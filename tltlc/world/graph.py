@@ -12,6 +12,8 @@ replace ``inf`` by the number of vertices ``V`` (larger than every finite distan
 from __future__ import annotations
 
 import weakref
+from collections import deque
+from collections.abc import Container, Sequence
 
 import numpy as np
 
@@ -22,6 +24,22 @@ from .model import World
 MAX_TABLE_BYTES = 4 << 30
 
 _CACHE: dict[int, tuple[weakref.ref, np.ndarray]] = {}
+
+
+def reachable_from(start: int, neighbors: Sequence[Sequence[int | None]],
+                   allowed: Container[int]) -> set[int]:
+    """The vertices reachable from ``start`` through ``allowed`` ones (breadth-first), on a
+    graph given as neighbour lists (``None`` pads them): the loader's check that every
+    request can be reached, before a :class:`World` exists."""
+    seen = {start}
+    queue = deque([start])
+    while queue:
+        v = queue.popleft()
+        for w in neighbors[v]:
+            if w is not None and w in allowed and w not in seen:
+                seen.add(w)
+                queue.append(w)
+    return seen
 
 
 def csr(world: World) -> tuple[np.ndarray, np.ndarray]:
