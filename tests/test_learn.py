@@ -17,9 +17,10 @@ from tltlc.game.env import Episode, VecEnv
 from tltlc.learn import ConfigError, TrainConfig, TrainingInterrupted, load_config
 from tltlc.learn import train as train_module
 from tltlc.learn.config import field_doc
-from tltlc.learn.evaluate import evaluate, format_reports, wilson
+from tltlc.learn.evaluate import evaluate
 from tltlc.learn.gaps import Gaps
 from tltlc.learn.learner import make_learner
+from tltlc.learn.reports import format_reports, wilson
 from tltlc.learn.rng import generator, seed_sequences
 from tltlc.learn.runs import load_game, read_checkpoint, run_metadata, write_run_files
 from tltlc.learn.train import train

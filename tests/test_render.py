@@ -254,7 +254,7 @@ def test_world_bad_inputs_exit_2(tmp_path: Path, run: Path) -> None:
 
 
 def test_world_with_a_run_draws_the_greedy_rollout(run: Path, tmp_path: Path) -> None:
-    from tltlc.render.world import greedy_trajectory
+    from tltlc.learn.trajectory import greedy_trajectory
 
     report = json.loads((run / "report.json").read_text())
     for row in report["per_seed"]:
@@ -281,10 +281,11 @@ def test_trajectory_stars_and_paths_on_a_planned_route(tmp_path: Path) -> None:
     service a star (the picture a converged run gives, without training one)."""
     from tltlc.artifacts import read_source
     from tltlc.automata.fspa import compile_formula
+    from tltlc.learn.trajectory import Trajectory
     from tltlc.logic.parse import parse_spec
     from tltlc.product.plan import plan
     from tltlc.render import save_figure
-    from tltlc.render.world import Trajectory, draw_world
+    from tltlc.render.world import draw_world
     from tltlc.world.load import load_world
 
     world = load_world(WORLD)

@@ -15,20 +15,17 @@ service.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..artifacts import read_json, sha256_bytes
+from ..artifacts import sha256_bytes
 from ..errors import ArtifactError
 from ..filenames import path_under, safe_filename
-from ..game.env import VecEnv
-from ..learn.config import config_from_json
-from ..learn.evaluate import controllers_of, rollout
-from ..learn.runs import POLICY_FORMAT, load_npz, load_run_game, read_run
-from ..product.plan import plan
+from ..learn.runs import read_run
+from ..learn.trajectory import Trajectory, greedy_trajectory
+from ..task import changed_inputs
 from ..world.load import load_world
 from ..world.model import World
 from . import FIGURE_FORMATS, output_path, pyplot, save_figure
@@ -97,91 +94,6 @@ def _normalize(pos: np.ndarray) -> np.ndarray:
     lo, hi = pos.min(axis=0), pos.max(axis=0)
     span = float(max((hi - lo).max(), 1e-9))
     return (pos - lo) / span
-
-
-# --------------------------------------------------------------------- trajectory
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A greedy deployment rollout of one seed of a run.
-
-    ``positions [T+1, n]``: vertex indices of ``x_0 .. x_T``; ``services``: ``(t, agent,
-    request)`` for every service performed in step ``t -> t+1`` (the agent stands on
-    ``positions[t]``, which is also ``positions[t+1]``)."""
-
-    run: str
-    seed: int
-    algo: str
-    reward: str
-    positions: np.ndarray
-    services: tuple[tuple[int, int, int], ...]
-    steps: int
-    success: bool
-    trapped: bool
-    optimal_makespan: int | None
-
-
-def _load_policy(path: Path) -> dict[str, np.ndarray]:
-
-    return load_npz(path, POLICY_FORMAT)
-
-
-def default_seed(run_dir: Path, seeds: list[int]) -> int:
-    """The first seed whose greedy rollout is optimal in ``report.json``, else the first."""
-    p = run_dir / "report.json"
-    if p.exists():
-        try:
-            report = read_json(p, "tltlc.report")
-            for row in report.get("per_seed", []):
-                if row.get("optimal") and row.get("seed") in seeds:
-                    return int(row["seed"])
-        except ArtifactError:
-            pass
-    return seeds[0]
-
-
-def greedy_trajectory(run_dir: str | Path, seed: int | None = None) -> Trajectory:
-    """Replay the run's policy of ``seed`` (default: :func:`default_seed`) greedily."""
-
-    run = Path(run_dir)
-    meta = read_run(run)
-    cfg = config_from_json(meta["config"], str(run / "config.json"))
-    policy = _load_policy(run / "policy.npz")
-    seeds = [int(s) for s in policy["seeds"]]
-    if seed is None:
-        seed = default_seed(run, seeds)
-    if seed not in seeds:
-        raise ArtifactError(f"{run}: no seed {seed} in this run",
-                            hint="its seeds are " + _ranges(seeds))
-    game = load_run_game(run, meta, cfg)
-    ctrl = controllers_of(policy)
-    env = VecEnv(game.world, game.fspa, game.energy, "original", None,
-                 predicates=game.predicates)
-    j = seeds.index(seed)
-    q, steps, (pos, fin) = rollout(ctrl, env, np.array([j]), record=True)
-    T = int(steps[0])
-    assert pos is not None and fin is not None
-    services = []
-    for t in range(T):
-        for r in np.flatnonzero(fin[0, t + 1]):
-            for i in game.world.requests[int(r)].owners:
-                services.append((t, int(i), int(r)))
-    best = plan(game.world, game.fspa)
-    return Trajectory(str(run), seed, cfg.algo, cfg.reward, pos[0, :T + 1].copy(),
-                      tuple(services), T, bool(game.final[q[0]]), bool(game.trap[q[0]]),
-                      best.makespan if best.realizable else None)
-
-
-def _ranges(values: list[int]) -> str:
-    """``0-3, 7, 9-10``."""
-    out: list[str] = []
-    for v in values:
-        if out and out[-1].split("-")[-1] == str(v - 1):
-            out[-1] = out[-1].split("-")[0] + f"-{v}"
-        else:
-            out.append(str(v))
-    return ", ".join(out)
 
 
 def _step_ranges(ts: list[int]) -> str:
@@ -472,8 +384,8 @@ def render_world(world_path: str | Path, out: str | Path | None = None,
     trajectory = None
     if run is not None:
         meta = read_run(Path(run))
-        want = meta.get("sha256", {}).get("world")
-        if want != sha256_bytes(Path(world_path).read_bytes()):
+        given = {"world": sha256_bytes(Path(world_path).read_bytes())}
+        if changed_inputs({"world": meta.get("sha256", {}).get("world")}, given):
             raise ArtifactError(f"{world_path}: not the world the run {run} was trained on",
                                 hint=f"pass {meta['config'].get('world', 'its world file')}")
         trajectory = greedy_trajectory(run, seed)

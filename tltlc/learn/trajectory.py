@@ -1,0 +1,99 @@
+"""A run's greedy deployment trajectory of one seed, replayed (``tltlc render world
+--run``): positions, services, outcome, and the optimal makespan to compare with."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..artifacts import read_json
+from ..errors import ArtifactError
+from ..game.env import VecEnv
+from ..product.plan import plan
+from .config import config_from_json
+from .evaluate import controllers_of, rollout
+from .runs import POLICY_FORMAT, load_npz, load_run_game, read_run
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A greedy deployment rollout of one seed of a run.
+
+    ``positions [T+1, n]``: vertex indices of ``x_0 .. x_T``; ``services``: ``(t, agent,
+    request)`` for every service performed in step ``t -> t+1`` (the agent stands on
+    ``positions[t]``, which is also ``positions[t+1]``)."""
+
+    run: str
+    seed: int
+    algo: str
+    reward: str
+    positions: np.ndarray
+    services: tuple[tuple[int, int, int], ...]
+    steps: int
+    success: bool
+    trapped: bool
+    optimal_makespan: int | None
+
+
+def _load_policy(path: Path) -> dict[str, np.ndarray]:
+
+    return load_npz(path, POLICY_FORMAT)
+
+
+def default_seed(run_dir: Path, seeds: list[int]) -> int:
+    """The first seed whose greedy rollout is optimal in ``report.json``, else the first."""
+    p = run_dir / "report.json"
+    if p.exists():
+        try:
+            report = read_json(p, "tltlc.report")
+            for row in report.get("per_seed", []):
+                if row.get("optimal") and row.get("seed") in seeds:
+                    return int(row["seed"])
+        except ArtifactError:
+            pass
+    return seeds[0]
+
+
+def greedy_trajectory(run_dir: str | Path, seed: int | None = None) -> Trajectory:
+    """Replay the run's policy of ``seed`` (default: :func:`default_seed`) greedily."""
+
+    run = Path(run_dir)
+    meta = read_run(run)
+    cfg = config_from_json(meta["config"], str(run / "config.json"))
+    policy = _load_policy(run / "policy.npz")
+    seeds = [int(s) for s in policy["seeds"]]
+    if seed is None:
+        seed = default_seed(run, seeds)
+    if seed not in seeds:
+        raise ArtifactError(f"{run}: no seed {seed} in this run",
+                            hint="its seeds are " + _ranges(seeds))
+    game = load_run_game(run, meta, cfg)
+    ctrl = controllers_of(policy)
+    env = VecEnv(game.world, game.fspa, game.energy, "original", None,
+                 predicates=game.predicates)
+    j = seeds.index(seed)
+    q, steps, (pos, fin) = rollout(ctrl, env, np.array([j]), record=True)
+    T = int(steps[0])
+    assert pos is not None and fin is not None
+    services = []
+    for t in range(T):
+        for r in np.flatnonzero(fin[0, t + 1]):
+            for i in game.world.requests[int(r)].owners:
+                services.append((t, int(i), int(r)))
+    best = plan(game.world, game.fspa)
+    return Trajectory(str(run), seed, cfg.algo, cfg.reward, pos[0, :T + 1].copy(),
+                      tuple(services), T, bool(game.final[q[0]]), bool(game.trap[q[0]]),
+                      best.makespan if best.realizable else None)
+
+
+def _ranges(values: list[int]) -> str:
+    """``0-3, 7, 9-10``."""
+    out: list[str] = []
+    for v in values:
+        if out and out[-1].split("-")[-1] == str(v - 1):
+            out[-1] = out[-1].split("-")[0] + f"-{v}"
+        else:
+            out.append(str(v))
+    return ", ".join(out)
