@@ -58,7 +58,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/train.py
 	$(BIN)/python benchmarks/startup.py
 
-# the paper's Table 1 (6 configurations x 500 seeds x 10 000 episodes, about 12 minutes on
+# the paper's Table 1 (6 configurations x 500 seeds x 10 000 episodes, 12-14 minutes on
 # 2 cores): results/table1.md, results/table1.json, results/curves.png; reuses finished
 # runs in build/table1 and resumes interrupted ones
 reproduce: $(BASE)

@@ -95,7 +95,7 @@ def train_one(name: str, settings: dict, seeds: int, episodes: int, runs: str,
 
 def newcombe(k1: int, n1: int, k2: int, n2: int) -> tuple[float, float]:
     """Newcombe's hybrid score interval (method 10) of p1 - p2, from Wilson intervals."""
-    from tltlc.learn.evaluate import wilson
+    from tltlc.learn.reports import wilson
 
     p1, p2 = k1 / n1, k2 / n2
     l1, u1 = wilson(k1, n1)

@@ -14,14 +14,16 @@ duplicate keys and wrong types are :class:`ConfigError` located at the file and 
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import inspect
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 from ..errors import Location, TltlcError
-from ..game.rewards import DEFAULT_REWARD, PHI_END, PHI_PROGRESS, RewardParams
+from ..game.rewards import DEFAULT_REWARD, PHI_END, PHI_PROGRESS, RewardParams, parse_reward
 from ..positioned import Document, Problem, describe
 from ..schema import Mismatch, Record, record_of
 from .gaps import GapsConfig
@@ -162,9 +164,6 @@ FIELD_DOCS: dict[str, str] = {}  # filled below from the attribute docstrings
 
 def _field_docs() -> dict[str, str]:
     """The docstring under each field, read from this module's source."""
-    import ast
-    import inspect
-
     tree = ast.parse(inspect.getsource(TrainConfig))
     body = tree.body[0].body  # type: ignore[attr-defined]
     out: dict[str, str] = {}
@@ -203,8 +202,6 @@ def _check_values(cfg: TrainConfig, where_of) -> None:
 
     if cfg.algo not in ALGOS:
         raise bad("algo", f"unknown learner {cfg.algo!r}", "algo is one of: " + ", ".join(ALGOS))
-    from ..game.rewards import parse_reward
-
     try:
         parse_reward(cfg.reward)
     except TltlcError as exc:
