@@ -46,17 +46,17 @@ _PARSER = ("import time; from tltlc.logic.parse import _lark; t = time.perf_coun
            "_lark(); print(time.perf_counter() - t)")
 
 
-def _parser_time(env: dict[str, str]) -> float:
+def _parser_time(env: dict[str, str], cwd: Path) -> float:
     """Seconds of the parser's first use in a fresh interpreter (what a CLI call pays)."""
     done = subprocess.run([sys.executable, "-c", _PARSER], env=env, check=True,
-                          capture_output=True, text=True, cwd=env["TLTLC_BENCH_CWD"])
+                          capture_output=True, text=True, cwd=cwd)
     return float(done.stdout.strip())
 
 
-def _time(argv: list[str], env: dict[str, str]) -> float:
+def _time(argv: list[str], env: dict[str, str], cwd: Path) -> float:
     t0 = time.perf_counter()
     subprocess.run(argv, env=env, check=True, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL, cwd=env["TLTLC_BENCH_CWD"])
+                   stderr=subprocess.DEVNULL, cwd=cwd)
     return time.perf_counter() - t0
 
 
@@ -64,14 +64,13 @@ def measure(trees: dict[str, Path], reps: int, scratch: Path
             ) -> dict[str, dict[str, tuple[float, float]]]:
     """Median and best seconds per tree and call; the trees' calls are interleaved (one of
     each in turn), so a slow spell of the machine costs both alike."""
+    # every call runs from the scratch folder: `python -m`/`-c` put the current folder first
+    # on sys.path, which from the repository root would import this tree every time
     cli = [sys.executable, "-m", "tltlc"]
     compile_argv = cli + ["compile", str(SPEC), "-o", str(scratch / "out")]
     envs: dict[str, dict[str, str]] = {}
     for name, tree in trees.items():
-        # run from the scratch folder: `python -m`/`-c` put the current folder first on
-        # sys.path, which from the repository root would import this tree every time
-        env = dict(os.environ, PYTHONPATH=str(tree), PYTHONHASHSEED="0",
-                   TLTLC_BENCH_CWD=str(scratch))
+        env = dict(os.environ, PYTHONPATH=str(tree), PYTHONHASHSEED="0")
         (scratch / f"warm-{name}").mkdir()
         envs[name] = env
         # fill the bytecode caches and (warm) the parser cache, untimed
@@ -85,13 +84,14 @@ def measure(trees: dict[str, Path], reps: int, scratch: Path
             warm_env = dict(env, TMPDIR=str(scratch / f"warm-{name}"))
             cold_tmp = scratch / f"cold-{name}-{i}"
             cold_tmp.mkdir()
-            times[name]["version"].append(_time(cli + ["--version"], warm_env))
-            times[name]["cold"].append(_time(compile_argv, dict(env, TMPDIR=str(cold_tmp))))
-            times[name]["warm"].append(_time(compile_argv, warm_env))
+            times[name]["version"].append(_time(cli + ["--version"], warm_env, scratch))
+            cold_env = dict(env, TMPDIR=str(cold_tmp))
+            times[name]["cold"].append(_time(compile_argv, cold_env, scratch))
+            times[name]["warm"].append(_time(compile_argv, warm_env, scratch))
             cold_tmp = scratch / f"pcold-{name}-{i}"
             cold_tmp.mkdir()
-            times[name]["pcold"].append(_parser_time(dict(env, TMPDIR=str(cold_tmp))))
-            times[name]["pwarm"].append(_parser_time(warm_env))
+            times[name]["pcold"].append(_parser_time(dict(env, TMPDIR=str(cold_tmp)), scratch))
+            times[name]["pwarm"].append(_parser_time(warm_env, scratch))
     return {name: {k: (statistics.median(v), min(v)) for k, v in t.items()}
             for name, t in times.items()}
 

@@ -15,6 +15,7 @@ it only when a caller asks, once per bound.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,21 +85,21 @@ class Task:
                                                           self.weights, max_states=max_states)
         return self._world_energy[max_states]
 
-    @property
+    @functools.cached_property
     def final(self) -> Any:
         """numpy bool ``[Q]``: the automaton's final states."""
         import numpy as np
 
         return np.array([s.final for s in self.fspa.states])
 
-    @property
+    @functools.cached_property
     def trap(self) -> Any:
         """numpy bool ``[Q]``: the automaton's trap state (at most one True)."""
         import numpy as np
 
         return np.array([s.trap for s in self.fspa.states])
 
-    @property
+    @functools.cached_property
     def num_actions(self) -> Any:
         """numpy int64 ``[n]``: each agent's number of actions."""
         import numpy as np

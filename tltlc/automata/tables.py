@@ -49,9 +49,9 @@ class CubeTable:
         names = tuple(fspa.predicates if names is None else names)
         self.fspa, self.names = fspa, names
         self.column = {p: j for j, p in enumerate(names)}
-        self.missing = [p for p in fspa.predicates if p not in self.column]
-        if self.missing:
-            raise KeyError(", ".join(self.missing))
+        missing = [p for p in fspa.predicates if p not in self.column]
+        if missing:
+            raise KeyError(", ".join(missing))
         if len(names) > MAX_COLUMNS:
             raise ValueError(f"{len(names)} predicates are too many for letter bitmasks "
                              f"(at most {MAX_COLUMNS})")

@@ -16,6 +16,7 @@ the order of ``t``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -44,6 +45,11 @@ class Gaps(EpisodeTraces):
     uniforms_per_step = 2
     episodes_per_round = 1
     shared_keys: tuple[str, ...] = ()
+
+    @staticmethod
+    def rounds(cfg: Any) -> int:
+        """Episodes per seed between two updates, from a TrainConfig."""
+        return 1
 
     @classmethod
     def build(cls, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,

@@ -50,13 +50,17 @@ class Learner(Protocol):
     def load(self, arrays: dict[str, np.ndarray]) -> None:
         """Continue from :meth:`checkpoint_arrays` of a learner with the same settings."""
 
+    @staticmethod
+    def rounds(cfg: TrainConfig) -> int:
+        """``episodes_per_round`` of the learner ``cfg`` builds, before building it."""
+
 
 LEARNERS: dict[str, Any] = {"gaps": Gaps, "ppo": Ppo, "qlearning": QLearning}
 
 
 def episodes_per_round(cfg: TrainConfig) -> int:
     """Episodes per seed that the learner of ``cfg`` plays between two updates."""
-    return cfg.ppo().batch if cfg.algo == "ppo" else LEARNERS[cfg.algo].episodes_per_round
+    return int(LEARNERS[cfg.algo].rounds(cfg))
 
 
 def shared_keys(algo: str) -> tuple[str, ...]:

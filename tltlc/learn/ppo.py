@@ -27,6 +27,7 @@ Everything is row-wise or per seed, so seed ``s`` alone equals seed ``s`` in a b
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -60,6 +61,11 @@ class Ppo(EpisodeTraces):
     online = False
     uniforms_per_step = 2
     shared_keys = ("tau", "updates_done", "checked")   # state that is not per seed
+
+    @staticmethod
+    def rounds(cfg: Any) -> int:
+        """Episodes per seed between two updates, from a TrainConfig."""
+        return int(cfg.ppo_batch)
 
     @classmethod
     def build(cls, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,

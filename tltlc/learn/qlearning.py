@@ -15,6 +15,7 @@ All seeds step together; within one step the updated cells belong to distinct
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -34,6 +35,11 @@ class QLearning:
     uniforms_per_step = 2  # explore?, and the random action or the tie among the best
     episodes_per_round = 1
     shared_keys: tuple[str, ...] = ()
+
+    @staticmethod
+    def rounds(cfg: Any) -> int:
+        """Episodes per seed between two updates, from a TrainConfig."""
+        return 1
 
     @classmethod
     def build(cls, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,

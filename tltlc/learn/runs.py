@@ -27,11 +27,14 @@ import numpy as np
 
 from .. import __version__
 from ..artifacts import json_bytes, write_atomic
+from ..automata.energy import Energy
+from ..automata.fspa import Fspa
 from ..errors import ArtifactError
 from ..game.env import VecEnv
 from ..game.rewards import NEEDS_ENERGY_WORLD, parse_reward
-from ..product.dynamics import num_actions
-from ..task import changed_inputs, load_task
+from ..logic.syntax import Spec
+from ..task import Task, changed_inputs, load_task
+from ..world.model import World
 from .config import TrainConfig
 
 RUN_FORMAT = "tltlc.run"
@@ -46,39 +49,66 @@ FORMAT_VERSION = 1
 
 @dataclass(frozen=True)
 class Game:
-    """Everything built from a configuration's spec and world."""
+    """A configuration's task (:class:`tltlc.task.Task`, loaded once by
+    :func:`tltlc.task.load_task`) as training and evaluation read it. Everything is the
+    task's; the world energy table is computed only when asked for, and only when the
+    configuration's reward needs it (evaluation never does)."""
 
-    world: Any
-    spec: Any
-    fspa: Any
-    energy: Any
-    energy_world: dict | None
-    predicates: Any
-    sha256: dict[str, str]
-    final: np.ndarray   # bool [Q]
-    trap: np.ndarray    # bool [Q]
+    task: Task
+    reward: str
 
-    def env(self, cfg: TrainConfig):
-        return VecEnv(self.world, self.fspa, self.energy, cfg.reward, self.energy_world,
-                      gamma=cfg.discount, C=cfg.C, kappa=cfg.kappa, phi_g=cfg.phi_g,
-                      phi_end=cfg.phi_end,
-                      predicates=self.predicates)
+    @property
+    def world(self) -> World:
+        return self.task.need_world()
+
+    @property
+    def spec(self) -> Spec:
+        return self.task.spec
+
+    @property
+    def fspa(self) -> Fspa:
+        return self.task.fspa
+
+    @property
+    def energy(self) -> Energy:
+        return self.task.energy
+
+    @property
+    def predicates(self) -> Any:
+        return self.task.predicates
+
+    @property
+    def sha256(self) -> dict[str, str]:
+        return self.task.sha256
+
+    @property
+    def final(self) -> np.ndarray:
+        return self.task.final
+
+    @property
+    def trap(self) -> np.ndarray:
+        return self.task.trap
 
     @property
     def num_actions(self) -> np.ndarray:
-        return np.array([num_actions(self.world, i) for i in range(len(self.world.agents))],
-                        dtype=np.int64)
+        return self.task.num_actions
+
+    @property
+    def energy_world(self) -> dict | None:
+        """J over the edges the world can take, where the reward reads it (else None)."""
+        if not any(t in NEEDS_ENERGY_WORLD for t in parse_reward(self.reward)):
+            return None
+        return dict(self.task.world_energy().J)
+
+    def env(self, cfg: TrainConfig) -> VecEnv:
+        return VecEnv(self.world, self.fspa, self.energy, cfg.reward, self.energy_world,
+                      gamma=cfg.discount, C=cfg.C, kappa=cfg.kappa, phi_g=cfg.phi_g,
+                      phi_end=cfg.phi_end, predicates=self.predicates)
 
 
 def load_game(cfg: TrainConfig) -> Game:
-    """The task of ``cfg`` (:func:`tltlc.task.load_task`), with the world energy table
-    when the reward needs it."""
-    task = load_task(cfg.spec, cfg.world, cfg.weights)
-    ew = None
-    if any(t in NEEDS_ENERGY_WORLD for t in parse_reward(cfg.reward)):
-        ew = dict(task.world_energy().J)
-    return Game(task.need_world(), task.spec, task.fspa, task.energy, ew, task.predicates,
-                task.sha256, task.final, task.trap)
+    """The task of ``cfg`` (:func:`tltlc.task.load_task`)."""
+    return Game(load_task(cfg.spec, cfg.world, cfg.weights), cfg.reward)
 
 
 def load_run_game(run: Path, meta: dict, cfg: TrainConfig) -> Game:

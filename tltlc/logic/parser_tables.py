@@ -68,12 +68,8 @@ def _decode(obj: dict) -> Any:
     if "__tuple__" in obj and len(obj) == 1:
         return tuple(obj["__tuple__"])
     if "__items__" in obj and len(obj) == 1:
-        return {_hashable(k): v for k, v in obj["__items__"]}
+        return {k: v for k, v in obj["__items__"]}  # tuple keys were decoded already
     return obj
-
-
-def _hashable(key: Any) -> Any:
-    return tuple(_hashable(k) for k in key) if isinstance(key, list) else key
 
 
 def build() -> Lark:
