@@ -216,7 +216,7 @@ def test_atoms_never_true_and_unreachable_trap(world):
 
 def test_unreached_states_are_listed(spec_report):
     f = next(f for f in spec_report.findings if f.code == "unreached-states")
-    assert f.message.endswith(": 1, 2, 3, 4")
+    assert f.message.endswith(": 1, 3, 6, 8")
 
 
 def test_unknown_predicate_is_a_located_spec_error(tmp_path):

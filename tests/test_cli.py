@@ -111,7 +111,7 @@ def test_compile_writes_three_artifacts_into_out_dir(tmp_path):
     compile_ok([str(SPEC), "-o", str(out)])
     assert sorted(p.name for p in out.iterdir()) == sorted(ARTIFACTS)
     fspa, en, dot = load(out)
-    assert fspa["format"] == "tltlc.fspa" and fspa["version"] == 1
+    assert fspa["format"] == "tltlc.fspa" and fspa["version"] == 2
     assert en["format"] == "tltlc.energy" and en["version"] == 1
     assert dot.startswith("digraph")
     # the artifacts are tied together by hashes
@@ -288,17 +288,17 @@ def test_weights_default_and_fraction(tmp_path):
 
 
 WEIGHT_FILES = {
-    "negative": "edges:\n  - {source: 9, target: 11, weight: -1}\n",
+    "negative": "edges:\n  - {source: 10, target: 11, weight: -1}\n",
     "zero-default": "default: 0\n",
     "unknown-edge": "edges:\n  - {source: 0, target: 11, weight: 2}\n",
     "self-loop": "edges:\n  - {source: 0, target: 0, weight: 2}\n",
     "bad-yaml": "edges: [\n  {source: 0\n",
     "unknown-key": "defaults: 2\n",
     "not-a-mapping": "- 1\n- 2\n",
-    "missing-weight": "edges:\n  - {source: 9, target: 11}\n",
-    "weight-not-number": "edges:\n  - {source: 9, target: 11, weight: heavy}\n",
+    "missing-weight": "edges:\n  - {source: 10, target: 11}\n",
+    "weight-not-number": "edges:\n  - {source: 10, target: 11, weight: heavy}\n",
     "list-as-source": "edges:\n  - {source: [9], target: 11, weight: 2}\n",
-    "edges-not-list": "edges: {source: 9, target: 11, weight: 2}\n",
+    "edges-not-list": "edges: {source: 10, target: 11, weight: 2}\n",
 }
 
 
@@ -476,8 +476,11 @@ def test_schemas_reject_broken_artifacts(tmp_path):
     fspa, en, _ = load(tmp_path / "out")
     broken_fspa = [
         {**fspa, "format": "tltlc.energy"},
-        {**fspa, "version": 2},
+        {**fspa, "version": 3},
         {k: v for k, v in fspa.items() if k != "edges"},
+        {k: v for k, v in fspa.items() if k != "diagram"},
+        {**fspa, "diagram": {**fspa["diagram"], "nodes": [[0, 1]]}},
+        {**fspa, "edges": [{"source": 0, "target": 1}]},      # guards: true needs them
         {**fspa, "states": [{**fspa["states"][0], "final": "yes"}] + fspa["states"][1:]},
     ]
     broken_energy = [

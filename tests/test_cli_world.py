@@ -48,7 +48,7 @@ def test_compile_with_world_writes_world_energy(tmp_path: Path) -> None:
     # the pure automaton gives the first service no credit (J 3 -> 2 via an edge on
     # go(s3) & do(s2) that no world state produces); over the world's edges it does
     assert pure["J"]["0"] == 3 and world["J"]["0"] == 4
-    assert world["J"]["11"] == 0 and world["J"]["5"] is None
+    assert world["J"]["11"] == 0 and world["J"]["4"] is None
 
 
 def test_compile_with_world_unknown_atom_points_into_spec(tmp_path: Path) -> None:

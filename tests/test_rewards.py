@@ -157,15 +157,15 @@ def test_worked_example_by_hand() -> None:
     en = energy(fspa)
     ep = Episode(world, fspa, en, "original+rho+J+phi+robustness", energy_world=en.J,
                  kappa=0.3, phi_g="go", phi_end="zero")   # the settings of the hand numbers
-    # x_0: r1 on s1 (go(s1) = 0.5), r2 one step from s3 and s2 -> q_0 = 7
-    assert ep.env.q[0] == 7
-    # Phi(s_0) = -Jw(7) + 0.3 * g, g = 1 - 1/3 (go(s3) = -0.5: one step away, L = 3)
+    # x_0: r1 on s1 (go(s1) = 0.5), r2 one step from s3 and s2 -> q_0 = 5
+    assert ep.env.q[0] == 5
+    # Phi(s_0) = -Jw(5) + 0.3 * g, g = 1 - 1/3 (go(s3) = -0.5: one step away, L = 3)
     assert ep.env.phi[0] == pytest.approx(-2 + 0.3 * (2 / 3), abs=1e-12)
 
     expected = [
         # actions, obs, q, finished, rho per agent, original, J, phi
-        ([OWN, W], (0, 1), 10, ("s1",), (0.5, 0.0), 0.0, 0.0, 0.995 * -1.8 + 1.8),
-        ([E, STAY], (1, 1), 9, (), (-0.5, 0.0), 0.0, 1.0, 0.995 * -0.7 + 1.8),
+        ([OWN, W], (0, 1), 9, ("s1",), (0.5, 0.0), 0.0, 0.0, 0.995 * -1.8 + 1.8),
+        ([E, STAY], (1, 1), 10, (), (-0.5, 0.0), 0.0, 1.0, 0.995 * -0.7 + 1.8),
         ([S3, S3], (1, 1), 11, ("s3",), (1.0, 1.0), 1.0, 1.0, 0.0 + 0.7),
     ]
     for acts, obs, q, fin, rho, orig, J, phi in expected:
@@ -210,13 +210,13 @@ def test_rho_punishes_the_service_on_the_paper_world() -> None:
     assert [r for _, _, r in via1] == [
         (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0),
         (0.5, 0.0),     # r1 one step from s1: go(s1) = -0.5 beats do's -1 in D_0
-        (-0.5, 0.0),    # r1 on s1: q 0 -> 7, whose exits need do(s1) (-1) or go(s2)
-        (-1.5, 0.0),    # r1 serves s1: q 7 -> 10, D_10 = go(s3) = 0.5 - 3
+        (-0.5, 0.0),    # r1 on s1: q 0 -> 5, whose exits need do(s1) (-1) or go(s2)
+        (-1.5, 0.0),    # r1 serves s1: q 5 -> 9, D_9 = go(s3) = 0.5 - 3
         (1.0, 0.0), (1.0, 0.0),
-        (-0.5, 0.0),    # both on s3: q 10 -> 9, D_9 = do(s3) = -1
-        (1.0, 1.0),     # the shared service: both removed in x̂, q̂ = 9
+        (-0.5, 0.0),    # both on s3: q 9 -> 10, D_10 = do(s3) = -1
+        (1.0, 1.0),     # the shared service: both removed in x̂, q̂ = 10
     ]
-    assert via1[7][:2] == (10, ("s1",))
+    assert via1[7][:2] == (9, ("s1",))
     via2 = run_plan([W, W, S, S] + [STAY] * 5 + [S3], [W, W, W, N, N, OWN, E, E, S, S3])
     assert [r[1] for _, _, r in via2][3:6] == [0.5, -0.5, -1.5]
 
@@ -275,8 +275,8 @@ def test_go_progress_and_energy_world() -> None:
     vals[:, k["go(s2)"]] = [-4.5, -7.5, -0.5]
     g = fs.progress(np.zeros(3, dtype=np.int64), vals)
     np.testing.assert_allclose(g, [1 - 5 / 8, 1.0, 1 - 1 / 8], atol=1e-12)
-    # in q_9 (both on s3) the only way down is do(s3): nothing left to reach, g = 1
-    assert fs.progress(np.array([9]), vals[:1])[0] == 1.0
+    # in q_10 (both on s3) the only way down is do(s3): nothing left to reach, g = 1
+    assert fs.progress(np.array([10]), vals[:1])[0] == 1.0
     # the final state has no way down
     assert fs.progress(np.array([fspa.finals[0]]), vals[:1])[0] == 0.0
 

@@ -121,8 +121,8 @@ def compile_with_weights(tmp_path: Path, text: str) -> subprocess.CompletedProce
 
 def test_weights_error_shows_its_line_through_the_cli(tmp_path: Path) -> None:
     proc = compile_with_weights(
-        tmp_path, "default: 1\nedges:\n  - {source: 9, target: 11, weight: 2}\n"
-                  "  - source: 9\n    target: 11\n    weight: -1\n")
+        tmp_path, "default: 1\nedges:\n  - {source: 10, target: 11, weight: 2}\n"
+                  "  - source: 10\n    target: 11\n    weight: -1\n")
     assert proc.returncode == 2
     first, hint = proc.stderr.splitlines()
     assert first == "w.yaml:6: error: edges[1].weight: expected a positive number, got -1"
@@ -135,10 +135,10 @@ def test_weights_error_shows_its_line_through_the_cli(tmp_path: Path) -> None:
      "true"),
     ("edges:\n  - {source: 0, target: 11, weight: 2}\n", 2,
      "edges[0]: the FSPA has no edge 0 -> 11 between distinct states"),
-    ("edges:\n  - {source: 9, target: 11}\n", 2, "edges[0]: missing key 'weight'"),
+    ("edges:\n  - {source: 10, target: 11}\n", 2, "edges[0]: missing key 'weight'"),
     ("edges:\n\n  - {source: [9], target: 11, weight: 2}\n", 3,
      "edges[0].source: expected a state id (an integer), got a list"),
-    ("edges: {source: 9, target: 11, weight: 2}\n", 1,
+    ("edges: {source: 10, target: 11, weight: 2}\n", 1,
      "edges: expected a list of edges, got a mapping"),
     ("default: 2\n\ndefaults: 2\n", 3, "defaults: unknown key 'defaults'"),
     ("default: 2\ndefault: 3\n", 2, "top level: duplicate key 'default' (first on line 1)"),
@@ -172,11 +172,11 @@ def test_weights_load_as_before(tmp_path: Path) -> None:
     for text in ("", "# nothing\n", "{}\n", "edges:\n", "edges: []\n", "default: 1\n"):
         path.write_text(text, encoding="utf-8")
         assert load_weights(path, fspa) == Weights()
-    path.write_text("default: 2\nedges:\n  - {source: 9, target: 11, weight: 5}\n",
+    path.write_text("default: 2\nedges:\n  - {source: 10, target: 11, weight: 5}\n",
                     encoding="utf-8")
     w = load_weights(path, fspa)
-    assert w == Weights(2.0, {(9, 11): 5.0})
-    assert isinstance(w.default, float) and isinstance(w.edges[(9, 11)], float)
+    assert w == Weights(2.0, {(10, 11): 5.0})
+    assert isinstance(w.default, float) and isinstance(w.edges[(10, 11)], float)
 
 
 # ------------------------------------------------------------------------ train.yaml

@@ -53,8 +53,8 @@ def write_atomic(path: Path, data: bytes) -> None:
         raise
 
 
-def read_json(path: Path, expected_format: str) -> dict:
-    """Read an artifact and check its ``format`` tag and ``version``."""
+def read_json(path: Path, expected_format: str, versions: tuple[int, ...] = (1,)) -> dict:
+    """Read an artifact and check its ``format`` tag and ``version`` (one of ``versions``)."""
     try:
         obj = json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -66,7 +66,7 @@ def read_json(path: Path, expected_format: str) -> dict:
             f"{path}: not a {expected_format} artifact",
             hint="pass the file written by `tltlc compile`",
         )
-    if obj.get("version") != 1:
+    if obj.get("version") not in versions or isinstance(obj.get("version"), bool):
         raise ArtifactError(
             f"{path}: unsupported {expected_format} version {obj.get('version')!r}",
             hint="recompile the spec with this tltlc",

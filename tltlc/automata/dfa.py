@@ -1,53 +1,70 @@
-"""Minimization of symbolic DFAs (Moore partition refinement over BDD guards)."""
+"""Minimization of the explored DFA: Moore partition refinement on the shared diagram.
+
+A round gives every diagram node a *signature*: the node with its leaves replaced by the
+current classes of their states, hash-consed (so two nodes get one signature iff they are
+the same function of the atoms up to the partition). Nodes are numbered children first, so
+one pass in node order computes them all. Two states stay in one class iff they are in one
+class now and their roots have one signature. No guard is ever built.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .bdd import FALSE
+from .diagram import Builder
 from .progression import RawDFA
 
 
 @dataclass
 class MinimalDFA:
-    """Classes of the raw states; ``edges[c]`` maps target class -> merged guard BDD."""
+    """The classes of the raw states: ``roots[c]`` is class ``c``'s successor function in
+    ``nodes`` (leaves = class ids)."""
 
     initial: int
     accepting: list[bool]
-    edges: list[dict[int, int]]
+    nodes: Builder
+    roots: list[int]
+
+
+def _signatures(raw: RawDFA, cls: list[int], out: Builder) -> list[int]:
+    """Per node of ``raw``, its reference in ``out`` with leaves mapped to ``cls``."""
+    var, lo, hi = raw.nodes.var, raw.nodes.lo, raw.nodes.hi
+    sig = [0] * len(var)
+    mk = out.mk
+    for r in range(len(var)):
+        a, b = lo[r], hi[r]
+        a = -cls[-a - 1] - 1 if a < 0 else sig[a]
+        b = -cls[-b - 1] - 1 if b < 0 else sig[b]
+        sig[r] = mk(var[r], a, b)
+    return sig
+
+
+def _root(sig: list[int], cls: list[int], r: int) -> int:
+    return -cls[-r - 1] - 1 if r < 0 else sig[r]
 
 
 def minimize(raw: RawDFA) -> MinimalDFA:
-    b = raw.bdd
-    n = len(raw.edges)
+    n = len(raw.roots)
     cls = [1 if a else 0 for a in raw.accepting]
     if len(set(cls)) == 1:
         cls = [0] * n
     count = len(set(cls))
     while True:
-        sigs: dict[tuple, int] = {}
-        new = [0] * n
-        for s in range(n):
-            merged: dict[int, int] = {}
-            for t, g in raw.edges[s]:
-                c = cls[t]
-                merged[c] = b.or_(merged.get(c, FALSE), g)
-            sig = (cls[s], tuple(sorted(merged.items())))
-            new[s] = sigs.setdefault(sig, len(sigs))
+        out = Builder()
+        sig = _signatures(raw, cls, out)
+        sigs: dict[tuple[int, int], int] = {}
+        new = [sigs.setdefault((cls[s], _root(sig, cls, raw.roots[s])), len(sigs))
+               for s in range(n)]
         cls = new
         if len(sigs) == count:
             break
         count = len(sigs)
+    # the partition is stable; one more pass gives the diagram over the final class ids
+    out = Builder()
+    sig = _signatures(raw, cls, out)
     rep: dict[int, int] = {}
     for s in range(n):
         rep.setdefault(cls[s], s)
-    edges: list[dict[int, int]] = []
-    accepting: list[bool] = []
-    for c in range(count):
-        s = rep[c]
-        merged = {}
-        for t, g in raw.edges[s]:
-            merged[cls[t]] = b.or_(merged.get(cls[t], FALSE), g)
-        edges.append(merged)
-        accepting.append(raw.accepting[s])
-    return MinimalDFA(cls[raw.initial], accepting, edges)
+    roots = [_root(sig, cls, raw.roots[rep[c]]) for c in range(count)]
+    accepting = [raw.accepting[rep[c]] for c in range(count)]
+    return MinimalDFA(cls[raw.initial], accepting, out, roots)

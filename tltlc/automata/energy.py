@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -50,13 +51,17 @@ def _num(x: float) -> int | float:
     return int(x) if float(x).is_integer() else float(x)
 
 
-def energy(fspa: Fspa, weights: Weights | None = None) -> Energy:
-    """Dijkstra from the final states over reversed edges."""
+def energy(fspa: Fspa, weights: Weights | None = None,
+           pairs: Iterable[tuple[int, int]] | None = None) -> Energy:
+    """Dijkstra from the final states over reversed edges (all of the FSPA's, or only the
+    ``(source, target)`` pairs given)."""
     weights = weights or Weights()
     incoming: dict[int, list[tuple[int, float]]] = {s.id: [] for s in fspa.states}
-    for e in fspa.edges:
-        if e.source != e.target:
-            incoming[e.target].append((e.source, weights.of(e.source, e.target)))
+    if pairs is None:
+        pairs = fspa.edge_pairs()
+    for s, t in pairs:
+        if s != t:
+            incoming[t].append((s, weights.of(s, t)))
     dist = {s.id: math.inf for s in fspa.states}
     heap = []
     for q in fspa.finals:
@@ -130,7 +135,7 @@ def load_weights(path: Path, fspa: Fspa) -> Weights:
     default = 1.0
     if "default" in top:
         default = schema.fields["default"].check(doc, top["default"])
-    existing = {(e.source, e.target) for e in fspa.edges if e.source != e.target}
+    existing = {(s, t) for s, t in fspa.edge_pairs() if s != t}
     edges: dict[tuple[int, int], float] = {}
     ey = top.get("edges")
     if ey is not None and not ey.is_null:  # `edges:` with nothing after it: no edges

@@ -1,8 +1,9 @@
 """The finite state predicate automaton (FSPA) of a formula, and its construction.
 
-``compile_formula`` runs: NNF -> symbolic progression DFA -> minimal DFA -> guards as
-canonical DNFs -> states numbered breadth-first from the initial state (edges of a state in
-the order of their guards), so the same formula always gives the same automaton.
+``compile_formula`` runs: NNF -> symbolic progression DFA on one shared decision diagram
+-> minimal DFA (on the diagram's nodes) -> states numbered breadth-first from the initial
+state, so the same formula always gives the same automaton. Guards (canonical DNFs) are
+computed from the diagram only when something reads them.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from typing import TYPE_CHECKING
 from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
 from .dfa import minimize
-from .guards import Covers, decode, guard_text
+from .diagram import Diagram, canonical
+from .guards import Cube, GuardCache, cube_bits
 from .nnf import NNF, empty_trace_value
 from .progression import explore
 
@@ -33,24 +35,76 @@ class State:
     absorbing: bool
 
 
-@dataclass(frozen=True)
 class Edge:
-    source: int
-    target: int
-    guard: str
-    dnf: tuple[tuple[tuple[str, bool], ...], ...]  # cubes of (predicate text, polarity)
+    """One edge ``source -> target``. Its guard is computed from the automaton's diagram
+    the first time it is read (:class:`tltlc.automata.guards.GuardCache`): ``cover`` (ISOP
+    cubes of literal codes), ``cubes`` (``(care, val)`` bitmasks over the predicates),
+    ``dnf`` (cubes of (predicate text, polarity)) and ``guard`` (ASCII text)."""
+
+    __slots__ = ("source", "target", "_guards")
+
+    def __init__(self, source: int, target: int, guards: GuardCache):
+        self.source, self.target, self._guards = source, target, guards
+
+    @property
+    def cover(self) -> list[Cube]:
+        return self._guards.cover(self.source, self.target)
+
+    @property
+    def cubes(self) -> tuple[tuple[int, int], ...]:
+        return tuple(cube_bits(c) for c in self.cover)
+
+    @property
+    def guard(self) -> str:
+        return self._guards.text(self.cover)
+
+    @property
+    def dnf(self) -> tuple[tuple[tuple[str, bool], ...], ...]:
+        return self._guards.dnf(self.cover)
 
     def holds(self, valuation: Mapping[str, bool]) -> bool:
         return any(all(bool(valuation[a]) == v for a, v in cube) for cube in self.dnf)
 
+    def _key(self) -> tuple:
+        return (self.source, self.target, tuple(self.cover))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Edge) and self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __repr__(self) -> str:
+        return f"Edge({self.source}, {self.target}, {self.guard!r})"
+
 
 @dataclass(frozen=True)
 class Fspa:
+    """A compiled automaton. ``diagram`` is its transition function (one root per state,
+    leaves = state ids); ``edges`` and their guards are derived from it on first use."""
+
     formula: str
     predicates: tuple[str, ...]
     initial: int
     states: tuple[State, ...]
-    edges: tuple[Edge, ...]
+    diagram: Diagram
+
+    @functools.cached_property
+    def guards(self) -> GuardCache:
+        # a comparison prints with one of < > = (docs/predicates.md); only then parse
+        if any(c in p for p in self.predicates for c in "<>="):
+            is_cmp = [isinstance(p, S.Compare) for p in self.predicate_nodes]
+        else:
+            is_cmp = [False] * len(self.predicates)
+        return GuardCache(self.diagram, self.predicates, is_cmp)
+
+    @functools.cached_property
+    def edges(self) -> tuple[Edge, ...]:
+        """Every edge, states in order, each state's successors in diagram order (the least
+        letter leading to each first)."""
+        g = self.guards
+        return tuple(Edge(q, t, g) for q in range(len(self.states))
+                     for t in self.diagram.successors(q))
 
     @property
     def num_states(self) -> int:
@@ -67,8 +121,14 @@ class Fspa:
                 return s.id
         return None
 
+    def edge_pairs(self) -> list[tuple[int, int]]:
+        """``(source, target)`` of every edge, in ``edges`` order, without any guard."""
+        succ = self.diagram.successors
+        return [(q, t) for q in range(len(self.states)) for t in succ(q)]
+
     def outgoing(self, state: int) -> list[Edge]:
-        return [e for e in self.edges if e.source == state]
+        g = self.guards
+        return [Edge(state, t, g) for t in self.diagram.successors(state)]
 
     @functools.cached_property
     def table(self) -> CubeTable:
@@ -89,10 +149,7 @@ class Fspa:
     def step(self, state: int, valuation: Mapping[str, bool]) -> int:
         """The successor of ``state`` on one letter (every predicate -> truth value)."""
         x = sum(1 << j for j, p in enumerate(self.predicates) if valuation[p])
-        t = int(self.table.step([state], [x])[0])
-        if t < 0:
-            raise AssertionError(f"guards of state {state} do not cover {dict(valuation)}")
-        return t
+        return self.diagram.step(state, x)
 
     def run(self, trace: Iterable[Mapping[str, bool]]) -> list[int]:
         """The states after each letter, starting from the initial state (not included)."""
@@ -111,66 +168,91 @@ class Fspa:
 
 
 def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) -> Fspa:
-    """The minimal complete DFA of ``formula`` over its predicates, as an FSPA."""
+    """The minimal complete DFA of ``formula`` over its predicates, as an FSPA.
+
+    States are numbered as :func:`_number` says (docs/formats.md)."""
     preds = S.predicates(formula)
     names = [predicate_text(p) for p in preds]
-    is_cmp = [isinstance(p, S.Compare) for p in preds]
     nnf = NNF({p: i for i, p in enumerate(preds)})
     root = nnf.of(formula)
     raw = explore(nnf, root, len(preds), max_states, empty_trace_value(formula))
     dfa = minimize(raw)
-    b = raw.bdd
+    nodes = dfa.nodes
 
-    cover = Covers(b).of
-    keys: dict[int, tuple] = {}
+    var, lo, hi = nodes.var, nodes.lo, nodes.hi
+    number = _number(dfa.initial, dfa.roots, lo, hi)
+    order = sorted(number, key=number.__getitem__)
 
-    def guard_key(g: int) -> tuple:
-        k = keys.get(g)
-        if k is None:
-            k = keys[g] = tuple((len(x), x) for x in cover(g))
-        return k
+    # the diagram over the final numbering
+    def relabel(r: int) -> int:
+        return -number[-r - 1] - 1 if r < 0 else r
 
-    # number states breadth-first; each state's edges ordered by their guard's DNF
-    ordered_edges: dict[int, list[tuple[int, int]]] = {}
-    for c, targets in enumerate(dfa.edges):
-        items = [(t, g) for t, g in targets.items()]
-        items.sort(key=lambda tg: guard_key(tg[1]))
-        ordered_edges[c] = items
-    number = {dfa.initial: 0}
-    queue = [dfa.initial]
-    i = 0
-    while i < len(queue):
-        c = queue[i]
-        i += 1
-        for t, _ in ordered_edges[c]:
-            if t not in number:
-                number[t] = len(queue)
-                queue.append(t)
-
-    # the trap: the one state from which no final state is reachable
-    reach_final = {c for c in queue if dfa.accepting[c]}
-    changed = True
-    while changed:
-        changed = False
-        for c in queue:
-            if c not in reach_final and any(t in reach_final for t in dfa.edges[c]):
-                reach_final.add(c)
-                changed = True
-    states = []
-    edges = []
-    for c in queue:
-        sid = number[c]
-        final = dfa.accepting[c]
-        absorbing = final and dfa.edges[c].get(c) == 1
-        states.append(State(sid, final, c not in reach_final, absorbing))
-        for t, g in ordered_edges[c]:
-            cv = cover(g)
-            dnf = tuple(tuple((names[v], p) for v, p in decode(cube)) for cube in cv)
-            edges.append(Edge(sid, number[t], guard_text(cv, names, is_cmp), dnf))
+    diagram = canonical(var, [relabel(r) for r in lo], [relabel(r) for r in hi],
+                        [relabel(dfa.roots[c]) for c in order], len(preds))
+    alive = _reach_final(dfa.accepting, dfa.roots, lo, hi)
+    states = tuple(
+        State(number[c], dfa.accepting[c], not alive[c],
+              dfa.accepting[c] and dfa.roots[c] == -c - 1)
+        for c in order)
     return Fspa(
         formula=to_text(formula),
         predicates=tuple(names),
         initial=0,
-        states=tuple(states),
-        edges=tuple(edges),
+        states=states,
+        diagram=diagram,
     )
+
+
+def _number(initial: int, roots: Sequence[int], lo: Sequence[int], hi: Sequence[int]
+            ) -> dict[int, int]:
+    """The canonical state numbers: a breadth-first walk over states from ``initial`` (0);
+    each state's successor function is walked depth-first, false branch first, and a
+    diagram node already walked (for this state or an earlier one) is not walked again;
+    states get the next number when first met. The diagram is canonical (one node per
+    sub-function), so this depends only on the automaton; it costs one visit per node."""
+    number = {initial: 0}
+    queue = [initial]
+    walked: set[int] = set()
+    i = 0
+    while i < len(queue):
+        stack = [roots[queue[i]]]
+        i += 1
+        while stack:
+            r = stack.pop()
+            if r < 0:
+                t = -r - 1
+                if t not in number:
+                    number[t] = len(queue)
+                    queue.append(t)
+            elif r not in walked:
+                walked.add(r)
+                stack.append(hi[r])
+                stack.append(lo[r])
+    return number
+
+
+def _reach_final(accepting: Sequence[bool], roots: Sequence[int], lo: Sequence[int],
+                 hi: Sequence[int]) -> list[bool]:
+    """Per state, whether a final state is reachable from it (the trap is the one state
+    where it is not): a backward search over the diagram's nodes, not its edges."""
+    parents: dict[int, list[int]] = {}          # reference -> parent nodes
+    owners: dict[int, list[int]] = {}           # reference -> states whose root it is
+    for r in range(len(lo)):
+        parents.setdefault(lo[r], []).append(r)
+        parents.setdefault(hi[r], []).append(r)
+    for s, r in enumerate(roots):
+        owners.setdefault(r, []).append(s)
+    alive = list(accepting)
+    marked: set[int] = set()
+    todo = [-s - 1 for s, a in enumerate(accepting) if a]
+    while todo:
+        x = todo.pop()
+        if x in marked:
+            continue
+        marked.add(x)
+        todo.extend(parents.get(x, ()))
+        for s in owners.get(x, ()):
+            if not alive[s] or -s - 1 not in marked:
+                alive[s] = True
+                todo.append(-s - 1)
+    return alive

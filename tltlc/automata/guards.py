@@ -10,7 +10,10 @@ independently on random formulas.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from .bdd import BDD, FALSE, TRUE
+from .diagram import Diagram
 
 # A cube is a tuple of literal codes in variable order: 2*v for v, 2*v + 1 for !v.
 Cube = tuple[int, ...]
@@ -129,3 +132,117 @@ def guard_lines(dnf: tuple[tuple[tuple[str, bool], ...], ...], predicates: tuple
             else:
                 lines.append("  " + conj + text)
     return lines or ["false"]
+
+
+# ---------------------------------------------------------------- guards on demand
+
+class GuardCache:
+    """The guards of a compiled automaton, computed from its transition diagram
+    (:mod:`tltlc.automata.diagram`) only when asked, one state at a time, and cached.
+
+    The guard of ``(q, t)`` is the function "the root of ``q`` leads to leaf ``t``". Where
+    exactly one path of the diagram leads there, that function is the path's cube, which is
+    its own (unique) prime-irredundant cover; otherwise its BDD is built (memoized per
+    diagram node and target) and covered by :class:`Covers`. Either way the cover is the one
+    ISOP gives, sorted by (size, literals)."""
+
+    def __init__(self, diagram: Diagram, names: Sequence[str], comparison: Sequence[bool]):
+        self.d = diagram
+        self.names = list(names)
+        self.comparison = list(comparison)
+        self.bdd = BDD()
+        for _ in range(diagram.num_vars):
+            self.bdd.new_var()
+        self._covers = Covers(self.bdd)
+        self._below: dict[int, frozenset[int]] = {}
+        self._ind: dict[tuple[int, int], int] = {}
+        self._state: dict[int, dict[int, list[Cube]]] = {}
+        self._lit = [literal_text(names[c >> 1], not c & 1, comparison[c >> 1])
+                     for c in range(2 * len(self.names))]
+
+    # -- the diagram's paths below a state's root, while they are few
+    def paths(self, q: int) -> dict[int, list[Cube]] | None:
+        """Successor -> the cubes of the paths from ``q``'s root to it; None when the paths
+        outnumber the successors by more than a small budget."""
+        budget = 4 * len(self.d.successors(q)) + 64
+        nodes = self.d.nodes
+        out: dict[int, list[Cube]] = {}
+        stack: list[tuple[int, Cube]] = [(self.d.roots[q], ())]
+        while stack:
+            r, c = stack.pop()
+            if r < 0:
+                budget -= 1
+                if budget < 0:
+                    return None
+                out.setdefault(-r - 1, []).append(c)
+                continue
+            v, lo, hi = nodes[r]
+            stack.append((hi, c + (2 * v,)))
+            stack.append((lo, c + (2 * v + 1,)))
+        return out
+
+    def below(self, r: int) -> frozenset[int]:
+        """The states of the leaves below ``r``."""
+        if r < 0:
+            return frozenset((-r - 1,))
+        got = self._below.get(r)
+        if got is None:
+            _, lo, hi = self.d.nodes[r]
+            got = self._below[r] = self.below(lo) | self.below(hi)
+        return got
+
+    def indicator(self, r: int, t: int) -> int:
+        """The BDD of "``r`` leads to leaf ``t``"."""
+        if r < 0:
+            return TRUE if -r - 1 == t else FALSE
+        key = (r, t)
+        got = self._ind.get(key)
+        if got is None:
+            if t not in self.below(r):
+                got = FALSE
+            else:
+                v, lo, hi = self.d.nodes[r]
+                got = self.bdd.mk(v, self.indicator(lo, t), self.indicator(hi, t))
+            self._ind[key] = got
+        return got
+
+    # -- covers
+    def state(self, q: int) -> dict[int, list[Cube]]:
+        """Successor -> cover, for every successor of ``q``."""
+        got = self._state.get(q)
+        if got is None:
+            root = self.d.roots[q]
+            got = self.paths(q) or {}
+            for t in self.d.successors(q):
+                cv = got.get(t)
+                if cv is None or len(cv) > 1:
+                    got[t] = self._covers.of(self.indicator(root, t))
+            self._state[q] = got
+        return got
+
+    def cover(self, q: int, t: int) -> list[Cube]:
+        return self.state(q)[t]
+
+    def text(self, cover: list[Cube]) -> str:
+        """The ASCII guard of a cover (as :func:`guard_text`, with literal texts cached)."""
+        if not cover:
+            return "false"
+        if cover == [()]:
+            return "true"
+        lit = self._lit
+        return " | ".join(" & ".join([lit[c] for c in cube]) for cube in cover)
+
+    def dnf(self, cover: list[Cube]) -> tuple[tuple[tuple[str, bool], ...], ...]:
+        names = self.names
+        return tuple(tuple((names[c >> 1], not c & 1) for c in cube) for cube in cover)
+
+
+def cube_bits(c: Cube) -> tuple[int, int]:
+    """A cube as bitmasks over the atoms: (the bits it constrains, their values)."""
+    care = val = 0
+    for code in c:
+        bit = 1 << (code >> 1)
+        care |= bit
+        if not code & 1:
+            val |= bit
+    return care, val

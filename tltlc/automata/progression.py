@@ -18,17 +18,19 @@ from dataclasses import dataclass
 from ..errors import CompileLimitError
 from . import nnf as K
 from .bdd import BDD, FALSE, TRUE
+from .diagram import Builder
 
 
 @dataclass
 class RawDFA:
-    """The explored (not yet minimal) automaton; guards are BDD nodes of ``bdd``."""
+    """The explored (not yet minimal) automaton: ``roots[s]`` is state ``s``'s successor
+    function, a reference into the shared diagram ``nodes`` (leaves = raw state ids)."""
 
-    bdd: BDD
+    nodes: Builder
     num_atoms: int
     initial: int
     accepting: list[bool]
-    edges: list[list[tuple[int, int]]]  # per state: (target, guard)
+    roots: list[int]
 
 
 class _Progression:
@@ -189,22 +191,6 @@ class _Progression:
         self._compose[s] = r
         return r
 
-    def split(self, f: int) -> dict[int, int]:
-        """Successor state -> guard, for a BDD with atom variables on top."""
-        b = self.bdd
-        if f <= 1 or b.var[f] >= self.k:
-            return {f: TRUE}
-        r = self._split.get(f)
-        if r is not None:
-            return r
-        v = b.var[f]
-        low, high = self.split(b.lo[f]), self.split(b.hi[f])
-        r = {}
-        for t in low.keys() | high.keys():
-            r[t] = b.mk(v, low.get(t, FALSE), high.get(t, FALSE))
-        self._split[f] = r
-        return r
-
     def var_implies(self, u: int, v: int) -> bool:
         """Whether obligation ``u`` implies obligation ``v`` (strong => weak is fine, weak =>
         strong never: a weak obligation holds on the empty rest of a trace)."""
@@ -265,7 +251,11 @@ class _Progression:
 def explore(
     nnf: K.NNF, root: int, num_atoms: int, max_states: int, initial_accepts: bool
 ) -> RawDFA:
-    """Build the reachable part of the progression DFA of NNF node ``root``."""
+    """Build the reachable part of the progression DFA of NNF node ``root``.
+
+    Each state's progression (a BDD with the atoms on top and successor states below) is
+    copied into one shared diagram whose leaves are state numbers; the copy is memoized per
+    BDD node, so a sub-function shared by many states is copied once."""
     bdd = BDD()
     for _ in range(num_atoms):
         bdd.new_var()
@@ -273,16 +263,17 @@ def explore(
     start = bdd.literal(p.var(root, strong=not initial_accepts))
     index = {start: 0}
     order = [start]
-    edges: list[list[tuple[int, int]]] = []
-    i = 0
-    while i < len(order):
-        s = order[i]
-        out = []
-        succ: dict[int, int] = {}
-        for t, g in p.split(p.compose(s)).items():
-            t = p.reduce(t)
-            succ[t] = bdd.or_(succ.get(t, FALSE), g)
-        for t in sorted(succ, key=lambda t: (t not in index, index.get(t, 0), t)):
+    d = Builder()
+    ref: dict[int, int] = {}
+    var, lo, hi = bdd.var, bdd.lo, bdd.hi
+    k = num_atoms
+
+    def copy(f: int) -> int:
+        r = ref.get(f)
+        if r is not None:
+            return r
+        if f <= 1 or var[f] >= k:       # a successor state
+            t = p.reduce(f)
             j = index.get(t)
             if j is None:
                 j = len(order)
@@ -294,8 +285,16 @@ def explore(
                     )
                 index[t] = j
                 order.append(t)
-            out.append((j, succ[t]))
-        edges.append(out)
+            r = -j - 1
+        else:
+            r = d.mk(var[f], copy(lo[f]), copy(hi[f]))
+        ref[f] = r
+        return r
+
+    roots = []
+    i = 0
+    while i < len(order):
+        roots.append(copy(p.compose(order[i])))
         i += 1
     accepting = [p.accepts_at_end(s) for s in order]
-    return RawDFA(bdd, num_atoms, 0, accepting, edges)
+    return RawDFA(d, num_atoms, 0, accepting, roots)

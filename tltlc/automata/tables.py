@@ -1,4 +1,4 @@
-"""The one automaton table: an FSPA's guards as bitmask cubes, and δ evaluated on them.
+"""The one automaton table: an FSPA's transition diagram as arrays, and δ evaluated on it.
 
 Every consumer that steps an automaton uses this table, built once per (FSPA, column
 order): ``Fspa.step``, the product searches (:class:`tltlc.product.search.DeltaTable`),
@@ -7,10 +7,12 @@ order): ``Fspa.step``, the product searches (:class:`tltlc.product.search.DeltaT
 of the ``phi`` progress term).
 
 A *letter* is the truth of every predicate, as an int64 bitmask over the table's columns
-(bit ``j`` = column ``j``, at most 62 columns). A cube (a conjunction of literals) is the
-pair ``(care, val)``: the bits it constrains and their values. A letter ``x`` meets it iff
-``(x ^ val) & care == 0``. A guard is a disjunction of cubes (its DNF), and the guards of
-a state's edges partition the letters, since compiled FSPAs are deterministic and complete.
+(bit ``j`` = column ``j``, at most 62 columns). δ walks the diagram
+(:mod:`tltlc.automata.diagram`) for many letters at once: one vectorized step per level,
+never building a guard. Where a consumer needs guards as cubes (r_ρ's exit sets, the
+symbolic equivalence check), a cube (a conjunction of literals) is the pair ``(care,
+val)``: the bits it constrains and their values; a letter ``x`` meets it iff ``(x ^ val) &
+care == 0``.
 """
 
 from __future__ import annotations
@@ -61,23 +63,23 @@ class CubeTable:
         self.final = np.array([s.final for s in fspa.states], dtype=bool)
         self.trap = np.array([s.trap for s in fspa.states], dtype=bool)
         self.absorbing = np.array([s.absorbing for s in fspa.states], dtype=bool)
-        care: list[int] = []
-        val: list[int] = []
-        starts: list[int] = []
-        self.edge_cubes: list[list[tuple[int, int]]] = []   # per edge, its cubes
-        for e in fspa.edges:
-            starts.append(len(care))
-            cubes = [cube_masks(cube, self.column) for cube in e.dnf]
-            self.edge_cubes.append(cubes)
-            for c, v in cubes:
-                care.append(c)
-                val.append(v)
-        self.care = np.array(care, dtype=np.int64)       # per cube, all edges in file order
-        self.val = np.array(val, dtype=np.int64)
-        self.starts = np.array(starts, dtype=np.int64)   # each edge's first cube
-        self.source = np.array([e.source for e in fspa.edges], dtype=np.int64)
-        self.target = np.array([e.target for e in fspa.edges], dtype=np.int64)
-        self._padded: tuple[np.ndarray, ...] | None = None
+        d = fspa.diagram
+        col = np.array([self.column[p] for p in fspa.predicates] or [0], dtype=np.int64)
+        nodes = np.array(d.nodes, dtype=np.int64).reshape(-1, 3)
+        self.node_col = col[nodes[:, 0]] if len(nodes) else np.zeros(0, dtype=np.int64)
+        self.node_lo = nodes[:, 1].copy()
+        self.node_hi = nodes[:, 2].copy()
+        self.roots = np.array(d.roots, dtype=np.int64)
+        self._edge_cubes: list[list[tuple[int, int]]] | None = None
+
+    @property
+    def edge_cubes(self) -> list[list[tuple[int, int]]]:
+        """Per edge of ``fspa.edges``, its guard's cubes over the columns (built on first
+        use: this is where guards are computed)."""
+        if self._edge_cubes is None:
+            self._edge_cubes = [[cube_masks(cube, self.column) for cube in e.dnf]
+                                for e in self.fspa.edges]
+        return self._edge_cubes
 
     # ----------------------------------------------------------------- letters
     def codes(self, truth: np.ndarray) -> np.ndarray:
@@ -92,66 +94,53 @@ class CubeTable:
         return np.arange(1 << self.k, dtype=np.int64)
 
     # ----------------------------------------------------------------- δ
+    def _walk(self, r: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Follow references ``r`` down the diagram on letters ``x`` to their leaves;
+        returns the states."""
+        r = r.copy()
+        live = np.nonzero(r >= 0)[0]
+        while len(live):
+            n = r[live]
+            bit = (x[live] >> self.node_col[n]) & 1
+            r[live] = np.where(bit == 1, self.node_hi[n], self.node_lo[n])
+            live = live[r[live] >= 0]
+        return -r - 1
+
     def delta(self, codes: np.ndarray) -> np.ndarray:
-        """``int64 [Q, L]``: δ(q, x) for every state and every letter of ``codes [L]``
-        (-1 where no guard holds, which a compiled FSPA never leaves)."""
+        """``int64 [Q, L]``: δ(q, x) for every state and every letter of ``codes [L]``."""
         codes = np.asarray(codes, dtype=np.int64)
-        out = np.full((self.Q, len(codes)), -1, dtype=np.int64)
-        if len(self.care) == 0 or len(codes) == 0:
+        out = np.empty((self.Q, len(codes)), dtype=np.int64)
+        if len(codes) == 0:
             return out
-        step = max(1, _CHUNK_CELLS // len(self.care))
+        step = max(1, _CHUNK_CELLS // max(1, self.Q))
         for l0 in range(0, len(codes), step):
             x = codes[l0:l0 + step]
-            meets = ((x[:, None] ^ self.val[None, :]) & self.care[None, :]) == 0
-            holds = np.logical_or.reduceat(meets, self.starts, axis=1)   # [L, edges]
-            li, ei = np.nonzero(holds)
-            out[self.source[ei], l0 + li] = self.target[ei]
+            rr = np.repeat(self.roots, len(x))
+            xx = np.tile(x, self.Q)
+            out[:, l0:l0 + len(x)] = self._walk(rr, xx).reshape(self.Q, len(x))
         return out
-
-    def _pad(self) -> tuple[np.ndarray, ...]:
-        """Per state, its cubes padded to the widest state: care, val, target, valid."""
-        if self._padded is None:
-            per: list[list[tuple[int, int, int]]] = [[] for _ in range(self.Q)]
-            for e, cubes in enumerate(self.edge_cubes):
-                q, t = int(self.source[e]), int(self.target[e])
-                per[q] += [(c, v, t) for c, v in cubes]
-            width = max(1, max(len(p) for p in per))
-            care = np.zeros((self.Q, width), dtype=np.int64)
-            val = np.zeros((self.Q, width), dtype=np.int64)
-            tgt = np.zeros((self.Q, width), dtype=np.int64)
-            valid = np.zeros((self.Q, width), dtype=bool)
-            for q, row in enumerate(per):
-                for j, (c, v, t) in enumerate(row):
-                    care[q, j], val[q, j], tgt[q, j], valid[q, j] = c, v, t, True
-            self._padded = (care, val, tgt, valid)
-        return self._padded
 
     def step(self, q: ArrayLike, codes: ArrayLike) -> np.ndarray:
         """δ(q_i, x_i) row by row, ``q [N]``, ``codes [N]`` (no table of all letters: for
-        automata with too many predicates to tabulate). -1 where no guard holds."""
-        care, val, tgt, valid = self._pad()
+        automata with too many predicates to tabulate)."""
         q = np.asarray(q, dtype=np.int64)
-        x = np.asarray(codes, dtype=np.int64)[:, None]
-        meets = (((x ^ val[q]) & care[q]) == 0) & valid[q]
-        first = meets.argmax(axis=1)
-        out = tgt[q, first]
-        out[~meets[np.arange(len(q)), first]] = -1
-        return out
+        x = np.asarray(codes, dtype=np.int64)
+        return self._walk(self.roots[q], x)
 
     # ----------------------------------------------------------------- per state
     def by_state(self) -> list[list[tuple[int, list[tuple[int, int]]]]]:
         """Per state, its edges as (target, cubes)."""
         out: list[list[tuple[int, list[tuple[int, int]]]]] = [[] for _ in range(self.Q)]
-        for e, cubes in enumerate(self.edge_cubes):
-            out[int(self.source[e])].append((int(self.target[e]), cubes))
+        for e, cubes in zip(self.fspa.edges, self.edge_cubes, strict=True):
+            out[e.source].append((e.target, cubes))
         return out
 
     def exit_literals(self, q: int) -> list[list[tuple[int, bool]]]:
         """The cubes of ``q``'s exits (edges to another state that is not the trap), as
         (column, positive) literals in the guard's order: D_q of r_ρ (Eq. 2)."""
         out = []
-        for e in self.fspa.edges:
-            if e.source != q or e.target == q or self.fspa.states[e.target].trap:
+        for e in self.fspa.outgoing(q):
+            if e.target == q or self.fspa.states[e.target].trap:
                 continue
             out += [[(self.column[a], v) for a, v in cube] for cube in e.dnf]
         return out

@@ -4,7 +4,6 @@ content of ``energy.world.json``)."""
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,9 +78,7 @@ def world_energy(world: World, fspa: Fspa, weights: Weights | None = None, *,
     """J recomputed over only the world's edges (Dijkstra as in :func:`energy`): states that
     cannot reach a final state through them get ``None``; ``trap_value = 1 + max finite``."""
     E = world_edges(world, fspa, max_states) if edges is None else edges
-    sub = dataclasses.replace(fspa, edges=tuple(e for e in fspa.edges
-                                                if (e.source, e.target) in E))
-    return energy(sub, weights)
+    return energy(fspa, weights, [p for p in fspa.edge_pairs() if p in E])
 
 
 def energy_world_json(en: Energy, fspa_sha256: str, world_path: str, world_sha256: str) -> dict:

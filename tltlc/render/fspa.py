@@ -21,7 +21,7 @@ from pathlib import Path
 from ..artifacts import read_json, sha256_bytes, write_atomic
 from ..automata.dot import fspa_to_dot
 from ..automata.fspa import Fspa
-from ..automata.serialize import fspa_from_json
+from ..automata.serialize import READS, fspa_from_json
 from ..errors import ArtifactError
 from . import RenderError, output_path
 
@@ -55,16 +55,16 @@ def load_fspa(path: str | Path) -> tuple[Fspa, bytes, Path]:
     p = Path(path)
     if p.is_dir():
         p = p / "fspa.json"
-    obj = read_json(p, "tltlc.fspa")
+    obj = read_json(p, "tltlc.fspa", READS)
     try:
-        fspa = fspa_from_json(obj)
+        fspa = fspa_from_json(obj, str(p))
         ids = [s.id for s in fspa.states]
         if ids != list(range(len(ids))) or not 0 <= fspa.initial < len(ids):
             raise ValueError("state ids are not 0..N-1")
         for e in fspa.edges:
             if not (0 <= e.source < len(ids) and 0 <= e.target < len(ids)):
                 raise ValueError(f"edge {e.source}->{e.target} names an unknown state")
-    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
         raise ArtifactError(f"{p}: malformed tltlc.fspa artifact ({exc!s})",
                             hint="recompile the spec with `tltlc compile`") from None
     return fspa, p.read_bytes(), p
