@@ -3,17 +3,24 @@
 Run from the repository root::
 
     .venv/bin/python benchmarks/compile.py [--quick] [--timeout S] [--markdown OUT.md]
+                                           [--baseline REV]
 
 For every point (a formula family at a given size n, plus the paper spec) it measures
 
-1. **tltlc in process**: ``compile_formula(parse_formula(text))`` in a fresh child
-   process (``multiprocessing``, spawn).  The first call in that process is reported
-   as *cold* (it builds or loads the Lark parser); it doubles as the warm-up, and the
-   *tltlc ms* column is the best of ``--reps`` further calls.  The whole point is
-   bounded by ``--tltlc-timeout`` seconds (default 60): past it the child is killed
-   and the point is recorded as a timeout, so a blow-up never hangs the benchmark.
-   If the cold call finished but no warm one did, the ratios use the cold time and
-   say ``(cold)``.
+1. **tltlc in process**, two figures: *DFA ms*, ``compile_formula(parse_formula(text))``
+   (parse, exploration, minimization, canonical numbering: the minimal DFA with its
+   transition diagram, which is what MONA outputs too: a BDD, no DNF), and *+guards ms*,
+   the same plus every edge's guard rendered (``Fspa.guard_texts()``: the canonical DNF of
+   every edge as the ASCII text fspa.json holds). Each in a fresh child process
+   (``multiprocessing``, spawn).  The first call in that process is reported as *cold*
+   (it builds or loads the Lark parser); it doubles as the warm-up, and the ms columns
+   are the best of ``--reps`` further calls.  *peak MB* is the child's peak resident set
+   size (``ru_maxrss``, interpreter included).  The whole point is bounded by
+   ``--tltlc-timeout`` seconds (default 60): past it the child is killed and the point is
+   recorded as a timeout, so a blow-up never hangs the benchmark.  If the cold call
+   finished but no warm one did, the ratios use the cold time and say ``(cold)``.
+   With ``--baseline REV`` the same is measured for revision ``REV`` of this repository
+   (a git worktree, in its own child), so that old and new are compared in one run.
 2. **tltlc CLI**: ``tltlc compile - -o TMPDIR --json`` with ``spec <formula>`` on
    stdin, wall time of the whole subprocess (interpreter start included), best of
    ``--cli-reps`` runs.  Skipped where not even the cold in-process call finished.
@@ -33,6 +40,7 @@ a disagreement prints a WARNING.  This script makes no timing assertions.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import importlib.metadata
 import json
@@ -89,7 +97,7 @@ def go_then_do(n: int) -> str:
 
 #: (family, generator, sizes, sizes for --quick)
 FAMILIES: list[tuple[str, Callable[[int], str], tuple[int, ...], tuple[int, ...]]] = [
-    ("conjunction", conjunction, (2, 4, 6, 8, 10, 12), (2, 4)),
+    ("conjunction", conjunction, (2, 4, 6, 8, 10, 12, 14), (2, 4)),
     ("nested-seq", nested_sequence, (4, 8, 12, 16, 20, 30, 50), (4, 8)),
     ("until-chain", until_chain, (4, 8, 12, 16, 20, 30, 50), (4, 8)),
     ("response", response, (2, 4, 6, 8, 10), (2,)),
@@ -186,37 +194,64 @@ def to_ltlf2dfa(formula: Any) -> str:
 
 
 def _tltlc_child(
-    conn: Connection, source: str, is_spec: bool, reps: int, rep_budget: float, mem_mb: int
+    conn: Connection, source: str, is_spec: bool, reps: int, rep_budget: float, mem_mb: int,
+    tree: str | None = None,
 ) -> None:
-    """Measure tltlc in this fresh process; report each result through ``conn``."""
+    """Measure tltlc in this fresh process; report each result through ``conn``. With
+    ``tree``, the tltlc of that source tree (a baseline worktree) is measured, and only its
+    ``compile_formula`` (older trees render guards inside it)."""
     try:
         if mem_mb > 0:
             import resource
 
             limit = mem_mb * 1024 * 1024
             resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+        if tree is not None:
+            sys.path.insert(0, tree)
+            for name in [m for m in sys.modules if m == "tltlc" or m.startswith("tltlc.")]:
+                del sys.modules[name]
         from tltlc import compile_formula, parse_formula, parse_spec
 
-        def once() -> tuple[float, int]:
+        def once(kind: str) -> float:
+            """One compilation; sends its DFA time, then its time with guards rendered."""
             t0 = time.perf_counter()
             f = parse_spec(source).formula if is_spec else parse_formula(source)
-            states = compile_formula(f).num_states
-            return (time.perf_counter() - t0) * 1e3, states
+            fspa = compile_formula(f)
+            t1 = time.perf_counter()
+            conn.send((kind, (t1 - t0) * 1e3, fspa.num_states))
+            if tree is None:
+                fspa.guard_texts()
+            t2 = time.perf_counter()
+            conn.send((kind + "-full", (t2 - t0) * 1e3))
+            return (t2 - t0) * 1e3
 
-        ms, states = once()  # cold: first call in the process, builds the parser
-        conn.send(("cold", ms, states))
+        once("cold")  # cold: first call in the process, builds the parser
         spent = 0.0
-        for i in range(reps):
-            ms, _ = once()
-            spent += ms / 1e3
-            conn.send(("rep", ms, states))
-            if i + 1 < reps and spent + ms / 1e3 > rep_budget:
+        i = 0
+        # at least `reps` calls (fewer past the budget); fast points repeat until 0.25 s
+        # are spent (at most 200 calls), so that sub-millisecond figures are not noise
+        while i < reps or (spent < 0.25 and i < 200):
+            full = once("rep")
+            spent += full / 1e3
+            i += 1
+            if i < reps and spent + full / 1e3 > rep_budget:
                 break
+        conn.send(("peak", _peak_mb()))
         conn.send(("done",))
     except BaseException as exc:  # noqa: BLE001 - report anything, MemoryError included
+        try:
+            conn.send(("peak", _peak_mb()))
+        except Exception:  # noqa: BLE001, S110
+            pass
         conn.send(("error", f"{type(exc).__name__}: {exc}"[:300]))
     finally:
         conn.close()
+
+
+def _peak_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
 
 
 def _mona_child(conn: Connection) -> None:
@@ -263,6 +298,9 @@ class Measure:
 
     best_ms: float | None = None
     cold_ms: float | None = None
+    full_ms: float | None = None     # tltlc: with every guard rendered
+    cold_full_ms: float | None = None
+    peak_mb: float | None = None
     reps: int = 0
     states: int | None = None
     status: str = "ok"  # ok | timeout | error | skipped | partial
@@ -284,10 +322,16 @@ def _collect(conn: Connection, deadline: float, m: Measure) -> None:
         kind = msg[0]
         if kind == "cold":
             m.cold_ms, m.states = msg[1], msg[2]
+        elif kind == "cold-full":
+            m.cold_full_ms = msg[1]
         elif kind == "rep":
             m.best_ms = msg[1] if m.best_ms is None else min(m.best_ms, msg[1])
             m.reps += 1
             m.states = msg[2]
+        elif kind == "rep-full":
+            m.full_ms = msg[1] if m.full_ms is None else min(m.full_ms, msg[1])
+        elif kind == "peak":
+            m.peak_mb = msg[1]
         elif kind == "done":
             return
         else:  # timeout / error
@@ -295,11 +339,13 @@ def _collect(conn: Connection, deadline: float, m: Measure) -> None:
             return
 
 
-def measure_tltlc(ctx: Any, p: Point, args: argparse.Namespace) -> Measure:
+def measure_tltlc(ctx: Any, p: Point, args: argparse.Namespace,
+                  tree: str | None = None) -> Measure:
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(
         target=_tltlc_child,
-        args=(child, p.source, p.is_spec, args.reps, args.rep_budget, args.memory_limit_mb),
+        args=(child, p.source, p.is_spec, args.reps, args.rep_budget, args.memory_limit_mb,
+              tree),
         daemon=True,
     )
     proc.start()
@@ -471,28 +517,47 @@ def _ratio(a: Measure, a_limit: float, b: Measure, b_limit: float) -> str:
 
 
 HEADERS = [
-    "family", "n", "states", "MONA states", "tltlc cold ms", "tltlc ms", "tltlc CLI ms",
-    "MONA ms", "tltlc/MONA", "CLI/MONA",
+    "family", "n", "states", "MONA states", "tltlc cold ms", "DFA ms", "+guards ms",
+    "peak MB", "tltlc CLI ms", "MONA ms", "DFA/MONA", "+guards/MONA", "CLI/MONA",
 ]
+BASELINE_HEADERS = ["baseline ms", "DFA/baseline", "+guards/baseline"]
 
 
-def row(p: Point, t: Measure, c: Measure, mo: Measure, args: argparse.Namespace) -> list[str]:
+def _full(m: Measure) -> Measure:
+    """The with-guards figures of a tltlc measure, as a measure of their own."""
+    return dataclasses.replace(m, best_ms=m.full_ms, cold_ms=m.cold_full_ms)
+
+
+def row(p: Point, t: Measure, c: Measure, mo: Measure, args: argparse.Namespace,
+        base: Measure | None = None) -> list[str]:
     states = t.states if t.states is not None else c.states
-    return [
+    lim = args.tltlc_timeout
+    out = [
         p.family,
         p.n,
         "?" if states is None else str(states),
         "?" if mo.states is None else str(mo.states),
-        _ms(t, args.tltlc_timeout, cold=True),
-        _ms(t, args.tltlc_timeout),
-        _ms(c, args.tltlc_timeout),
+        _ms(t, lim, cold=True),
+        _ms(t, lim),
+        _ms(_full(t), lim),
+        "-" if t.peak_mb is None else f"{t.peak_mb:,.0f}",
+        _ms(c, lim),
         _ms(mo, args.timeout),
-        _ratio(t, args.tltlc_timeout, mo, args.timeout),
-        _ratio(c, args.tltlc_timeout, mo, args.timeout),
+        _ratio(t, lim, mo, args.timeout),
+        _ratio(_full(t), lim, mo, args.timeout),
+        _ratio(c, lim, mo, args.timeout),
     ]
+    if base is not None:
+        out += [_ms(base, lim), _ratio(t, lim, base, lim), _ratio(_full(t), lim, base, lim)]
+    return out
 
 
-def text_table(rows: list[list[str]]) -> str:
+def headers(baseline: bool) -> list[str]:
+    return HEADERS + (BASELINE_HEADERS if baseline else [])
+
+
+def text_table(rows: list[list[str]], baseline: bool = False) -> str:
+    HEADERS = headers(baseline)  # noqa: N806
     widths = [max(len(r[i]) for r in [HEADERS, *rows]) for i in range(len(HEADERS))]
     left = {0}
 
@@ -506,12 +571,15 @@ def text_table(rows: list[list[str]]) -> str:
 def markdown(
     header: list[str], rows: list[list[str]], notes: list[str], args: argparse.Namespace
 ) -> str:
+    HEADERS = headers(bool(args.baseline))  # noqa: N806
     out = ["# tltlc compile benchmark", "", "```", *header, "```", ""]
     out += [
         f"Settings: tltlc in process = best of up to {args.reps} warm calls after one cold "
         f"call (the first call in a fresh child process: it builds or loads the Lark "
-        f"parser), {args.tltlc_timeout:g} s per point; tltlc CLI = best of up to "
-        f"{args.cli_reps} subprocess runs (wall time); MONA = ltlf2dfa parse + MONA program "
+        f"parser), {args.tltlc_timeout:g} s per point; DFA ms = parse + compile_formula "
+        f"(the minimal DFA as its transition diagram), +guards ms = that plus every edge's "
+        f"guard text (Fspa.guard_texts()); peak MB = the child's peak RSS; tltlc CLI = "
+        f"best of up to {args.cli_reps} subprocess runs (wall time); MONA = ltlf2dfa parse + MONA program "
         f"+ `mona -q -u -w`, best of up to {args.mona_reps}, {args.timeout:g} s per point; "
         f"repetitions stop early after {args.rep_budget:g} s.",
         "",
@@ -541,6 +609,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--memory-limit-mb", type=int, default=8192,
                     help="address-space limit of the tltlc child, 0 for none (default 8192)")
     ap.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
+    ap.add_argument("--baseline", metavar="REV", default=None,
+                    help="also measure compile_formula of git revision REV (a worktree)")
+    ap.add_argument("--only", metavar="FAMILY", action="append", default=None,
+                    help="measure only these families (repeatable; paper-spec is one)")
     args = ap.parse_args(argv)
     if args.reps is None:
         args.reps = 3 if args.quick else 5
@@ -560,21 +632,34 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     ctx = mp.get_context("spawn")
     points = build_points(args.quick)
+    if args.only:
+        points = [p for p in points if p.family in args.only]
     worker = MonaWorker(ctx)
     rows: list[list[str]] = []
     notes: list[str] = []
+    stack = contextlib.ExitStack()
+    base_tree: str | None = None
+    if args.baseline:
+        sys.path.insert(0, str(REPO / "benchmarks"))
+        from machine import baseline_worktree
+
+        scratch = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="tltlc-cb-")))
+        base_tree = str(stack.enter_context(baseline_worktree(REPO, args.baseline, scratch)))
+        header.append(f"baseline: git revision {args.baseline} (compile_formula in process)")
     try:
         for p in points:
             t = measure_tltlc(ctx, p, args)
+            base = measure_tltlc(ctx, p, args, base_tree) if base_tree else None
             if t.best_ms is not None or t.cold_ms is not None:
                 c = measure_cli(p, args, args.tltlc_timeout)
             else:
                 c = Measure(status="skipped")
             mo = worker.measure(p, args)
-            r = row(p, t, c, mo, args)
+            r = row(p, t, c, mo, args, base)
             rows.append(r)
             print(f"[{len(rows)}/{len(points)}] " + "  ".join(
-                f"{h}={v}" for h, v in zip(HEADERS, r, strict=True)), file=sys.stderr, flush=True)
+                f"{h}={v}" for h, v in zip(headers(base is not None), r, strict=True)),
+                file=sys.stderr, flush=True)
             label = f"{p.family} n={p.n}"
             for what, m in (("tltlc", t), ("tltlc CLI", c), ("MONA", mo)):
                 if m.status == "error":
@@ -599,8 +684,9 @@ def main(argv: list[str] | None = None) -> int:
                 notes.append(f"{label}: tltlc slow, {t.best_ms / 1e3:.1f} s in process")
     finally:
         worker.stop()
+        stack.close()
 
-    print(text_table(rows))
+    print(text_table(rows, bool(args.baseline)))
     if notes:
         print("\nNotes:")
         for n in notes:

@@ -32,7 +32,7 @@ class CompileResult:
             "formula": f.formula,
             "predicates": list(f.predicates),
             "states": f.num_states,
-            "edges": len(f.edges),
+            "edges": len(f.edge_pairs()),
             "final": f.finals,
             "absorbing": [s.id for s in f.states if s.absorbing],
             "trap": f.trap,

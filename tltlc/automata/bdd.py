@@ -25,6 +25,7 @@ class BDD:
         self._and: dict[tuple[int, int], int] = {}
         self._or: dict[tuple[int, int], int] = {}
         self._not: dict[int, int] = {}
+        self._diff: dict[tuple[int, int], int] = {}
         self._ite: dict[tuple[int, int, int], int] = {}
         self.num_vars = 0
 
@@ -107,6 +108,29 @@ class BDD:
         else:
             r = self.mk(vb, self.or_(a, self.lo[b]), self.or_(a, self.hi[b]))
         self._or[key] = r
+        return r
+
+    def diff(self, a: int, b: int) -> int:
+        """``a & !b``, without building ``!b``."""
+        if a == FALSE or b == TRUE or a == b:
+            return FALSE
+        if b == FALSE:
+            return a
+        if a == TRUE:
+            return self.neg(b)
+        key = (a, b)
+        r = self._diff.get(key)
+        if r is not None:
+            return r
+        var = self.var
+        va, vb = var[a], var[b]
+        if va == vb:
+            r = self.mk(va, self.diff(self.lo[a], self.lo[b]), self.diff(self.hi[a], self.hi[b]))
+        elif va < vb:
+            r = self.mk(va, self.diff(self.lo[a], b), self.diff(self.hi[a], b))
+        else:
+            r = self.mk(vb, self.diff(a, self.lo[b]), self.diff(a, self.hi[b]))
+        self._diff[key] = r
         return r
 
     def ite(self, f: int, g: int, h: int) -> int:

@@ -30,12 +30,23 @@ def _signatures(raw: RawDFA, cls: list[int], out: Builder) -> list[int]:
     """Per node of ``raw``, its reference in ``out`` with leaves mapped to ``cls``."""
     var, lo, hi = raw.nodes.var, raw.nodes.lo, raw.nodes.hi
     sig = [0] * len(var)
-    mk = out.mk
+    unique, ovar, olo, ohi = out._unique, out.var, out.lo, out.hi
+    leaf = [-c - 1 for c in cls]
     for r in range(len(var)):
         a, b = lo[r], hi[r]
-        a = -cls[-a - 1] - 1 if a < 0 else sig[a]
-        b = -cls[-b - 1] - 1 if b < 0 else sig[b]
-        sig[r] = mk(var[r], a, b)
+        a = leaf[-a - 1] if a < 0 else sig[a]
+        b = leaf[-b - 1] if b < 0 else sig[b]
+        if a == b:
+            sig[r] = a
+            continue
+        key = (var[r], a, b)
+        x = unique.get(key)
+        if x is None:
+            x = unique[key] = len(ovar)
+            ovar.append(var[r])
+            olo.append(a)
+            ohi.append(b)
+        sig[r] = x
     return sig
 
 

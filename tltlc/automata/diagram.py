@@ -16,8 +16,24 @@ This is also the node table of ``fspa.json`` version 2 (docs/formats.md).
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+
+
+@contextmanager
+def paused_gc() -> Iterator[None]:
+    """The cycle collector off for a compilation's burst of allocations (it finds no cycles
+    there: diagram and BDD tables are flat lists and dicts of ints; with it on, a large
+    compilation spends a third of its time in collections). Restores the previous state."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def leaf(state: int) -> int:
@@ -116,32 +132,28 @@ def first_leaves(nodes: Sequence[tuple[int, int, int]], root: int) -> Iterator[i
 
 
 def canonical(var: Sequence[int], lo: Sequence[int], hi: Sequence[int],
-              roots: Sequence[int], num_vars: int) -> Diagram:
+              roots: Sequence[int], num_vars: int,
+              leaves: dict[int, int] | None = None) -> Diagram:
     """The part of a node store reachable from ``roots``, renumbered canonically: nodes in
     the order a lo-first depth-first post-order walk from the roots (in state order) first
-    finishes them. Leaves are kept as they are."""
+    finishes them. Leaves are renamed by ``leaves`` (state -> new state), or kept."""
     number: dict[int, int] = {}
     out: list[tuple[int, int, int]] = []
+    rename = (lambda r: r) if leaves is None else (lambda r: -leaves[-r - 1] - 1)
 
-    def ref(r: int) -> int:
-        return r if r < 0 else number[r]
+    def visit(r: int) -> int:     # depth <= num_vars + 1
+        if r < 0:
+            return rename(r)
+        n = number.get(r)
+        if n is None:
+            a = visit(lo[r])
+            b = visit(hi[r])
+            n = number[r] = len(out)
+            out.append((var[r], a, b))
+        return n
 
-    for root in roots:
-        if root < 0 or root in number:
-            continue
-        stack = [(root, False)]
-        while stack:
-            r, expanded = stack.pop()
-            if r < 0 or r in number:
-                continue
-            if expanded:
-                number[r] = len(out)
-                out.append((var[r], ref(lo[r]), ref(hi[r])))
-            else:
-                stack.append((r, True))
-                stack.append((hi[r], False))
-                stack.append((lo[r], False))
-    return Diagram(num_vars, tuple(out), tuple(ref(r) for r in roots))
+    new_roots = tuple(visit(r) for r in roots)
+    return Diagram(num_vars, tuple(out), new_roots)
 
 
 def from_cubes(num_vars: int, edges: Sequence[Sequence[tuple[int, Sequence[tuple[int, int]]]]],

@@ -13,7 +13,7 @@ file order.
 from __future__ import annotations
 
 from .fspa import Fspa
-from .guards import guard_lines
+from .guards import GUARDS_UP_TO_EDGES, guard_lines
 
 FONT = "DejaVu Sans"
 LITERALS_PER_LINE = 3
@@ -85,17 +85,26 @@ def fspa_to_dot(fspa: Fspa, J: dict[int, float | None] | None = None,
                          ' penwidth=2.2, xlabel=<<font color="red">trap</font>>')
         lines.append(f"  q{s.id} [{', '.join(attrs)}];")
     trap = {s.id for s in fspa.states if s.trap}
-    sources = sorted({e.source for e in fspa.edges if e.source != e.target})
+    pairs = fspa.edge_pairs()
+    sources = sorted({q for q, t in pairs if q != t})
     colour = {q: EDGE_COLORS[k % len(EDGE_COLORS)] for k, q in enumerate(sources)}
-    for e in fspa.edges:
-        attrs = [f"label={_left_lines(guard_lines(e.dnf, fspa.predicates, LITERALS_PER_LINE))}"]
-        if e.source == e.target:
+    labelled = len(pairs) <= GUARDS_UP_TO_EDGES
+    if not labelled:
+        lines.append(f"  // {len(pairs)} edges: guards left out past {GUARDS_UP_TO_EDGES} "
+                     "(fspa.json's diagram holds them)")
+    edges = fspa.edges if labelled else [None] * len(pairs)
+    for (source, target), e in zip(pairs, edges, strict=True):
+        attrs = []
+        if e is not None:
+            attrs.append(
+                f"label={_left_lines(guard_lines(e.dnf, fspa.predicates, LITERALS_PER_LINE))}")
+        if source == target:
             attrs.append(f"style=dashed, color={LOOP_COLOR}, fontcolor={LOOP_FONT_COLOR}, "
                          "fontsize=8, arrowsize=0.5")
-        elif e.target in trap:
+        elif target in trap:
             attrs.append(f'color="{TRAP_EDGE_COLOR}", fontcolor="{TRAP_EDGE_COLOR}"')
         else:
-            attrs.append(f'color="{colour[e.source]}", fontcolor="{colour[e.source]}"')
-        lines.append(f"  q{e.source} -> q{e.target} [{', '.join(attrs)}];")
+            attrs.append(f'color="{colour[source]}", fontcolor="{colour[source]}"')
+        lines.append(f"  q{source} -> q{target} [{', '.join(attrs)}];")
     lines.append("}")
     return "\n".join(lines) + "\n"

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
 from .dfa import minimize
-from .diagram import Diagram, canonical
+from .diagram import Diagram, canonical, paused_gc
 from .guards import Cube, GuardCache, cube_bits
 from .nnf import NNF, empty_trace_value
 from .progression import explore
@@ -121,6 +121,12 @@ class Fspa:
                 return s.id
         return None
 
+    def guard_texts(self) -> list[str]:
+        """Every edge's ASCII guard, in ``edges`` order, without building the edges."""
+        g = self.guards
+        with paused_gc():
+            return [text for q in range(len(self.states)) for text in g.texts(q)]
+
     def edge_pairs(self) -> list[tuple[int, int]]:
         """``(source, target)`` of every edge, in ``edges`` order, without any guard."""
         succ = self.diagram.successors
@@ -171,6 +177,11 @@ def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) ->
     """The minimal complete DFA of ``formula`` over its predicates, as an FSPA.
 
     States are numbered as :func:`_number` says (docs/formats.md)."""
+    with paused_gc():
+        return _compile(formula, max_states)
+
+
+def _compile(formula: S.Formula, max_states: int) -> Fspa:
     preds = S.predicates(formula)
     names = [predicate_text(p) for p in preds]
     nnf = NNF({p: i for i, p in enumerate(preds)})
@@ -182,16 +193,12 @@ def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) ->
     var, lo, hi = nodes.var, nodes.lo, nodes.hi
     number = _number(dfa.initial, dfa.roots, lo, hi)
     order = sorted(number, key=number.__getitem__)
-
-    # the diagram over the final numbering
-    def relabel(r: int) -> int:
-        return -number[-r - 1] - 1 if r < 0 else r
-
-    diagram = canonical(var, [relabel(r) for r in lo], [relabel(r) for r in hi],
-                        [relabel(dfa.roots[c]) for c in order], len(preds))
-    alive = _reach_final(dfa.accepting, dfa.roots, lo, hi)
+    diagram = canonical(var, lo, hi, [dfa.roots[c] for c in order], len(preds),
+                        leaves=number)
+    # the trap is the one state from which no final state is reachable: in a minimal DFA,
+    # the one non-final state whose every letter leads back to itself
     states = tuple(
-        State(number[c], dfa.accepting[c], not alive[c],
+        State(number[c], dfa.accepting[c], not dfa.accepting[c] and dfa.roots[c] == -c - 1,
               dfa.accepting[c] and dfa.roots[c] == -c - 1)
         for c in order)
     return Fspa(
@@ -229,30 +236,3 @@ def _number(initial: int, roots: Sequence[int], lo: Sequence[int], hi: Sequence[
                 stack.append(hi[r])
                 stack.append(lo[r])
     return number
-
-
-def _reach_final(accepting: Sequence[bool], roots: Sequence[int], lo: Sequence[int],
-                 hi: Sequence[int]) -> list[bool]:
-    """Per state, whether a final state is reachable from it (the trap is the one state
-    where it is not): a backward search over the diagram's nodes, not its edges."""
-    parents: dict[int, list[int]] = {}          # reference -> parent nodes
-    owners: dict[int, list[int]] = {}           # reference -> states whose root it is
-    for r in range(len(lo)):
-        parents.setdefault(lo[r], []).append(r)
-        parents.setdefault(hi[r], []).append(r)
-    for s, r in enumerate(roots):
-        owners.setdefault(r, []).append(s)
-    alive = list(accepting)
-    marked: set[int] = set()
-    todo = [-s - 1 for s, a in enumerate(accepting) if a]
-    while todo:
-        x = todo.pop()
-        if x in marked:
-            continue
-        marked.add(x)
-        todo.extend(parents.get(x, ()))
-        for s in owners.get(x, ()):
-            if not alive[s] or -s - 1 not in marked:
-                alive[s] = True
-                todo.append(-s - 1)
-    return alive

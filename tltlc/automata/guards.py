@@ -13,7 +13,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from .bdd import BDD, FALSE, TRUE
-from .diagram import Diagram
+from .diagram import Diagram, paused_gc
+
+#: guards (text and DNF) are written to fspa.json and fspa.dot for automata with at most this
+#: many edges; past it the edges carry only source and target, and readers step the
+#: automaton by the diagram (docs/formats.md)
+GUARDS_UP_TO_EDGES = 10_000
 
 # A cube is a tuple of literal codes in variable order: 2*v for v, 2*v + 1 for !v.
 Cube = tuple[int, ...]
@@ -74,12 +79,13 @@ class Covers:
         if hit is not None:
             return hit
         b = self.b
-        v = min(b.var[lower], b.var[upper])
-        l0, l1 = b._cof(lower, v)
-        u0, u1 = b._cof(upper, v)
-        c0, f0 = self._run(b.and_(l0, b.neg(u1)), u0)
-        c1, f1 = self._run(b.and_(l1, b.neg(u0)), u1)
-        rest = b.or_(b.and_(l0, b.neg(f0)), b.and_(l1, b.neg(f1)))
+        var = b.var
+        v = min(var[lower], var[upper])
+        l0, l1 = (b.lo[lower], b.hi[lower]) if var[lower] == v else (lower, lower)
+        u0, u1 = (b.lo[upper], b.hi[upper]) if var[upper] == v else (upper, upper)
+        c0, f0 = self._run(b.diff(l0, u1), u0)
+        c1, f1 = self._run(b.diff(l1, u0), u1)
+        rest = b.or_(b.diff(l0, f0), b.diff(l1, f1))
         cs, fs = self._run(rest, b.and_(u0, u1))
         neg, pos = 2 * v + 1, 2 * v
         cover = tuple((neg,) + c for c in c0) + tuple((pos,) + c for c in c1) + cs
@@ -162,23 +168,29 @@ class GuardCache:
 
     # -- the diagram's paths below a state's root, while they are few
     def paths(self, q: int) -> dict[int, list[Cube]] | None:
-        """Successor -> the cubes of the paths from ``q``'s root to it; None when the paths
-        outnumber the successors by more than a small budget."""
-        budget = 4 * len(self.d.successors(q)) + 64
+        """Successor -> the cubes of the paths from ``q``'s root to it, successors in the
+        order of :meth:`Diagram.successors`; None as soon as the paths outnumber the
+        successors by more than a small margin (then ISOP is the cheaper way)."""
         nodes = self.d.nodes
         out: dict[int, list[Cube]] = {}
+        extra = 0
         stack: list[tuple[int, Cube]] = [(self.d.roots[q], ())]
+        pop, push = stack.pop, stack.append
         while stack:
-            r, c = stack.pop()
+            r, c = pop()
             if r < 0:
-                budget -= 1
-                if budget < 0:
-                    return None
-                out.setdefault(-r - 1, []).append(c)
+                got = out.get(-r - 1)
+                if got is None:
+                    out[-r - 1] = [c]
+                else:
+                    got.append(c)
+                    extra += 1
+                    if extra > 16 + len(out) // 4:
+                        return None
                 continue
             v, lo, hi = nodes[r]
-            stack.append((hi, c + (2 * v,)))
-            stack.append((lo, c + (2 * v + 1,)))
+            push((hi, c + (2 * v,)))
+            push((lo, c + (2 * v + 1,)))
         return out
 
     def below(self, r: int) -> frozenset[int]:
@@ -211,17 +223,29 @@ class GuardCache:
         """Successor -> cover, for every successor of ``q``."""
         got = self._state.get(q)
         if got is None:
-            root = self.d.roots[q]
-            got = self.paths(q) or {}
-            for t in self.d.successors(q):
-                cv = got.get(t)
-                if cv is None or len(cv) > 1:
+            with paused_gc():
+                got = self._compute(q)
+        return got
+
+    def _compute(self, q: int) -> dict[int, list[Cube]]:
+        root = self.d.roots[q]
+        got = self.paths(q)
+        if got is None:
+            got = {t: self._covers.of(self.indicator(root, t)) for t in self.d.successors(q)}
+        else:
+            for t, cv in got.items():
+                if len(cv) > 1:
                     got[t] = self._covers.of(self.indicator(root, t))
-            self._state[q] = got
+        self._state[q] = got
         return got
 
     def cover(self, q: int, t: int) -> list[Cube]:
         return self.state(q)[t]
+
+    def texts(self, q: int) -> list[str]:
+        """The ASCII guards of ``q``'s edges, successors in diagram order."""
+        text = self.text
+        return [text(cv) for cv in self.state(q).values()]
 
     def text(self, cover: list[Cube]) -> str:
         """The ASCII guard of a cover (as :func:`guard_text`, with literal texts cached)."""

@@ -49,6 +49,7 @@ class _Progression:
         self._and_r: dict[tuple[int, int], int] = {}
         self._or_r: dict[tuple[int, int], int] = {}
         self._neg_r: dict[int, int] = {}
+        self._ite_r: dict[tuple[int, int, int], int] = {}
         self._implication = K.Implication(nnf)
         self._var_implies: dict[tuple[int, int], bool] = {}
         self.implied: dict[int, int] = {}  # obligation -> bitmask of obligations it implies
@@ -187,8 +188,45 @@ class _Progression:
             g = self.prog(self.var_node[v])
             self._prog_var[v] = g
         high, low = self.compose(b.hi[s]), self.compose(b.lo[s])
-        r = self.or_r(self.and_r(g, high), self.and_r(self.neg_r(g), low))
+        r = self.ite_r(g, high, low)
         self._compose[s] = r
+        return r
+
+    def ite_r(self, f: int, g: int, h: int) -> int:
+        """``f ? g : h`` over the atom part (``or_r(and_r(f, g), and_r(neg_r(f), h))`` in
+        one pass); where all three are successor states, the plain BDD ite, reduced."""
+        if f == TRUE or g == h:
+            return g
+        if f == FALSE:
+            return h
+        key = (f, g, h)
+        r = self._ite_r.get(key)
+        if r is not None:
+            return r
+        b = self.bdd
+        var = b.var
+        vf, vg, vh = var[f], var[g], var[h]   # terminals' variable is above every real one
+        v = vf if vf < vg else vg
+        if vh < v:
+            v = vh
+        if v >= self.k:
+            r = self.reduce(b.ite(f, g, h))
+        else:
+            lo, hi = b.lo, b.hi
+            if vf == v:
+                f0, f1 = lo[f], hi[f]
+            else:
+                f0 = f1 = f
+            if vg == v:
+                g0, g1 = lo[g], hi[g]
+            else:
+                g0 = g1 = g
+            if vh == v:
+                h0, h1 = lo[h], hi[h]
+            else:
+                h0 = h1 = h
+            r = b.mk(v, self.ite_r(f0, g0, h0), self.ite_r(f1, g1, h1))
+        self._ite_r[key] = r
         return r
 
     def var_implies(self, u: int, v: int) -> bool:
@@ -268,6 +306,8 @@ def explore(
     var, lo, hi = bdd.var, bdd.lo, bdd.hi
     k = num_atoms
 
+    unique, dvar, dlo, dhi = d._unique, d.var, d.lo, d.hi
+
     def copy(f: int) -> int:
         r = ref.get(f)
         if r is not None:
@@ -287,7 +327,17 @@ def explore(
                 order.append(t)
             r = -j - 1
         else:
-            r = d.mk(var[f], copy(lo[f]), copy(hi[f]))
+            v, a, c = var[f], copy(lo[f]), copy(hi[f])
+            if a == c:
+                r = a
+            else:
+                key = (v, a, c)
+                r = unique.get(key)
+                if r is None:
+                    r = unique[key] = len(dvar)
+                    dvar.append(v)
+                    dlo.append(a)
+                    dhi.append(c)
         ref[f] = r
         return r
 

@@ -6,12 +6,10 @@ from __future__ import annotations
 from .. import __version__
 from .diagram import Diagram, canonical, from_cubes
 from .fspa import Fspa, State
+from .guards import GUARDS_UP_TO_EDGES
 
 FORMAT_VERSION = 2
 READS = (1, 2)
-#: guards (text and DNF) are written for automata with at most this many edges; past it the
-#: edges carry only source and target, and readers step the automaton by the diagram
-GUARDS_UP_TO_EDGES = 10_000
 
 
 def fspa_json(fspa: Fspa, source_path: str, source_sha256: str) -> dict:
@@ -119,7 +117,11 @@ def fspa_from_json(obj: dict, where: str = "fspa.json") -> Fspa:
                 cubes.append((care, val))
             per[e["source"]].append((e["target"], cubes))
         diagram = from_cubes(len(preds), per, where)
-    else:
-        diagram = diagram_from_json(obj, len(states), where)
-    return Fspa(formula=obj["formula"], predicates=preds, initial=obj["initial"],
-                states=states, diagram=diagram)
+        return Fspa(formula=obj["formula"], predicates=preds, initial=obj["initial"],
+                    states=states, diagram=diagram)
+    fspa = Fspa(formula=obj["formula"], predicates=preds, initial=obj["initial"],
+                states=states, diagram=diagram_from_json(obj, len(states), where))
+    listed = [(e["source"], e["target"]) for e in obj["edges"]]
+    if listed != fspa.edge_pairs():
+        raise ValueError(f"{where}: the edges listed are not the diagram's edges (in order)")
+    return fspa

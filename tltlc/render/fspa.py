@@ -61,9 +61,6 @@ def load_fspa(path: str | Path) -> tuple[Fspa, bytes, Path]:
         ids = [s.id for s in fspa.states]
         if ids != list(range(len(ids))) or not 0 <= fspa.initial < len(ids):
             raise ValueError("state ids are not 0..N-1")
-        for e in fspa.edges:
-            if not (0 <= e.source < len(ids) and 0 <= e.target < len(ids)):
-                raise ValueError(f"edge {e.source}->{e.target} names an unknown state")
     except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
         raise ArtifactError(f"{p}: malformed tltlc.fspa artifact ({exc!s})",
                             hint="recompile the spec with `tltlc compile`") from None
