@@ -579,9 +579,9 @@ def markdown(
         f"parser), {args.tltlc_timeout:g} s per point; DFA ms = parse + compile_formula "
         f"(the minimal DFA as its transition diagram), +guards ms = that plus every edge's "
         f"guard text (Fspa.guard_texts()); peak MB = the child's peak RSS; tltlc CLI = "
-        f"best of up to {args.cli_reps} subprocess runs (wall time); MONA = ltlf2dfa parse + MONA program "
-        f"+ `mona -q -u -w`, best of up to {args.mona_reps}, {args.timeout:g} s per point; "
-        f"repetitions stop early after {args.rep_budget:g} s.",
+        f"best of up to {args.cli_reps} subprocess runs (wall time); MONA = ltlf2dfa parse "
+        f"+ MONA program + `mona -q -u -w`, best of up to {args.mona_reps}, "
+        f"{args.timeout:g} s per point; repetitions stop early after {args.rep_budget:g} s.",
         "",
         "| " + " | ".join(HEADERS) + " |",
         "|" + "|".join("---" if i < 2 else "---:" for i in range(len(HEADERS))) + "|",
