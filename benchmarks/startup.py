@@ -9,6 +9,7 @@ checked out into a temporary git worktree and imported through ``PYTHONPATH``, s
 trees run on the same interpreter and packages. For each tree it times, as whole
 subprocesses (interpreter start included):
 
+- ``python -c pass``: the interpreter's own start-up, for scale;
 - ``tltlc --version`` (imports only);
 - ``tltlc compile specs/paper/spec.tltl -o TMP`` **cold**: a fresh, empty temp folder
   (``TMPDIR``) every call, so a parser cache kept there is never found;
@@ -20,7 +21,9 @@ subprocesses (interpreter start included):
 
 The two trees' calls alternate. Each figure is the median and the best of ``--reps``
 calls; the ratios are this tree over
-the baseline. Bytecode caches (``__pycache__``) are warm in both cases. No assertions.
+the baseline. Bytecode caches (``__pycache__``) are warm in both cases (the calls run without
+``PYTHONDONTWRITEBYTECODE``). Both trees use this venv's packages (typer included). No
+assertions.
 """
 
 from __future__ import annotations
@@ -70,20 +73,25 @@ def measure(trees: dict[str, Path], reps: int, scratch: Path
     compile_argv = cli + ["compile", str(SPEC), "-o", str(scratch / "out")]
     envs: dict[str, dict[str, str]] = {}
     for name, tree in trees.items():
-        env = dict(os.environ, PYTHONPATH=str(tree), PYTHONHASHSEED="0")
+        # bytecode caches on, as on a user's machine (some sandboxes set
+        # PYTHONDONTWRITEBYTECODE, which makes every call compile tltlc from source)
+        base_env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        env = dict(base_env, PYTHONPATH=str(tree), PYTHONHASHSEED="0")
         (scratch / f"warm-{name}").mkdir()
         envs[name] = env
         # fill the bytecode caches and (warm) the parser cache, untimed
         subprocess.run(compile_argv, env=dict(env, TMPDIR=str(scratch / f"warm-{name}")),
                        check=True, capture_output=True, cwd=scratch)
     times: dict[str, dict[str, list[float]]] = {
-        name: {"version": [], "cold": [], "warm": [], "pcold": [], "pwarm": []}
+        name: {"python": [], "version": [], "cold": [], "warm": [], "pcold": [], "pwarm": []}
         for name in trees}
     for i in range(reps):
         for name, env in envs.items():
             warm_env = dict(env, TMPDIR=str(scratch / f"warm-{name}"))
             cold_tmp = scratch / f"cold-{name}-{i}"
             cold_tmp.mkdir()
+            times[name]["python"].append(_time([sys.executable, "-c", "pass"], warm_env,
+                                               scratch))
             times[name]["version"].append(_time(cli + ["--version"], warm_env, scratch))
             cold_env = dict(env, TMPDIR=str(cold_tmp))
             times[name]["cold"].append(_time(compile_argv, cold_env, scratch))
@@ -112,7 +120,8 @@ def main() -> None:
     print("| call | baseline median ms | baseline best ms | this tree median ms "
           "| this tree best ms | ratio (median) |")
     print("|---|---:|---:|---:|---:|---:|")
-    names = {"version": "`tltlc --version`", "cold": "`tltlc compile` paper spec, cold",
+    names = {"python": "Python start-up alone (`python -c pass`)",
+             "version": "`tltlc --version`", "cold": "`tltlc compile` paper spec, cold",
              "warm": "`tltlc compile` paper spec, warm",
              "pcold": "the parser's first use in a process, cold",
              "pwarm": "the parser's first use in a process, warm"}

@@ -79,17 +79,18 @@ class Covers:
         if hit is not None:
             return hit
         b = self.b
-        var = b.var
-        v = min(var[lower], var[upper])
-        l0, l1 = (b.lo[lower], b.hi[lower]) if var[lower] == v else (lower, lower)
-        u0, u1 = (b.lo[upper], b.hi[upper]) if var[upper] == v else (upper, upper)
-        c0, f0 = self._run(b.diff(l0, u1), u0)
-        c1, f1 = self._run(b.diff(l1, u0), u1)
-        rest = b.or_(b.diff(l0, f0), b.diff(l1, f1))
-        cs, fs = self._run(rest, b.and_(u0, u1))
-        neg, pos = 2 * v + 1, 2 * v
-        cover = tuple((neg,) + c for c in c0) + tuple((pos,) + c for c in c1) + cs
-        func = b.or_(b.mk(v, f0, f1), fs)
+        var, blo, bhi, diff, run = b.var, b.lo, b.hi, b.diff, self._run
+        vl, vu = var[lower], var[upper]
+        v = vl if vl < vu else vu
+        l0, l1 = (blo[lower], bhi[lower]) if vl == v else (lower, lower)
+        u0, u1 = (blo[upper], bhi[upper]) if vu == v else (upper, upper)
+        c0, f0 = run(diff(l0, u1), u0)
+        c1, f1 = run(diff(l1, u0), u1)
+        cs, fs = run(b.or_(diff(l0, f0), diff(l1, f1)), b.and_(u0, u1))
+        neg, pos = (2 * v + 1,), (2 * v,)
+        cover = tuple([neg + c for c in c0] + [pos + c for c in c1]) + cs
+        # the cover's function lies between lower and upper: it is lower when they are equal
+        func = lower if lower == upper else b.or_(b.mk(v, f0, f1), fs)
         self._isop[key] = (cover, func)
         return cover, func
 

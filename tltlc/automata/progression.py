@@ -34,8 +34,14 @@ class RawDFA:
 
 
 class _Progression:
-    def __init__(self, nnf: K.NNF, num_atoms: int, bdd: BDD):
+    def __init__(self, nnf: K.NNF, num_atoms: int, bdd: BDD, max_states: int = 1 << 62):
         self.nnf = nnf
+        self.max_states = max_states
+        # successor states are made (reduced) while one state's progression is built, before
+        # exploration counts them: bound them here too, so that one huge product (say
+        # F p1 & ... & F p20 with --max-states 1) stops early, in bounded memory
+        self._leaf_budget = 8 * max_states + 10_000
+        self._leaves: set[int] = set()
         self.k = num_atoms
         self.bdd = bdd
         self.obligation: dict[tuple[int, bool], int] = {}  # (nnf id, strong) -> variable
@@ -277,6 +283,11 @@ class _Progression:
                         r = cand
                         break
         self._reduce[s] = r
+        leaves = self._leaves
+        if r not in leaves:
+            leaves.add(r)
+            if len(leaves) > self._leaf_budget:
+                raise _limit(self.max_states)
         return r
 
     def accepts_at_end(self, s: int) -> bool:
@@ -284,6 +295,14 @@ class _Progression:
         while s > 1:
             s = b.lo[s] if self.var_strong[b.var[s]] else b.hi[s]
         return s == TRUE
+
+
+def _limit(max_states: int) -> CompileLimitError:
+    return CompileLimitError(
+        f"the construction needs more than {max_states} states "
+        "(--max-states counts the states explored before minimization)",
+        hint="raise --max-states, or split the task into smaller formulas",
+    )
 
 
 def explore(
@@ -297,7 +316,7 @@ def explore(
     bdd = BDD()
     for _ in range(num_atoms):
         bdd.new_var()
-    p = _Progression(nnf, num_atoms, bdd)
+    p = _Progression(nnf, num_atoms, bdd, max_states)
     start = bdd.literal(p.var(root, strong=not initial_accepts))
     index = {start: 0}
     order = [start]
@@ -318,11 +337,7 @@ def explore(
             if j is None:
                 j = len(order)
                 if j >= max_states:
-                    raise CompileLimitError(
-                        f"the construction needs more than {max_states} states "
-                        "(--max-states counts the states explored before minimization)",
-                        hint="raise --max-states, or split the task into smaller formulas",
-                    )
+                    raise _limit(max_states)
                 index[t] = j
                 order.append(t)
             r = -j - 1
