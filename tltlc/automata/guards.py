@@ -254,8 +254,10 @@ class GuardCache:
             return "false"
         if cover == [()]:
             return "true"
-        lit = self._lit
-        return " | ".join(" & ".join([lit[c] for c in cube]) for cube in cover)
+        get = self._lit.__getitem__
+        if len(cover) == 1:
+            return " & ".join(map(get, cover[0]))
+        return " | ".join([" & ".join(map(get, cube)) for cube in cover])
 
     def dnf(self, cover: list[Cube]) -> tuple[tuple[tuple[str, bool], ...], ...]:
         names = self.names
