@@ -165,9 +165,9 @@ def write_table(reports: dict, timings: dict, args, out: Path, total_wall: float
               f"interval [{100 * lo:+.1f}, {100 * hi:+.1f}].", ""]
     lines += ["What the training episodes did (all seeds): successes over all episodes, "
               "and where the episodes ended (FSPA state: share) in the first and the last "
-              "1000 episodes; on this world the optimal route is 0 → 8 (r2 on s2) → 10 "
-              "(s2 served) → 9 (both on s3) → 11 (final); 7: r1 on s1, 6: both on their "
-              "first requests, 5: the trap, 0: the start (no request reached).", "",
+              "1000 episodes; on this world the optimal route is 0 → 2 (r2 on s2) → 9 "
+              "(s2 served) → 10 (both on s3) → 11 (final); 5: r1 on s1, 7: both on their "
+              "first requests, 4: the trap, 0: the start (no request reached).", "",
               "| configuration | training successes | trap | first 1000: end states "
               "| last 1000: end states |", "|---|---:|---:|---|---|"]
     for name, _, _ in CONFIGS:
