@@ -17,7 +17,7 @@ from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
 from .dfa import minimize
 from .diagram import Diagram, canonical, paused_gc
-from .guards import Cube, GuardCache, cube_bits
+from .guards import Cube, GuardCache
 from .nnf import NNF, empty_trace_value
 from .progression import explore
 
@@ -38,8 +38,8 @@ class State:
 class Edge:
     """One edge ``source -> target``. Its guard is computed from the automaton's diagram
     the first time it is read (:class:`tltlc.automata.guards.GuardCache`): ``cover`` (ISOP
-    cubes of literal codes), ``cubes`` (``(care, val)`` bitmasks over the predicates),
-    ``dnf`` (cubes of (predicate text, polarity)) and ``guard`` (ASCII text)."""
+    cubes of literal codes), ``dnf`` (cubes of (predicate text, polarity)) and ``guard``
+    (ASCII text)."""
 
     __slots__ = ("source", "target", "_guards")
 
@@ -49,10 +49,6 @@ class Edge:
     @property
     def cover(self) -> list[Cube]:
         return self._guards.cover(self.source, self.target)
-
-    @property
-    def cubes(self) -> tuple[tuple[int, int], ...]:
-        return tuple(cube_bits(c) for c in self.cover)
 
     @property
     def guard(self) -> str:
@@ -103,8 +99,7 @@ class Fspa:
         """Every edge, states in order, each state's successors in diagram order (the least
         letter leading to each first)."""
         g = self.guards
-        return tuple(Edge(q, t, g) for q in range(len(self.states))
-                     for t in self.diagram.successors(q))
+        return tuple(Edge(q, t, g) for q, t in self.edge_pairs())
 
     @property
     def num_states(self) -> int:
@@ -127,10 +122,15 @@ class Fspa:
         with paused_gc():
             return [text for q in range(len(self.states)) for text in g.texts(q)]
 
-    def edge_pairs(self) -> list[tuple[int, int]]:
-        """``(source, target)`` of every edge, in ``edges`` order, without any guard."""
+    def edge_pairs(self) -> tuple[tuple[int, int], ...]:
+        """``(source, target)`` of every edge, in ``edges`` order, without any guard
+        (computed once: energy, fspa.json, fspa.dot and the summary all read it)."""
+        return self._pairs
+
+    @functools.cached_property
+    def _pairs(self) -> tuple[tuple[int, int], ...]:
         succ = self.diagram.successors
-        return [(q, t) for q in range(len(self.states)) for t in succ(q)]
+        return tuple((q, t) for q in range(len(self.states)) for t in succ(q))
 
     def outgoing(self, state: int) -> list[Edge]:
         g = self.guards

@@ -28,11 +28,6 @@ def cube_key(c: Cube) -> tuple[int, Cube]:
     return (len(c), c)
 
 
-def decode(c: Cube) -> tuple[tuple[int, bool], ...]:
-    """The cube as (variable, polarity) pairs."""
-    return tuple((code >> 1, not code & 1) for code in c)
-
-
 class Covers:
     """Prime-irredundant covers of guards, memoized for one compilation."""
 
@@ -107,18 +102,6 @@ def literal_text(name: str, positive: bool, is_comparison: bool, style: str = "a
     return f"{neg}({name})" if is_comparison and style == "ascii" else f"{neg}{name}"
 
 
-def guard_text(cover: list[Cube], names: list[str], comparison: list[bool]) -> str:
-    """ASCII text of a DNF (cubes of ``(column, polarity)``); parseable by the parser."""
-    if not cover:
-        return "false"
-    if cover == [()]:
-        return "true"
-    _, conj, disj = _STYLES["ascii"]
-    return disj.join(
-        conj.join(literal_text(names[v], p, comparison[v]) for v, p in decode(c)) for c in cover
-    )
-
-
 def guard_lines(dnf: tuple[tuple[tuple[str, bool], ...], ...], predicates: tuple[str, ...],
                 per_line: int = 3) -> list[str]:
     """A guard as lines of Unicode: each cube starts a line, ``∨`` in front of all but the
@@ -156,7 +139,6 @@ class GuardCache:
     def __init__(self, diagram: Diagram, names: Sequence[str], comparison: Sequence[bool]):
         self.d = diagram
         self.names = list(names)
-        self.comparison = list(comparison)
         self.bdd = BDD()
         for _ in range(diagram.num_vars):
             self.bdd.new_var()
@@ -249,27 +231,18 @@ class GuardCache:
         return [text(cv) for cv in self.state(q).values()]
 
     def text(self, cover: list[Cube]) -> str:
-        """The ASCII guard of a cover (as :func:`guard_text`, with literal texts cached)."""
+        """The ASCII guard of a cover, parseable by the formula parser (literal texts
+        cached per code)."""
         if not cover:
             return "false"
         if cover == [()]:
             return "true"
+        _, conj, disj = _STYLES["ascii"]
         get = self._lit.__getitem__
         if len(cover) == 1:
-            return " & ".join(map(get, cover[0]))
-        return " | ".join([" & ".join(map(get, cube)) for cube in cover])
+            return conj.join(map(get, cover[0]))
+        return disj.join([conj.join(map(get, cube)) for cube in cover])
 
     def dnf(self, cover: list[Cube]) -> tuple[tuple[tuple[str, bool], ...], ...]:
         names = self.names
         return tuple(tuple((names[c >> 1], not c & 1) for c in cube) for cube in cover)
-
-
-def cube_bits(c: Cube) -> tuple[int, int]:
-    """A cube as bitmasks over the atoms: (the bits it constrains, their values)."""
-    care = val = 0
-    for code in c:
-        bit = 1 << (code >> 1)
-        care |= bit
-        if not code & 1:
-            val |= bit
-    return care, val

@@ -54,7 +54,6 @@ class _Progression:
         self._reduce: dict[int, int] = {}
         self._and_r: dict[tuple[int, int], int] = {}
         self._or_r: dict[tuple[int, int], int] = {}
-        self._neg_r: dict[int, int] = {}
         self._ite_r: dict[tuple[int, int, int], int] = {}
         self._implication = K.Implication(nnf)
         self._var_implies: dict[tuple[int, int], bool] = {}
@@ -170,16 +169,6 @@ class _Progression:
             self._or_r[key] = r
         return r
 
-    def neg_r(self, a: int) -> int:
-        b = self.bdd
-        if self._leaf(a):
-            return self.reduce(b.neg(a))
-        r = self._neg_r.get(a)
-        if r is None:
-            r = b.mk(b.var[a], self.neg_r(b.lo[a]), self.neg_r(b.hi[a]))
-            self._neg_r[a] = r
-        return r
-
     def compose(self, s: int) -> int:
         """Replace every obligation variable of state ``s`` by its progression."""
         if s <= 1:
@@ -199,8 +188,8 @@ class _Progression:
         return r
 
     def ite_r(self, f: int, g: int, h: int) -> int:
-        """``f ? g : h`` over the atom part (``or_r(and_r(f, g), and_r(neg_r(f), h))`` in
-        one pass); where all three are successor states, the plain BDD ite, reduced."""
+        """``f ? g : h`` over the atom part (``f & g | !f & h`` in one pass); where all
+        three are successor states, the plain BDD ite, reduced."""
         if f == TRUE or g == h:
             return g
         if f == FALSE:

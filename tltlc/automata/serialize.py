@@ -122,6 +122,6 @@ def fspa_from_json(obj: dict, where: str = "fspa.json") -> Fspa:
     fspa = Fspa(formula=obj["formula"], predicates=preds, initial=obj["initial"],
                 states=states, diagram=diagram_from_json(obj, len(states), where))
     listed = [(e["source"], e["target"]) for e in obj["edges"]]
-    if listed != fspa.edge_pairs():
+    if listed != list(fspa.edge_pairs()):
         raise ValueError(f"{where}: the edges listed are not the diagram's edges (in order)")
     return fspa

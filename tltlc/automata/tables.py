@@ -1,10 +1,10 @@
 """The one automaton table: an FSPA's transition diagram as arrays, and δ evaluated on it.
 
-Every consumer that steps an automaton uses this table, built once per (FSPA, column
-order): ``Fspa.step``, the product searches (:class:`tltlc.product.search.DeltaTable`),
-``tltlc check`` (automaton equivalence), and the game's rewards
-(:class:`tltlc.game.rewards.FspaTables`: δ for every letter, and the exit cubes of r_ρ and
-of the ``phi`` progress term).
+Every consumer that steps many letters uses this table, built once per (FSPA, column
+order): the product searches (:class:`tltlc.product.search.DeltaTable`), ``tltlc check``
+(automaton equivalence), and the game's rewards (:class:`tltlc.game.rewards.FspaTables`:
+δ for every letter, and the exit cubes of r_ρ and of the ``phi`` progress term).
+``Fspa.step`` walks the same diagram itself, one letter at a time.
 
 A *letter* is the truth of every predicate, as an int64 bitmask over the table's columns
 (bit ``j`` = column ``j``, at most 62 columns). δ walks the diagram
@@ -70,16 +70,6 @@ class CubeTable:
         self.node_lo = nodes[:, 1].copy()
         self.node_hi = nodes[:, 2].copy()
         self.roots = np.array(d.roots, dtype=np.int64)
-        self._edge_cubes: list[list[tuple[int, int]]] | None = None
-
-    @property
-    def edge_cubes(self) -> list[list[tuple[int, int]]]:
-        """Per edge of ``fspa.edges``, its guard's cubes over the columns (built on first
-        use: this is where guards are computed)."""
-        if self._edge_cubes is None:
-            self._edge_cubes = [[cube_masks(cube, self.column) for cube in e.dnf]
-                                for e in self.fspa.edges]
-        return self._edge_cubes
 
     # ----------------------------------------------------------------- letters
     def codes(self, truth: np.ndarray) -> np.ndarray:
@@ -129,10 +119,10 @@ class CubeTable:
 
     # ----------------------------------------------------------------- per state
     def by_state(self) -> list[list[tuple[int, list[tuple[int, int]]]]]:
-        """Per state, its edges as (target, cubes)."""
+        """Per state, its edges as (target, cubes over the columns); this computes guards."""
         out: list[list[tuple[int, list[tuple[int, int]]]]] = [[] for _ in range(self.Q)]
-        for e, cubes in zip(self.fspa.edges, self.edge_cubes, strict=True):
-            out[e.source].append((e.target, cubes))
+        for e in self.fspa.edges:
+            out[e.source].append((e.target, [cube_masks(c, self.column) for c in e.dnf]))
         return out
 
     def exit_literals(self, q: int) -> list[list[tuple[int, bool]]]:
