@@ -213,3 +213,66 @@ def test_max_states_stops_a_product_before_it_is_built() -> None:
     text = " & ".join(f"F p{i}" for i in range(1, 21))
     with pytest.raises(CompileLimitError):
         tltlc.compile_formula(tltlc.parse_formula(text), max_states=1)
+
+
+# ------------------------------------------------- covers of product-shaped guards
+
+def _random_function(b, rng, variables) -> int:
+    """A random function over ``variables``: an OR of 1-3 random cubes."""
+    from tltlc.automata.bdd import FALSE as F
+    from tltlc.automata.bdd import TRUE as T
+    f = F
+    for _ in range(rng.randint(1, 3)):
+        cube = T
+        for v in rng.sample(variables, rng.randint(1, len(variables))):
+            cube = b.and_(cube, b.literal(v, rng.random() < 0.5))
+        f = b.or_(f, cube)
+    return f
+
+
+def test_product_guards_are_covered_factor_by_factor_as_isop_covers_them() -> None:
+    """Covers.of splits a guard at cuts of the variable order (f = g & h, g above, h
+    below) and multiplies the factors' covers; the oracle is Minato's recursion on the
+    whole function (Covers._run), which must give the same cubes. Random products of 2-4
+    factors over bands of 2-3 variables, and functions that do not split."""
+    from tltlc.automata.bdd import BDD, FALSE, TRUE
+    from tltlc.automata.guards import Covers, cube_key
+
+    rng = random.Random(7)
+    split = 0
+    for trial in range(300):
+        b = BDD()
+        bands, v = [], 0
+        for _ in range(rng.randint(2, 4)):
+            width = rng.randint(2, 3)
+            bands.append(list(range(v, v + width)))
+            v += width
+        for _ in range(v):
+            b.new_var()
+        f = TRUE
+        for band in bands:
+            f = b.and_(f, _random_function(b, rng, band))
+        if trial % 3 == 0:  # an OR across bands usually does not split
+            f = b.or_(f, _random_function(b, rng, [bands[0][0], bands[-1][-1]]))
+        if f in (FALSE, TRUE):
+            continue
+        covers = Covers(b)
+        split += covers._split(f) is not None
+        expected = sorted(Covers(b)._run(f, f)[0], key=cube_key)
+        assert covers.of(f) == expected, f"trial {trial}"
+    assert split > 100  # the split path was taken (and the unsplit one too, trials % 3)
+
+
+def test_a_guard_does_not_split_where_an_edge_crosses_the_cut_to_true() -> None:
+    from tltlc.automata.bdd import BDD
+    from tltlc.automata.guards import Covers
+
+    b = BDD()
+    x, y, z = (b.new_var() for _ in range(3))
+    # x | (y & z): the edge x -> true crosses every cut below x
+    f = b.or_(b.literal(x), b.and_(b.literal(y), b.literal(z)))
+    assert Covers(b)._split(f) is None
+    g = b.and_(b.or_(b.literal(x), b.literal(y)), b.literal(z, False))
+    parts = Covers(b)._split(g)
+    assert parts == (b.or_(b.literal(x), b.literal(y)), b.literal(z, False))
+    assert Covers(b).of(g) == [(0, 5), (2, 5)]

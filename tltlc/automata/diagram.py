@@ -33,6 +33,11 @@ def paused_gc() -> Iterator[None]:
         yield
     finally:
         if was:
+            # what the burst allocated is long-lived (the automaton and its tables): move
+            # it to the oldest generation in O(1) instead of letting the next young
+            # collection scan it all (freeze/unfreeze merges the generation lists)
+            gc.freeze()
+            gc.unfreeze()
             gc.enable()
 
 

@@ -11,6 +11,7 @@ independently on random formulas.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from heapq import heappop, heappush
 
 from .bdd import BDD, FALSE, TRUE
 from .diagram import Diagram, paused_gc
@@ -45,9 +46,65 @@ class Covers:
                 r = [()]
             else:
                 single = self._as_cube(f)
-                r = [single] if single is not None else sorted(self._run(f, f)[0], key=cube_key)
+                if single is not None:
+                    r = [single]
+                else:
+                    parts = self._split(f)
+                    if parts is None:
+                        r = sorted(self._run(f, f)[0], key=cube_key)
+                    else:
+                        g, h = parts
+                        cg = self._covers.get(g)
+                        if cg is None:  # g does not split: its cube, or ISOP
+                            one = self._as_cube(g)
+                            cg = self._covers[g] = ([one] if one is not None else
+                                                    sorted(self._run(g, g)[0], key=cube_key))
+                        r = sorted([x + y for x in cg for y in self.of(h)], key=cube_key)
             self._covers[f] = r
         return r
+
+    def _split(self, f: int) -> tuple[int, int] | None:
+        """``(g, h)`` with ``f = g & h``, ``g`` over the variables above a cut of the order
+        and ``h`` over those below it (the highest such cut), or None.
+
+        ``f`` splits at a cut when every edge that crosses it, apart from edges to false,
+        ends in one node ``h``; then ``g`` is ``f`` with ``h`` replaced by true. Minato's
+        recursion on ``f`` runs as on ``g`` with ``h`` in place of true (conjunction with
+        ``h`` distributes over its ``and``, ``or`` and ``a & !b``), so ISOP(f) is ISOP(g) x
+        ISOP(h), cube by cube: product-shaped guards (one factor per independent part of a
+        task) are covered factor by factor. The walk visits the nodes in variable order and
+        stops at the first cut."""
+        b = self.b
+        var, lo, hi = b.var, b.lo, b.hi
+        pending = {f}
+        heap = [(var[f], f)]
+        while heap:
+            _, u = heappop(heap)
+            if u != f and len(pending) == 1:
+                return self._replaced(f, u), u
+            pending.discard(u)
+            for c in (lo[u], hi[u]):
+                if c not in pending and c != FALSE:
+                    pending.add(c)
+                    if c != TRUE:
+                        heappush(heap, (var[c], c))
+        return None
+
+    def _replaced(self, f: int, h: int) -> int:
+        """``f`` with the node ``h`` replaced by true."""
+        b = self.b
+        var, lo, hi = b.var, b.lo, b.hi
+        keep = {h: TRUE}
+
+        def above(x: int) -> int:
+            if x <= 1:
+                return x
+            got = keep.get(x)
+            if got is None:
+                got = keep[x] = b.mk(var[x], above(lo[x]), above(hi[x]))
+            return got
+
+        return above(f)
 
     def _as_cube(self, f: int) -> Cube | None:
         """The cube ``f`` is, if it is one (each node has a false child): its own cover."""
@@ -130,11 +187,14 @@ class GuardCache:
     """The guards of a compiled automaton, computed from its transition diagram
     (:mod:`tltlc.automata.diagram`) only when asked, one state at a time, and cached.
 
-    The guard of ``(q, t)`` is the function "the root of ``q`` leads to leaf ``t``". Where
-    exactly one path of the diagram leads there, that function is the path's cube, which is
-    its own (unique) prime-irredundant cover; otherwise its BDD is built (memoized per
-    diagram node and target) and covered by :class:`Covers`. Either way the cover is the one
-    ISOP gives, sorted by (size, literals)."""
+    The guard of ``(q, t)`` is the function "the root of ``q`` leads to leaf ``t``". It is
+    built bottom-up over the diagram's nodes, memoized per node (nodes are shared between
+    states, so is their work): at a node ``(v, lo, hi)`` a target below one child only has
+    that child's cover with the literal ``!v`` (or ``v``) in front, which is exactly what
+    ISOP returns for it (``c0 = ISOP(f0)``, ``c1 = cs = 0`` in Minato's recursion); a
+    target below both children has its BDD built (memoized per node and target) and covered
+    by :class:`Covers`. A single-cube guard carries its text too, extended by one literal
+    per node. Either way the cover is the one ISOP gives, sorted by (size, literals)."""
 
     def __init__(self, diagram: Diagram, names: Sequence[str], comparison: Sequence[bool]):
         self.d = diagram
@@ -143,83 +203,68 @@ class GuardCache:
         for _ in range(diagram.num_vars):
             self.bdd.new_var()
         self._covers = Covers(self.bdd)
-        self._below: dict[int, frozenset[int]] = {}
+        # node -> {target: (cube, text)} for single-cube guards, ([cubes], None) otherwise
+        self._node: dict[int, dict[int, tuple]] = {}
         self._ind: dict[tuple[int, int], int] = {}
         self._state: dict[int, dict[int, list[Cube]]] = {}
         self._lit = [literal_text(names[c >> 1], not c & 1, comparison[c >> 1])
                      for c in range(2 * len(self.names))]
 
-    # -- the diagram's paths below a state's root, while they are few
-    def paths(self, q: int) -> dict[int, list[Cube]] | None:
-        """Successor -> the cubes of the paths from ``q``'s root to it, successors in the
-        order of :meth:`Diagram.successors`; None as soon as the paths outnumber the
-        successors by more than a small margin (then ISOP is the cheaper way)."""
-        nodes = self.d.nodes
-        out: dict[int, list[Cube]] = {}
-        extra = 0
-        stack: list[tuple[int, Cube]] = [(self.d.roots[q], ())]
-        pop, push = stack.pop, stack.append
-        while stack:
-            r, c = pop()
-            if r < 0:
-                got = out.get(-r - 1)
-                if got is None:
-                    out[-r - 1] = [c]
-                else:
-                    got.append(c)
-                    extra += 1
-                    if extra > 16 + len(out) // 4:
-                        return None
-                continue
-            v, lo, hi = nodes[r]
-            push((hi, c + (2 * v,)))
-            push((lo, c + (2 * v + 1,)))
+    def entries(self, r: int) -> dict[int, tuple]:
+        """Target -> ``(cube, text)`` (a single-cube guard; text ``""`` for the empty cube)
+        or ``(cover, None)``, for every leaf below ``r``, in lo-first first-leaf order."""
+        if r < 0:
+            return {-r - 1: ((), "")}
+        got = self._node.get(r)
+        if got is not None:
+            return got
+        v, lo, hi = self.d.nodes[r]
+        a, b = self.entries(lo), self.entries(hi)
+        out = self._prefixed(a, 2 * v + 1)
+        if a.keys().isdisjoint(b):
+            out.update(self._prefixed(b, 2 * v))
+        else:
+            for t, e in self._prefixed({t: e for t, e in b.items() if t not in a},
+                                       2 * v).items():
+                out[t] = e
+            for t in a.keys() & b.keys():
+                cover = self._covers.of(self.indicator(r, t))
+                out[t] = (cover[0], self.text(cover)) if len(cover) == 1 else (cover, None)
+        self._node[r] = out
         return out
 
-    def below(self, r: int) -> frozenset[int]:
-        """The states of the leaves below ``r``."""
-        if r < 0:
-            return frozenset((-r - 1,))
-        got = self._below.get(r)
-        if got is None:
-            _, lo, hi = self.d.nodes[r]
-            got = self._below[r] = self.below(lo) | self.below(hi)
-        return got
+    def _prefixed(self, entries: dict[int, tuple], code: int) -> dict[int, tuple]:
+        """``entries`` with the literal ``code`` in front of every cube."""
+        lit, word = (code,), self._lit[code]
+        both = word + " & "
+        return {t: (lit + c, both + s if s else word) if s is not None
+                else ([lit + x for x in c], None) for t, (c, s) in entries.items()}
 
     def indicator(self, r: int, t: int) -> int:
-        """The BDD of "``r`` leads to leaf ``t``"."""
+        """The BDD of "``r`` leads to leaf ``t``", ``t`` a leaf below ``r``."""
         if r < 0:
-            return TRUE if -r - 1 == t else FALSE
+            return TRUE
         key = (r, t)
         got = self._ind.get(key)
         if got is None:
-            if t not in self.below(r):
-                got = FALSE
-            else:
-                v, lo, hi = self.d.nodes[r]
-                got = self.bdd.mk(v, self.indicator(lo, t), self.indicator(hi, t))
+            v, lo, hi = self.d.nodes[r]
+            a, b = self.entries(lo), self.entries(hi)
+            got = self.bdd.mk(v, self.indicator(lo, t) if t in a else FALSE,
+                              self.indicator(hi, t) if t in b else FALSE)
             self._ind[key] = got
         return got
 
     # -- covers
+    def _root(self, q: int) -> dict[int, tuple]:
+        with paused_gc():
+            return self.entries(self.d.roots[q])
+
     def state(self, q: int) -> dict[int, list[Cube]]:
         """Successor -> cover, for every successor of ``q``."""
         got = self._state.get(q)
         if got is None:
-            with paused_gc():
-                got = self._compute(q)
-        return got
-
-    def _compute(self, q: int) -> dict[int, list[Cube]]:
-        root = self.d.roots[q]
-        got = self.paths(q)
-        if got is None:
-            got = {t: self._covers.of(self.indicator(root, t)) for t in self.d.successors(q)}
-        else:
-            for t, cv in got.items():
-                if len(cv) > 1:
-                    got[t] = self._covers.of(self.indicator(root, t))
-        self._state[q] = got
+            got = self._state[q] = {t: [c] if s is not None else c
+                                    for t, (c, s) in self._root(q).items()}
         return got
 
     def cover(self, q: int, t: int) -> list[Cube]:
@@ -228,7 +273,7 @@ class GuardCache:
     def texts(self, q: int) -> list[str]:
         """The ASCII guards of ``q``'s edges, successors in diagram order."""
         text = self.text
-        return [text(cv) for cv in self.state(q).values()]
+        return [(s or "true") if s is not None else text(c) for c, s in self._root(q).values()]
 
     def text(self, cover: list[Cube]) -> str:
         """The ASCII guard of a cover, parseable by the formula parser (literal texts
