@@ -63,13 +63,13 @@ def relevant(config: dict) -> dict:
 
 
 def train_one(name: str, settings: dict, seeds: int, episodes: int, runs: str,
-              workers: int | None) -> dict:
+              workers: int | None, spec: Path = SPEC, world: Path = WORLD) -> dict:
     """Train (or resume, or reuse) one configuration; returns its timing."""
     from tltlc.learn.config import load_config
     from tltlc.learn.train import train
 
     run = Path(runs) / name
-    cfg = load_config(None, {"spec": str(SPEC), "world": str(WORLD), "seeds": seeds,
+    cfg = load_config(None, {"spec": str(spec), "world": str(world), "seeds": seeds,
                              "episodes": episodes, **settings})
     timing_file = run / "timing.json"
     if (run / "policy.npz").exists() and timing_file.exists() and \

@@ -98,4 +98,10 @@ def test_tltlc_train_plays_the_default_env() -> None:
     game = load_game(cfg)
     trained = game.env(cfg)
     plain = env_module.VecEnv(game.world, game.fspa, game.energy)
-    assert trained.params == plain.params and trained.reward == plain.reward
+    # but the step cost: PPO charges it on top of the env's rewards and tells the env, for
+    # the bound of the terminal reward K (docs/rewards.md); an env alone charges none
+    assert trained.params.step_cost == cfg.step_cost and plain.params.step_cost == 0.0
+    assert trained.params == dataclasses.replace(plain.params, step_cost=cfg.step_cost)
+    assert trained.reward == plain.reward
+    with_cost = env_module.VecEnv(game.world, game.fspa, game.energy, step_cost=cfg.step_cost)
+    assert with_cost.fs.K == trained.fs.K

@@ -258,6 +258,24 @@ def test_a_seed_alone_equals_the_same_seed_in_a_batch(tmp_path: Path, algo: str)
 
 
 @pytest.mark.parametrize("algo", ["gaps", "qlearning", "ppo"])
+def test_a_run_is_the_prefix_of_a_longer_run(tmp_path: Path, algo: str):
+    """Schedules are in absolute episodes (PPO's anneal over ``ppo_anneal`` episodes, not
+    over the run): E episodes are the first E of a 2E-episode run with the same settings.
+    PPO anneals over 48 episodes here, past the short run's end and inside the long
+    run's, so a schedule stretched over ``episodes`` would differ from the first update."""
+    extra = {"ppo_anneal": 48, "ppo_select_every": 2} if algo == "ppo" else {}
+    short = paper(algo=algo, seeds=6, episodes=32, alpha=0.3, **extra)
+    long = paper(algo=algo, seeds=6, episodes=64, alpha=0.3, **extra)
+    train(short, tmp_path / "short", progress=False)
+    train(long, tmp_path / "long", progress=False)
+    cs, cl = npz(tmp_path / "short" / "curves.npz"), npz(tmp_path / "long" / "curves.npz")
+    for k in ("outcome", "length", "last_q"):
+        assert cs[k].shape[0] == 32 and cl[k].shape[0] == 64
+        assert cs[k].tobytes() == cl[k][:32].tobytes(), k
+    assert len(np.unique(cl["last_q"])) > 1   # the episodes did differ from each other
+
+
+@pytest.mark.parametrize("algo", ["gaps", "qlearning", "ppo"])
 def test_worker_processes_give_the_same_run(tmp_path: Path, algo: str):
     """Seed ranges trained in 2 or 3 worker processes: the same files, bit for bit."""
     cfg = paper(algo=algo, seeds=7, episodes=24, checkpoint_every=8)
@@ -346,7 +364,8 @@ def test_resume_after_an_interrupt_is_bit_identical(tmp_path: Path, algo: str):
 def test_ppo_resume_after_an_interrupt_is_bit_identical(tmp_path: Path):
     """PPO trains in batches of ppo_batch episodes: checkpoints and interrupts fall on the
     batch boundaries; its Adam moments and update counter travel in the checkpoint."""
-    cfg = paper(algo="ppo", seeds=3, episodes=32, checkpoint_every=8, ppo_batch=4)
+    cfg = paper(algo="ppo", seeds=3, episodes=32, checkpoint_every=8, ppo_batch=4,
+                ppo_anneal=32)   # the schedule ends with the run: tau reaches ppo_tau_end
     train(cfg, tmp_path / "full", progress=False)
 
     def stop_at_20(e: int) -> None:

@@ -156,7 +156,7 @@ def test_worked_example_by_hand() -> None:
     fspa = paper_fspa()
     en = energy(fspa)
     ep = Episode(world, fspa, en, "original+rho+J+phi+robustness", energy_world=en.J,
-                 kappa=0.3, phi_g="go", phi_end="zero")   # the settings of the hand numbers
+                 kappa=0.3, phi_g="go", phi_end="zero", order=False)  # the hand numbers
     # x_0: r1 on s1 (go(s1) = 0.5), r2 one step from s3 and s2 -> q_0 = 5
     assert ep.env.q[0] == 5
     # Phi(s_0) = -Jw(5) + 0.3 * g, g = 1 - 1/3 (go(s3) = -0.5: one step away, L = 3)

@@ -21,6 +21,7 @@ from tltlc.automata.fspa import Fspa
 from tltlc.game.rewards import DEFAULT_REWARD
 from tltlc.game.rewards import RewardParams as _P  # the defaults only, shared with VecEnv
 from tltlc.logic import syntax as S
+from tltlc.logic.robustness import DEFAULT_RHO_MAX
 from tltlc.world.model import World
 
 RHO_MAX = 1.0e6
@@ -48,7 +49,8 @@ class NaiveEnv:
                  gamma: float = _P.gamma, kappa: float = _P.kappa, phi_g: str = _P.phi_g,
                  go_range: float | None = None, phi_end: str = _P.phi_end, C: float = _P.C,
                  robustness_scale: float = _P.robustness_scale,
-                 robustness_clip: float = _P.robustness_clip):
+                 robustness_clip: float = _P.robustness_clip,
+                 step_cost: float = _P.step_cost, order: bool = _P.order):
         self.world, self.fspa = world, fspa
         self.terms = [t.strip() for t in reward.split("+")]
         for t in self.terms:
@@ -75,6 +77,32 @@ class NaiveEnv:
             top = 1.0 + (max(finite) if finite else 0.0)
             self.Jw = {q: (top if v is None else v) for q, v in energy_world.items()}
         self.formula = tltlc.parse_formula(fspa.formula)
+        self.K = self.order_value(step_cost) if order else C
+
+    def order_value(self, c: float) -> float:
+        """K = (C + B) / gamma^(H-1) (docs/rewards.md, "The order of outcomes"), written
+        out term by term: B = the step cost over H steps + 2 max|Phi| (phi) + 4 max J
+        (J, Jw) + 2 scale clip (robustness) + 4 rho_max per step (rho)."""
+        ours = {"phi", "Jw", "robustness"}
+        if "original" not in self.terms or not (c > 0 or ours & set(self.terms)):
+            return self.C
+        H = self.world.horizon
+        steps = 0.0
+        for t in range(H):
+            steps += self.gamma ** t
+        B = c * steps
+        if "phi" in self.terms:
+            top = max(abs(v) for v in self.Jw.values())
+            B += 2 * (top + self.kappa * (DEFAULT_RHO_MAX if self.phi_g == "rho" else 1.0))
+        if "J" in self.terms:
+            B += 4 * max(abs(v) for v in self.J.values())
+        if "Jw" in self.terms:
+            B += 4 * max(abs(v) for v in self.Jw.values())
+        if "robustness" in self.terms:
+            B += 2 * self.rscale * self.rclip
+        if "rho" in self.terms:
+            B += 4 * DEFAULT_RHO_MAX * steps
+        return (self.C + B) / self.gamma ** (H - 1)
 
     # ---------------------------------------------------------------- the world
 
@@ -246,9 +274,9 @@ class NaiveEnv:
             if term == "original":
                 r = 0.0
                 if self.fspa.states[qn].final and not self.fspa.states[q].final:
-                    r = self.C
+                    r = self.K
                 elif self.fspa.states[qn].trap and not self.fspa.states[q].trap:
-                    r = -self.C
+                    r = -self.K
                 terms[term] = [r] * n
             elif term == "J":
                 terms[term] = [self.J[q] - self.J[qn]] * n

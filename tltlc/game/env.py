@@ -76,6 +76,7 @@ class VecEnv:
                  go_range: float | None = None, phi_end: str = _P.phi_end, C: float = _P.C,
                  robustness_scale: float = _P.robustness_scale,
                  robustness_clip: float = _P.robustness_clip,
+                 step_cost: float = _P.step_cost, order: bool = _P.order,
                  auto_reset: bool = False, tables: str = "auto", predicates: Any = None):
         self.world, self.fspa, self.energy = world, fspa, energy
         self.terms = parse_reward(reward)
@@ -86,7 +87,8 @@ class VecEnv:
         self.params = RewardParams(C=C, gamma=gamma, kappa=kappa, phi_g=phi_g,
                                    go_range=go_range, phi_end=phi_end,
                                    robustness_scale=robustness_scale,
-                                   robustness_clip=robustness_clip)
+                                   robustness_clip=robustness_clip, step_cost=step_cost,
+                                   order=order)
         self.params.check()
         self.auto_reset = bool(auto_reset)
         self.dyn = Dynamics.of(world)
@@ -97,7 +99,8 @@ class VecEnv:
         self.predicates = predicates
         if go_range is None:
             go_range = _largest_distance(world)
-        self.fs = FspaTables(fspa, energy, energy_world, self.params, world.go, go_range)
+        self.fs = FspaTables(fspa, energy, energy_world, self.params, world.go, go_range,
+                             self.terms, self.horizon)
         self._want_rho = "rho" in self.terms
         self._want_phi = "phi" in self.terms
         self._want_rob = "robustness" in self.terms

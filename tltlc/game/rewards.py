@@ -40,6 +40,8 @@ PHI_END = ("zero", "hold")
 # the game a user builds is the game `tltlc train` trains on. They are the default recipe's
 # (docs/learning.md); the paper's reward is "original+rho+J" with kappa 0.3, phi_g "go".
 DEFAULT_REWARD = "original+phi"
+DEFAULT_STEP_COST = 0.2   # the default recipe's (PPO's) cost per agent and step
+OURS = ("phi", "Jw", "robustness")   # shaping terms of ours (the paper's: rho, J)
 MAX_LETTER_BITS = 16  # up to 2^16 letters the transition is one table look-up
 
 
@@ -76,9 +78,14 @@ class RewardParams:
     robustness_scale: float = 1.0
     robustness_clip: float = 10.0
     rho_max: float = DEFAULT_RHO_MAX  # predicate values are clipped to +-rho_max
+    # the step cost the learner charges on top of these rewards (PPO passes its own; the
+    # env does not charge it): with ``order``, it enters the bound of the terminal reward K
+    step_cost: float = 0.0
+    order: bool = True   # raise original's C to K when a step cost or our shaping is on
 
     def check(self) -> None:
-        for name in ("C", "kappa", "robustness_scale", "robustness_clip", "rho_max"):
+        for name in ("C", "kappa", "robustness_scale", "robustness_clip", "rho_max",
+                     "step_cost"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise GameError(f"{name} must be a finite number >= 0, got {v!r}")
@@ -93,6 +100,44 @@ class RewardParams:
         if self.go_range is not None and not (math.isfinite(self.go_range)
                                               and self.go_range > 0):
             raise GameError(f"go_range must be a positive number, got {self.go_range!r}")
+
+
+def terminal_value(terms: tuple[str, ...], params: RewardParams, horizon: int,
+                   J: np.ndarray, Jw: np.ndarray | None) -> float:
+    """The magnitude of the ``original`` term: ``C`` (Eq. 1) or the order-preserving ``K``.
+
+    With ``params.order`` and a step cost or a shaping term of ours (``phi``, ``Jw``,
+    ``robustness``) in the reward, entering a final state pays ``+K`` and the trap ``-K``,
+
+        K = (C + B) / gamma^(H - 1),
+
+    where ``B`` bounds how much the other terms (and the step cost) can differ between two
+    episodes of at most ``H`` steps from the same start, per agent, discounted by gamma
+    (docs/rewards.md, "The order of outcomes", derives each bound): then every episode that
+    enters the trap returns less than any episode that neither succeeds nor fails (idling
+    to the horizon among them), and every success more. Otherwise (the paper's rewards, no
+    step cost) ``C`` exactly."""
+    C = params.C
+    ours = params.step_cost > 0 or any(t in OURS for t in terms)
+    if not (params.order and ours and "original" in terms):
+        return C
+    g, H = params.gamma, max(1, int(horizon))
+    S_H = float(sum(g ** t for t in range(H)))          # sum_{t<H} gamma^t
+    B = params.step_cost * S_H
+    if "phi" in terms:
+        assert Jw is not None
+        g_max = params.rho_max if params.phi_g == "rho" else 1.0
+        B += 2.0 * (float(np.abs(Jw).max()) + params.kappa * g_max)
+    if "J" in terms:
+        B += 4.0 * float(np.abs(J).max())
+    if "Jw" in terms:
+        assert Jw is not None
+        B += 4.0 * float(np.abs(Jw).max())
+    if "robustness" in terms:
+        B += 2.0 * params.robustness_scale * params.robustness_clip
+    if "rho" in terms:
+        B += 4.0 * params.rho_max * S_H
+    return (C + B) / g ** (H - 1)
 
 
 def energy_vector(J: Mapping[int, float | None], num_states: int, what: str,
@@ -137,7 +182,8 @@ class FspaTables:
     """
 
     def __init__(self, fspa: Fspa, energy: Energy, energy_world: Mapping[int, float | None]
-                 | None, params: RewardParams, go_constant: float, go_range: float):
+                 | None, params: RewardParams, go_constant: float, go_range: float,
+                 terms: tuple[str, ...] = ("original",), horizon: int = 1):
         self.fspa = fspa
         self.params = params
         Q, k = fspa.num_states, len(fspa.predicates)
@@ -148,8 +194,10 @@ class FspaTables:
         self.J = energy_vector(energy.J, Q, "the energy table", energy.trap_value)
         self.Jw = None if energy_world is None else energy_vector(energy_world, Q,
                                                                   "energy_world")
-        # the team terms as [Q * Q] tables over (q_t, q_{t+1}), flat index q_t * Q + q_{t+1}
-        C = params.C
+        # the team terms as [Q * Q] tables over (q_t, q_{t+1}), flat index q_t * Q + q_{t+1};
+        # original pays C, or K when the order of outcomes needs it (terminal_value)
+        self.K = terminal_value(terms, params, horizon, self.J, self.Jw)
+        C = self.K
         entered = lambda m: (~m[:, None] & m[None, :]).astype(np.float64)  # noqa: E731
         self.pair = {"original": (C * (entered(self.final) - entered(self.trap))).reshape(-1),
                      "J": (self.J[:, None] - self.J[None, :]).reshape(-1)}

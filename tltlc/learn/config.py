@@ -116,12 +116,17 @@ class TrainConfig:
     ppo_clip: float = PpoConfig.clip
     """PPO: the clipping range eps of the probability ratio."""
     ppo_entropy: float = PpoConfig.entropy
-    """PPO: entropy bonus weight at the start (decays linearly to ``ppo_entropy_end``)."""
+    """PPO: entropy bonus weight at the start (decays linearly to ``ppo_entropy_end`` over
+    ``ppo_anneal`` episodes)."""
     ppo_entropy_end: float = PpoConfig.entropy_end
-    """PPO: entropy bonus weight at the last update."""
+    """PPO: entropy bonus weight once ``ppo_anneal`` episodes are done."""
     ppo_tau_end: float = PpoConfig.tau_end
-    """PPO: temperature at the last update (annealed geometrically from ``tau``); the
-    policy file stores the final temperature."""
+    """PPO: temperature once ``ppo_anneal`` episodes are done (annealed geometrically from
+    ``tau``); the policy file stores the temperature the run ended at."""
+    ppo_anneal: int = PpoConfig.anneal
+    """PPO: episodes per seed over which the temperature and the entropy weight anneal
+    (absolute, whatever ``episodes`` is: a run of E episodes is the prefix of a longer
+    run with the same settings); constant after."""
     ppo_select_every: int = PpoConfig.select_every
     """PPO: every this many updates (and after the last), roll out each seed's greedy
     policy, as ``tltlc evaluate`` deploys it, and keep the parameters of its fastest
@@ -129,6 +134,13 @@ class TrainConfig:
     step_cost: float = PpoConfig.step_cost
     """PPO: a cost subtracted from each agent's reward on every step it plays (a time
     preference on top of the discount)."""
+    order: bool = RewardParams.order
+    """Keep the order of outcomes (docs/rewards.md): when the reward has a shaping term of
+    ours (``phi``, ``Jw``, ``robustness``) or the learner a step cost, the ``original``
+    term pays ``+-K`` instead of ``+-C``, K derived from C, the step cost, the horizon,
+    the discount and the other terms' bounds, so that entering the trap is worse than
+    idling to the horizon and any success better. ``false``: Eq. 1's C exactly. The
+    paper's rewards without a step cost always pay C."""
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -144,7 +156,8 @@ class TrainConfig:
         return PpoConfig(batch=self.ppo_batch, epochs=self.ppo_epochs, lr=self.ppo_lr,
                          clip=self.ppo_clip, entropy=self.ppo_entropy,
                          entropy_end=self.ppo_entropy_end, tau_end=self.ppo_tau_end,
-                         select_every=self.ppo_select_every, step_cost=self.step_cost)
+                         select_every=self.ppo_select_every, step_cost=self.step_cost,
+                         anneal=self.ppo_anneal)
 
     def qlearning(self) -> QConfig:
         return QConfig(epsilon=self.q_epsilon, alpha=self.q_alpha)
@@ -219,7 +232,7 @@ def _check_values(cfg: TrainConfig, where_of) -> None:
     if cfg.phi_end not in PHI_END:
         raise bad("phi_end", f"unknown convention {cfg.phi_end!r}",
                   "phi_end is one of " + ", ".join(PHI_END))
-    for key in ("ppo_batch", "ppo_epochs"):
+    for key in ("ppo_batch", "ppo_epochs", "ppo_anneal"):
         if getattr(cfg, key) < 1:
             raise bad(key, f"must be at least 1, got {getattr(cfg, key)}")
     if cfg.ppo_select_every < 0:

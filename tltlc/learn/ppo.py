@@ -19,7 +19,9 @@ node 0 first). Per update, every seed plays ``batch`` episodes with the current 
 
    with ``P_old`` the probabilities the batch was sampled with;
 5. the temperature ``tau`` and the entropy weight ``beta`` follow geometric and linear
-   schedules from their start to their end values over the updates.
+   schedules from their start to their end values over the first ``anneal`` episodes
+   (absolute episodes, not a fraction of the run: a run of E episodes is the prefix of a
+   run of 2E with the same settings), and stay at their end values after that.
 
 Everything is row-wise or per seed, so seed ``s`` alone equals seed ``s`` in a batch.
 """
@@ -31,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from ..game.rewards import DEFAULT_STEP_COST
 from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs, greedy, run_policy_graphs
 
 ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
@@ -51,7 +54,8 @@ class PpoConfig:
     entropy_end: float = 0.01   # ... at the last update
     tau_end: float = 0.3        # temperature at the last update (geometric anneal from tau)
     select_every: int = 25      # greedy selection every this many updates (0: off)
-    step_cost: float = 0.2      # cost subtracted from each agent's reward on every step
+    step_cost: float = DEFAULT_STEP_COST   # cost subtracted from each agent's reward per step
+    anneal: int = 10_000        # episodes per seed over which tau and beta anneal
 
 
 class Ppo(EpisodeTraces):
@@ -73,7 +77,7 @@ class Ppo(EpisodeTraces):
               final: np.ndarray | None = None, **_: object) -> Ppo:
         c = config
         return cls(S, n, graph.memory, V, num_actions, horizon, batch=c.batch,
-                   updates=episodes // c.batch, tau=graph.tau, tau_end=c.tau_end, lr=c.lr,
+                   updates=max(1, c.anneal // c.batch), tau=graph.tau, tau_end=c.tau_end, lr=c.lr,
                    gamma=gamma, clip=c.clip, epochs=c.epochs, entropy=c.entropy,
                    entropy_end=c.entropy_end, step_cost=c.step_cost,
                    select_every=c.select_every, final=final)
@@ -115,6 +119,7 @@ class Ppo(EpisodeTraces):
     # ------------------------------------------------------------------ schedules and state
 
     def _frac(self) -> float:
+        """How far the schedules are: updates done / updates in ``anneal`` episodes."""
         return min(1.0, float(self.count[0]) / self.updates)
 
     @property

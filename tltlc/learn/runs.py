@@ -103,7 +103,8 @@ class Game:
     def env(self, cfg: TrainConfig) -> VecEnv:
         return VecEnv(self.world, self.fspa, self.energy, cfg.reward, self.energy_world,
                       gamma=cfg.discount, C=cfg.C, kappa=cfg.kappa, phi_g=cfg.phi_g,
-                      phi_end=cfg.phi_end, predicates=self.predicates)
+                      phi_end=cfg.phi_end, predicates=self.predicates,
+                      step_cost=cfg.step_cost if cfg.algo == "ppo" else 0.0, order=cfg.order)
 
 
 def load_game(cfg: TrainConfig) -> Game:
