@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BASE := $(VENV)/.installed-base
 
-.PHONY: setup test demo docs-img bench reproduce lint clean
+.PHONY: setup test demo docs-img bench reproduce suite lint clean
 
 # the package alone (enough for the demo), then the development extras (tests, lint)
 $(BASE): pyproject.toml
@@ -63,6 +63,11 @@ bench: $(STAMP)
 # runs in build/table1 and resumes interrupted ones
 reproduce: $(BASE)
 	$(BIN)/python experiments/table1.py
+
+# the task suite (specs/suite/: 10 tasks x 2 configurations x 64 seeds x 10 000 episodes):
+# results/suite.md and results/suite.json; reuses finished runs in build/suite
+suite: $(BASE)
+	$(BIN)/python experiments/suite.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check tltlc tests benchmarks experiments
