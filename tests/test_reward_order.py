@@ -1,12 +1,13 @@
 """The order of outcomes (issue 11, item 3; docs/rewards.md, "The order of outcomes").
 
-For the default recipe's reward and every combination a user can select that adds a step
-cost or a shaping term of ours, on every task of specs/suite/: the learner's return (per
-agent, discounted by its gamma, with its step cost on every step played) of any episode
-that enters the trap is below that of idling to the horizon, which is below that of any
-success. The returns are computed here, naively, from the rewards the env hands out,
-over the planner's optimal plan, the same plan started late (success at the horizon),
-idling, and random rollouts (many of which end in the trap)."""
+With ``order: true`` (not yet the default), for the default recipe's reward and every
+combination a user can select that adds a step cost or a shaping term of ours, on every
+task of specs/suite/: the learner's return (per agent, discounted by its gamma, with its
+step cost on every step played) of any episode that enters the trap is below that of
+idling to the horizon, which is below that of any success. The returns are computed here,
+naively, from the rewards the env hands out, over the planner's optimal plan, the same
+plan started late (success at the horizon), idling, and random rollouts (many of which end
+in the trap)."""
 
 from __future__ import annotations
 
@@ -91,7 +92,7 @@ def test_trap_is_worse_than_idling_which_is_worse_than_any_success(task: str) ->
     seen_trap = False
     for algo, reward in COMBOS:
         cfg = TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
-                          algo=algo, reward=reward)
+                          algo=algo, reward=reward, order=True)
         game = load_game(cfg)
         env = game.env(cfg)
         cost = cfg.step_cost if algo == "ppo" else 0.0
@@ -108,11 +109,12 @@ def test_trap_is_worse_than_idling_which_is_worse_than_any_success(task: str) ->
 
 
 def test_without_the_order_failure_is_the_best_choice_on_a_hazard_task() -> None:
-    """The check above can fail: with ``order: false`` (Eq. 1's C) and PPO's step cost,
-    walking into the trap returns more than idling on sequence-hazard (issue 11's
-    finding, here measured)."""
+    """The check above can fail: with ``order: false`` (Eq. 1's C; today's default) and
+    PPO's step cost, walking into the trap returns more than idling on sequence-hazard
+    (issue 11's finding, here measured)."""
     t = next(x for x in SUITE if x["name"] == "sequence-hazard")
-    cfg = TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]), order=False)
+    cfg = TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]))
+    assert cfg.order is False
     game = load_game(cfg)
     G, outcome = returns(game.env(cfg), rows_for(game, 3), cfg.discount, cfg.step_cost)
     trap = G[outcome == -1]

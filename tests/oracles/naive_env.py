@@ -77,32 +77,50 @@ class NaiveEnv:
             top = 1.0 + (max(finite) if finite else 0.0)
             self.Jw = {q: (top if v is None else v) for q, v in energy_world.items()}
         self.formula = tltlc.parse_formula(fspa.formula)
-        self.K = self.order_value(step_cost) if order else C
+        self.Ks, self.Kt = self.order_values(step_cost) if order else (C, C)
 
-    def order_value(self, c: float) -> float:
-        """K = (C + B) / gamma^(H-1) (docs/rewards.md, "The order of outcomes"), written
-        out term by term: B = the step cost over H steps + 2 max|Phi| (phi) + 4 max J
-        (J, Jw) + 2 scale clip (robustness) + 4 rho_max per step (rho)."""
+    def order_values(self, c: float) -> tuple[float, float]:
+        """(K_s, K_t) of docs/rewards.md, "The order of outcomes", written out with loops:
+        the least payments, plus C / gamma^(H-1), for which a success at any T <= H beats
+        any episode that neither succeeds nor fails, and that one beats a trap at any T."""
         ours = {"phi", "Jw", "robustness"}
         if "original" not in self.terms or not (c > 0 or ours & set(self.terms)):
-            return self.C
-        H = self.world.horizon
+            return self.C, self.C
+        H, g = self.world.horizon, self.gamma
+        states = self.fspa.states
+        # bounds of the potential at the end of an episode, by how it ended
+        p_trap = p_fin = p_lo = p_hi = 0.0
+        if "phi" in self.terms and self.phi_end == "hold":
+            top, bottom = (DEFAULT_RHO_MAX, -DEFAULT_RHO_MAX) if self.phi_g == "rho" else (1, 0)
+            traps = [-self.Jw[q] + self.kappa * top for q, st in enumerate(states) if st.trap]
+            fins = [-self.Jw[q] + self.kappa * bottom for q, st in enumerate(states)
+                    if st.final]
+            rest = [q for q, st in enumerate(states) if not st.final and not st.trap]
+            p_trap = max(traps) if traps else 0.0
+            p_fin = min(fins) if fins else 0.0
+            if rest:
+                p_lo = min(-self.Jw[q] + self.kappa * bottom for q in rest)
+                p_hi = max(-self.Jw[q] + self.kappa * top for q in rest)
         steps = 0.0
         for t in range(H):
-            steps += self.gamma ** t
-        B = c * steps
-        if "phi" in self.terms:
-            top = max(abs(v) for v in self.Jw.values())
-            B += 2 * (top + self.kappa * (DEFAULT_RHO_MAX if self.phi_g == "rho" else 1.0))
+            steps += g ** t
+        W = 0.0
         if "J" in self.terms:
-            B += 4 * max(abs(v) for v in self.J.values())
+            W += 4 * max(abs(v) for v in self.J.values())
         if "Jw" in self.terms:
-            B += 4 * max(abs(v) for v in self.Jw.values())
+            W += 4 * max(abs(v) for v in self.Jw.values())
         if "robustness" in self.terms:
-            B += 2 * self.rscale * self.rclip
+            W += 2 * self.rscale * self.rclip
         if "rho" in self.terms:
-            B += 4 * DEFAULT_RHO_MAX * steps
-        return (self.C + B) / self.gamma ** (H - 1)
+            W += 4 * DEFAULT_RHO_MAX * steps
+        need_s = need_t = 0.0
+        for T in range(1, H + 1):
+            s_T = sum(g ** t for t in range(T))
+            need_t = max(need_t, (c * (steps - s_T) + g ** T * p_trap - g ** H * p_lo + W)
+                         / g ** (T - 1))
+            need_s = max(need_s, (g ** H * p_hi - g ** T * p_fin + W) / g ** (T - 1))
+        base = self.C / g ** (H - 1)
+        return base + need_s, base + need_t
 
     # ---------------------------------------------------------------- the world
 
@@ -274,9 +292,9 @@ class NaiveEnv:
             if term == "original":
                 r = 0.0
                 if self.fspa.states[qn].final and not self.fspa.states[q].final:
-                    r = self.K
+                    r = self.Ks
                 elif self.fspa.states[qn].trap and not self.fspa.states[q].trap:
-                    r = -self.K
+                    r = -self.Kt
                 terms[term] = [r] * n
             elif term == "J":
                 terms[term] = [self.J[q] - self.J[qn]] * n

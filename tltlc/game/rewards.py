@@ -81,7 +81,9 @@ class RewardParams:
     # the step cost the learner charges on top of these rewards (PPO passes its own; the
     # env does not charge it): with ``order``, it enters the bound of the terminal reward K
     step_cost: float = 0.0
-    order: bool = True   # raise original's C to K when a step cost or our shaping is on
+    # raise original's payments to (K_s, K_t) when a step cost or our shaping is on; off by
+    # default until a recipe that keeps the order is measured on the task suite
+    order: bool = False
 
     def check(self) -> None:
         for name in ("C", "kappa", "robustness_scale", "robustness_clip", "rho_max",
@@ -102,42 +104,64 @@ class RewardParams:
             raise GameError(f"go_range must be a positive number, got {self.go_range!r}")
 
 
-def terminal_value(terms: tuple[str, ...], params: RewardParams, horizon: int,
-                   J: np.ndarray, Jw: np.ndarray | None) -> float:
-    """The magnitude of the ``original`` term: ``C`` (Eq. 1) or the order-preserving ``K``.
+def terminal_values(terms: tuple[str, ...], params: RewardParams, horizon: int,
+                    J: np.ndarray, Jw: np.ndarray | None, final: np.ndarray,
+                    trap: np.ndarray) -> tuple[float, float]:
+    """What the ``original`` term pays on entering a final state and the trap:
+    ``(C, C)`` (Eq. 1), or the order-preserving ``(K_s, K_t)``.
 
     With ``params.order`` and a step cost or a shaping term of ours (``phi``, ``Jw``,
-    ``robustness``) in the reward, entering a final state pays ``+K`` and the trap ``-K``,
-
-        K = (C + B) / gamma^(H - 1),
-
-    where ``B`` bounds how much the other terms (and the step cost) can differ between two
-    episodes of at most ``H`` steps from the same start, per agent, discounted by gamma
-    (docs/rewards.md, "The order of outcomes", derives each bound): then every episode that
+    ``robustness``) in the reward, the payments are raised so that every episode that
     enters the trap returns less than any episode that neither succeeds nor fails (idling
-    to the horizon among them), and every success more. Otherwise (the paper's rewards, no
-    step cost) ``C`` exactly."""
+    to the horizon among them), and every success more (per agent, discounted by gamma,
+    the step cost on every step played). docs/rewards.md, "The order of outcomes", derives
+
+        K_t = C / g^(H-1) + max_{1<=T<=H} [c (S_H - S_T) + g^T P_trap - g^H P_lo + W] / g^(T-1)
+        K_s = C / g^(H-1) + max_{1<=T<=H} [g^H P_hi - g^T P_fin + W] / g^(T-1)
+
+    with ``S_T = sum_{t<T} g^t``, ``P_*`` bounds of the potential ``Phi`` of ``phi`` at the
+    trap (its upper bound), at a final state (lower) and at the other states (lower and
+    upper; all 0 without ``phi`` or with ``phi_end = "zero"``), and ``W`` the spread of the
+    other terms (J, Jw, robustness, rho). Otherwise (the paper's rewards without a step
+    cost) ``(C, C)`` exactly."""
     C = params.C
     ours = params.step_cost > 0 or any(t in OURS for t in terms)
     if not (params.order and ours and "original" in terms):
-        return C
-    g, H = params.gamma, max(1, int(horizon))
-    S_H = float(sum(g ** t for t in range(H)))          # sum_{t<H} gamma^t
-    B = params.step_cost * S_H
-    if "phi" in terms:
+        return C, C
+    g, H, c = params.gamma, max(1, int(horizon)), params.step_cost
+    T = np.arange(1, H + 1, dtype=np.float64)
+    S = np.cumsum(g ** np.arange(H + 1, dtype=np.float64))       # S[k] = sum_{t<=k} g^t
+    S_T, S_H = S[:H], S[H - 1]                                   # S_T for T = 1 .. H
+    p_trap = p_fin = p_lo = p_hi = 0.0
+    if "phi" in terms and params.phi_end == "hold":
         assert Jw is not None
         g_max = params.rho_max if params.phi_g == "rho" else 1.0
-        B += 2.0 * (float(np.abs(Jw).max()) + params.kappa * g_max)
+        g_min = -params.rho_max if params.phi_g == "rho" else 0.0
+        other = ~(final | trap)
+        p_trap = float((-Jw[trap]).max(initial=-np.inf)) + params.kappa * g_max
+        p_fin = float((-Jw[final]).min(initial=np.inf)) + params.kappa * g_min
+        if not np.isfinite(p_trap):
+            p_trap = 0.0
+        if not np.isfinite(p_fin):
+            p_fin = 0.0
+        if other.any():
+            p_lo = float((-Jw[other]).min()) + params.kappa * g_min
+            p_hi = float((-Jw[other]).max()) + params.kappa * g_max
+    W = 0.0
     if "J" in terms:
-        B += 4.0 * float(np.abs(J).max())
+        W += 4.0 * float(np.abs(J).max())
     if "Jw" in terms:
         assert Jw is not None
-        B += 4.0 * float(np.abs(Jw).max())
+        W += 4.0 * float(np.abs(Jw).max())
     if "robustness" in terms:
-        B += 2.0 * params.robustness_scale * params.robustness_clip
+        W += 2.0 * params.robustness_scale * params.robustness_clip
     if "rho" in terms:
-        B += 4.0 * params.rho_max * S_H
-    return (C + B) / g ** (H - 1)
+        W += 4.0 * params.rho_max * S_H
+    disc = g ** (T - 1)
+    need_t = (c * (S_H - S_T) + g ** T * p_trap - g ** H * p_lo + W) / disc
+    need_s = (g ** H * p_hi - g ** T * p_fin + W) / disc
+    base = C / g ** (H - 1)
+    return (base + max(0.0, float(need_s.max())), base + max(0.0, float(need_t.max())))
 
 
 def energy_vector(J: Mapping[int, float | None], num_states: int, what: str,
@@ -195,11 +219,13 @@ class FspaTables:
         self.Jw = None if energy_world is None else energy_vector(energy_world, Q,
                                                                   "energy_world")
         # the team terms as [Q * Q] tables over (q_t, q_{t+1}), flat index q_t * Q + q_{t+1};
-        # original pays C, or K when the order of outcomes needs it (terminal_value)
-        self.K = terminal_value(terms, params, horizon, self.J, self.Jw)
-        C = self.K
+        # original pays C, or K_s / K_t when the order of outcomes needs it
+        self.K = terminal_values(terms, params, horizon, self.J, self.Jw, self.final,
+                                 self.trap)
+        Ks, Kt = self.K
         entered = lambda m: (~m[:, None] & m[None, :]).astype(np.float64)  # noqa: E731
-        self.pair = {"original": (C * (entered(self.final) - entered(self.trap))).reshape(-1),
+        self.pair = {"original": (Ks * entered(self.final) - Kt * entered(self.trap)
+                                  ).reshape(-1),
                      "J": (self.J[:, None] - self.J[None, :]).reshape(-1)}
         if self.Jw is not None:
             self.pair["Jw"] = (self.Jw[:, None] - self.Jw[None, :]).reshape(-1)

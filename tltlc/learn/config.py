@@ -137,9 +137,10 @@ class TrainConfig:
     order: bool = RewardParams.order
     """Keep the order of outcomes (docs/rewards.md): when the reward has a shaping term of
     ours (``phi``, ``Jw``, ``robustness``) or the learner a step cost, the ``original``
-    term pays ``+-K`` instead of ``+-C``, K derived from C, the step cost, the horizon,
-    the discount and the other terms' bounds, so that entering the trap is worse than
-    idling to the horizon and any success better. ``false``: Eq. 1's C exactly. The
+    term pays ``+K_s`` / ``-K_t`` instead of ``+-C`` (derived from C, the step cost, the
+    horizon, the discount and the other terms' bounds), so that entering the trap is worse
+    than idling to the horizon and any success better. Off by default for now: on the paper
+    task it lowers the default recipe from 91 % to 77 % optimal (docs/learning.md). The
     paper's rewards without a step cost always pay C."""
 
     def to_json(self) -> dict[str, Any]:
