@@ -35,6 +35,10 @@ def _fail(err: TltlcError) -> typer.Exit:
     return typer.Exit(err.exit_code)
 
 
+def _warn(message: str) -> None:
+    sys.stderr.write(message + "\n")
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"tltlc {__version__}")
@@ -228,6 +232,7 @@ def train_cmd(
             resume=resume,
             progress=not quiet,
             workers=workers,
+            warn=_warn,
             spec=spec,
             world=world,
             algo=algo,
@@ -350,12 +355,17 @@ def render_curves_cmd(
         typer.Option("--window", min=1, help="Moving-average window in episodes "
                      "(default: episodes // 20, between 1 and 100)."),
     ] = None,
+    diagnostics: Annotated[
+        bool, typer.Option("--diagnostics", help="Also plot the trap share and the mean Jw "
+                           "at the episodes' end, below the curve.")
+    ] = False,
 ) -> None:
     """Averaged learning curves (paper, Fig. 4): the seeds that converged to the optimum."""
     from .render.curves import render_curves
 
     try:
-        target, notes = render_curves(runs, out, all_seeds=all_seeds, window=window)
+        target, notes = render_curves(runs, out, all_seeds=all_seeds, window=window,
+                                      diagnostics=diagnostics)
     except TltlcError as err:
         raise _fail(err) from None
     _notes(notes)

@@ -13,11 +13,15 @@ In deployment every agent acts from its own vertex and its own memory node only
 
 Aggregates: the rate of convergence to the optimal policy (the paper's Table 1: the share
 of seeds whose greedy rollout is optimal) with a Wilson 95 % interval, the greedy and
-stochastic success rates, mean steps, robustness.
+stochastic success rates, mean steps, robustness; and where the episodes end
+(:mod:`tltlc.learn.diagnostics`): the FSPA states of the greedy rollouts' ends and of the
+last tenth of the training episodes (curves.npz) with each state's J and Jw, the trap
+shares, and the lowest J (and Jw) the greedy rollouts reached.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -29,10 +33,18 @@ from ..game.env import VecEnv
 from ..logic.robustness import DEFAULT_RHO_MAX, robustness_of_prefixes
 from ..product.plan import plan
 from .config import config_from_json
+from .diagnostics import (
+    TRAINING_TAIL,
+    StateInfo,
+    as_number,
+    best_energy,
+    end_states,
+    state_info,
+)
 from .policy_graph import Controllers, greedy, run_policy_graphs
 from .reports import format_reports, wilson
 from .rng import generator, seed_sequences
-from .runs import POLICY_FORMAT, load_npz, load_run_game, read_run
+from .runs import CURVES_FORMAT, POLICY_FORMAT, load_npz, load_run_game, read_run
 
 REPORT_FORMAT = "tltlc.report"
 MAX_BATCH_ROWS = 20_000   # episodes stepped together in the stochastic rollouts
@@ -49,20 +61,22 @@ def controllers_of(policy: dict[str, np.ndarray]) -> Controllers:
 
 
 def rollout(ctrl: Controllers, env, seed_index: np.ndarray, u: np.ndarray | None = None,
-            record: bool = False):
+            record: bool = False, on_step=None):
     """Run one episode per entry of ``seed_index`` (indices into the controllers' seeds):
     :func:`~tltlc.learn.policy_graph.run_policy_graphs` with ``ctrl``'s tables.
 
     ``u`` is ``None`` for the greedy rollout, else the uniforms ``[H, 2, B * n]`` (node,
     action). Returns ``(q_end [B], steps [B], trajectory)``; with ``record`` the trajectory
-    is ``(positions [B, H+1, n], finished [B, H+1, R])`` (rows frozen after their end)."""
+    is ``(positions [B, H+1, n], finished [B, H+1, R])`` (rows frozen after their end).
+    ``on_step(env)`` is called after the reset and after every step."""
     n, V = env.n, ctrl.V
     base = (np.asarray(seed_index)[:, None] * n + np.arange(n)) * (ctrl.M * V)
     if u is None:
         return run_policy_graphs(env, base, V, greedy(ctrl.greedy_node),
-                                 greedy(ctrl.greedy_action), record=record)
+                                 greedy(ctrl.greedy_action), record=record, on_step=on_step)
     return run_policy_graphs(env, base, V, lambda t, r: ctrl.node_cdf.sample(r, u[t, 0]),
-                             lambda t, r: ctrl.action_cdf.sample(r, u[t, 1]), record=record)
+                             lambda t, r: ctrl.action_cdf.sample(r, u[t, 1]), record=record,
+                             on_step=on_step)
 
 
 def trajectory_robustness(game, pos: np.ndarray, fin: np.ndarray, steps: np.ndarray
@@ -95,7 +109,16 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True) ->
 
     env = VecEnv(game.world, game.fspa, game.energy, "original", None,
                  predicates=game.predicates)
-    q, steps, (pos, fin) = rollout(ctrl, env, np.arange(S), record=True)
+    info = state_info(game)
+    tables = {k: v for k, v in (("J", info.J_array()), ("Jw", info.Jw_array()))
+              if v is not None}
+    lowest = {k: np.full(S, np.inf) for k in tables}
+
+    def reached(env) -> None:   # the lowest energy of the states each rollout went through
+        for k, low in lowest.items():
+            np.minimum(low, tables[k][env.q], out=low)
+
+    q, steps, (pos, fin) = rollout(ctrl, env, np.arange(S), record=True, on_step=reached)
     success = game.final[q]
     trapped = game.trap[q]
     optimal = success & (steps <= makespan) if makespan is not None else np.zeros(S, bool)
@@ -135,15 +158,47 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True) ->
         "stochastic_success_rate": float(stoch.mean()) if K else None,
         "robustness": {"mean": float(rob.mean()), "min": float(rob.min()),
                        "max": float(rob.max()), "positive": float((rob > 0).mean())},
+        **_where_episodes_end(run, seeds, q, trapped, lowest, tables, info, env),
         "per_seed": [
             {"seed": seeds[j], "greedy_success": bool(success[j]), "greedy_steps": int(steps[j]),
              "optimal": bool(optimal[j]), "greedy_robustness": float(rob[j]),
-             "stochastic_success": float(stoch[j]) if K else None}
+             "stochastic_success": float(stoch[j]) if K else None,
+             "greedy_end_state": int(q[j]), "greedy_best_J": as_number(lowest["J"][j])}
             for j in range(S)],
     }
     if write:
         write_atomic(run / "report.json", json_bytes(report))
     return report
+
+
+def _where_episodes_end(run: Path, seeds: list[int], q: np.ndarray, trapped: np.ndarray,
+                        lowest: dict[str, np.ndarray], tables: dict[str, np.ndarray],
+                        info: StateInfo, env) -> dict:
+    """The report's diagnostics (docs/learning.md, "Diagnostics"): the greedy rollouts'
+    end states, the lowest J (and Jw) they reached, and the end states of the last tenth of
+    the training episodes (None for a run without curves.npz)."""
+    env.reset(1)
+    q0 = int(env.q[0])                     # the state every episode starts in
+    out: dict = {
+        "end_states": end_states(q, info),
+        "best_J": best_energy(lowest["J"], tables["J"][q0]),
+        "best_Jw": best_energy(lowest["Jw"], tables["Jw"][q0]) if "Jw" in lowest else None,
+    }
+    tail, tail_trap = None, None
+    path = run / "curves.npz"
+    if path.exists():
+        curves = load_npz(path, CURVES_FORMAT)
+        last_q = curves.get("last_q")
+        if last_q is not None and last_q.ndim == 2 and last_q.shape[0] > 0 and \
+                [int(s) for s in curves.get("seeds", [])] == seeds:
+            E = last_q.shape[0]
+            k = max(1, math.ceil(TRAINING_TAIL * E))
+            rows = last_q[E - k:]
+            tail = {"episodes": [E - k + 1, E], "states": end_states(rows, info)}
+            tail_trap = float(np.asarray(info.trap)[rows].mean())
+    out["trap_share"] = {"greedy": float(trapped.mean()), "training": tail_trap}
+    out["training_end_states"] = tail
+    return out
 
 
 def evaluate_main(runs: Sequence[str], episodes: int = 100) -> tuple[list[dict], str]:

@@ -78,6 +78,11 @@ class Gaps(EpisodeTraces):
     def load(self, arrays: dict[str, np.ndarray]) -> None:
         self.pg.load(arrays["theta_action"], arrays["theta_node"])
 
+    def episode_stats(self, env, T: int, entropy: bool = True) -> dict[str, np.ndarray]:
+        """The diagnostics of the episode just played (curves.npz): per seed its shaped
+        return and (if ``entropy``) mean decision entropy; GAPS has no loss (NaN)."""
+        return self._trace_stats(T, env.t, self.n, entropy)
+
     # ------------------------------------------------------------------ one episode
 
     def rollout(self, env, u: np.ndarray) -> int:

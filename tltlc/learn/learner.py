@@ -41,6 +41,13 @@ class Learner(Protocol):
     def update(self, T: int) -> None:
         """Learn from the round just played (``T`` steps)."""
 
+    def episode_stats(self, env: Any, T: int, entropy: bool = True
+                      ) -> dict[str, np.ndarray]:
+        """After :meth:`update`: the diagnostics of the round's episodes for curves.npz
+        (``shaped_return``, ``entropy`` (may be left out unless ``entropy``), ``loss``;
+        each ``[S, episodes_per_round]`` or ``[S]``), read from what the round recorded;
+        never changes a parameter."""
+
     def arrays(self) -> dict[str, np.ndarray]:
         """The policy (``policy.npz``): copies, per seed first where not shared."""
 

@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from .curves import decision_entropy, seq_sum
+
 
 @dataclass(frozen=True)
 class GraphConfig:
@@ -168,6 +170,34 @@ class EpisodeTraces:
                                        self.act[t])
         return node, act
 
+    def _trace_stats(self, T: int, lengths: np.ndarray, n: int, entropy: bool = True
+                     ) -> dict[str, np.ndarray]:
+        """The diagnostics of the episodes just played (after the update, which does not
+        change the traces): one per environment row (``lengths [R]``: its steps; columns
+        ``(row, agent)``), in curves.npz's ``shaped_return`` and (if ``entropy``: it costs
+        a logarithm per decision) ``entropy`` (docs/learning.md, "Diagnostics"). Column by
+        column, sums in order: a row's numbers do not depend on the other rows, or on
+        ``T``."""
+        R = len(lengths)
+        length = np.repeat(np.asarray(lengths, dtype=np.int64), n)            # [C]
+        live = np.arange(T)[:, None] < length[None, :]                        # [T, C]
+        ret = seq_sum(np.where(live, self.rew[:T], 0.0), 0) + 0.0   # (+0.0: no -0.0)
+        out = {"shaped_return": (seq_sum(ret.reshape(R, n), 1) / n).astype(np.float32)}
+        if not entropy:
+            return out
+        ent = seq_sum(np.where(live, decision_entropy(self.p_act[:T], self.z_act[:T]), 0.0),
+                      0)
+        dec = length.astype(np.float64)
+        if self.p_node.shape[1] > 1 and T > 1:   # node choices at t >= 1 (M > 1)
+            hn = decision_entropy(self.p_node[1:T], self.z_node[1:T])
+            ent = ent + seq_sum(np.where(live[1:], hn, 0.0), 0)
+            dec = dec + np.maximum(length - 1, 0)
+        decisions = seq_sum(dec.reshape(R, n), 1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.where(decisions > 0, seq_sum(ent.reshape(R, n), 1) / decisions, np.nan)
+        out["entropy"] = mean.astype(np.float32)
+        return out
+
 
 # ------------------------------------------------------------------------- rollouts
 
@@ -176,7 +206,8 @@ Chooser = Callable[[int, np.ndarray], np.ndarray]   # (step t, table rows) -> ch
 
 
 def run_policy_graphs(env: Any, base: np.ndarray, V: int, node_of: Chooser,
-                      action_of: Chooser, *, record: bool = False, trusted: bool = False
+                      action_of: Chooser, *, record: bool = False, trusted: bool = False,
+                      on_step: Callable[[Any], None] | None = None
                       ) -> tuple[np.ndarray, np.ndarray, tuple[Any, Any]]:
     """The one rollout of policy graphs in ``env``: one episode per row of ``base [B, n]``
     (each agent's first table row; its row for memory node ``m`` and observation ``o`` is
@@ -185,10 +216,14 @@ def run_policy_graphs(env: Any, base: np.ndarray, V: int, node_of: Chooser,
     (``tltlc evaluate``, PPO's selection), CDF samples for stochastic ones.
 
     Returns ``(q_end [B], steps [B], trajectory)``; with ``record`` the trajectory is
-    ``(positions [B, H+1, n], finished [B, H+1, R])`` (rows frozen after their end)."""
+    ``(positions [B, H+1, n], finished [B, H+1, R])`` (rows frozen after their end).
+    ``on_step(env)``, if given, is called after the reset and after every step (to read
+    ``env.q``, say)."""
     B, n = base.shape
     flat = base.reshape(-1)
     obs = env.reset(B).reshape(-1)
+    if on_step is not None:
+        on_step(env)
     node = np.zeros(B * n, dtype=np.int64)
     H = env.horizon
     pos = fin = None
@@ -202,6 +237,8 @@ def run_policy_graphs(env: Any, base: np.ndarray, V: int, node_of: Chooser,
             node = node_of(t, flat + node * V + obs)
         a = action_of(t, flat + node * V + obs)
         obs = env.step(a.reshape(B, n), trusted=trusted)[0].reshape(-1)
+        if on_step is not None:
+            on_step(env)
         if record:
             assert pos is not None and fin is not None
             pos[:, t + 1:] = env.pos[:, None, :]

@@ -115,6 +115,7 @@ class Ppo(EpisodeTraces):
         self.best_n = self.pg.theta_node.copy()
         self.checked = np.full(1, -1, dtype=np.int64)   # the update count last checked
         self._env = None
+        self.loss = np.full(S, np.nan)   # per seed: -(clipped surrogate), last epoch
 
     # ------------------------------------------------------------------ schedules and state
 
@@ -174,6 +175,15 @@ class Ppo(EpisodeTraces):
                 self.m[k][...] = arrays["adam_m_" + k].reshape(self.m[k].shape)
                 self.v[k][...] = arrays["adam_v_" + k].reshape(self.v[k].shape)
 
+    def episode_stats(self, env, T: int, entropy: bool = True) -> dict[str, np.ndarray]:
+        """The diagnostics of the batch just played (curves.npz): per seed and copy its
+        shaped return (before the step cost) and (if ``entropy``) mean decision entropy,
+        and per seed the loss of the update made from it: minus the clipped-surrogate
+        objective (without the entropy term) at the last epoch, before that epoch's step."""
+        out = self._trace_stats(T, self.lengths, self.n, entropy)
+        out["loss"] = self.loss.astype(np.float32)
+        return out
+
     # ------------------------------------------------------------------ selection
 
     def select(self, env) -> None:
@@ -225,6 +235,7 @@ class Ppo(EpisodeTraces):
         return T
 
     def update(self, T: int) -> None:
+        self.loss[:] = np.nan
         if T == 0:
             return
         S, B, n = self.S, self.B, self.n
@@ -261,24 +272,31 @@ class Ppo(EpisodeTraces):
         col = idx % C
         A_live = adv.reshape(-1)[idx]
         w_seed = 1.0 / np.maximum(cnt, 1)[seed_of[col]]            # mean over the seed's
+        seed_live = seed_of[col]
         heads = [("a", self.pg.theta_action, self.rows_a[:T].reshape(-1)[idx],
                   self.act[:T].reshape(-1)[idx],
                   _chosen_prob(self.p_act[:T], self.z_act[:T], self.act[:T], idx), A_live,
-                  w_seed)]
+                  w_seed, seed_live)]
         nlive = idx >= C                                           # node choices: t >= 1
         if nlive.any():
             jdx = idx[nlive]
             heads.append(("n", self.pg.theta_node, self.rows_n[:T].reshape(-1)[jdx],
                           self.node[:T].reshape(-1)[jdx],
                           _chosen_prob(self.p_node[:T], self.z_node[:T], self.node[:T], jdx),
-                          A_live[nlive], w_seed[nlive]))
+                          A_live[nlive], w_seed[nlive], seed_live[nlive]))
         step = int(self.count[0]) * self.epochs
-        for _ in range(self.epochs):
+        objective = np.zeros(S)
+        for epoch in range(self.epochs):
             step += 1
-            for key, theta, rows, choice, p_old, A, w in heads:
+            last = epoch == self.epochs - 1
+            for key, theta, rows, choice, p_old, A, w, seeds in heads:
+                surr = np.empty(len(rows)) if last else None
                 grad = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau, self.clip,
-                                           beta)
+                                           beta, surrogate=surr)
+                if surr is not None:   # the seed's sum over decisions, in their order
+                    objective += np.bincount(seeds, weights=w * surr, minlength=S)
                 self._adam(key, theta, grad, step)
+        self.loss[:] = -objective
         self.count[0] += 1
 
     def _adam(self, key: str, theta: np.ndarray, grad: np.ndarray, step: int) -> None:
@@ -308,11 +326,14 @@ def _chosen_prob(weights: np.ndarray, total: np.ndarray, choice: np.ndarray,
 
 def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
                         p_old: np.ndarray, A: np.ndarray, w: np.ndarray, tau: float,
-                        clip: float, beta: float) -> np.ndarray:
+                        clip: float, beta: float, surrogate: np.ndarray | None = None
+                        ) -> np.ndarray:
     """The gradient, with respect to ``theta``, of ``sum_j w_j (clipped surrogate_j +
     beta * entropy_j)`` over the decisions ``j`` (rows, choices, old probabilities,
     advantages, weights). The choices lie along the leading axis (``[K, N]``), so that
-    every reduction is an elementwise operation over whole rows."""
+    every reduction is an elementwise operation over whole rows. ``surrogate [N]``, if
+    given, receives each decision's clipped surrogate (a diagnostic; the gradient is the
+    same either way)."""
     N = len(rows)
     K = theta.shape[1]
     x = np.ascontiguousarray(theta.take(rows, axis=0).T)                # [K, N]
@@ -326,6 +347,8 @@ def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
     pc = p.reshape(-1).take(flat_choice)
     ratio = pc / p_old
     active = np.where(A > 0, ratio < 1 + clip, ratio > 1 - clip)
+    if surrogate is not None:
+        np.minimum(ratio * A, np.clip(ratio, 1 - clip, 1 + clip) * A, out=surrogate)
     coef = w * A * ratio * active                                         # d surr / d log p_c
     g = p * -coef
     g.reshape(-1)[flat_choice] += coef

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from .curves import seq_sum
+
 
 @dataclass(frozen=True)
 class QConfig:
@@ -59,6 +61,11 @@ class QLearning:
             view[:, i, :, k:] = -np.inf  # actions agent i does not have
         self.base = np.arange(S * n, dtype=np.int64) * V
         self.nA = np.tile(self.num_actions, S).astype(np.float64)   # [S*n]
+        # the last episode's diagnostics per (seed, agent): sums over its steps
+        self._ret = np.zeros(S * n)
+        self._ent = np.zeros(S * n)
+        self._td2 = np.zeros(S * n)
+        self._steps = np.zeros(S * n)
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {"q": self.q.reshape(self.S, self.n, self.V, self.A).copy()}
@@ -76,6 +83,23 @@ class QLearning:
     def update(self, T: int) -> None:
         """Nothing: Q-learning updates online, in :meth:`rollout`."""
 
+    def episode_stats(self, env, T: int, entropy: bool = True) -> dict[str, np.ndarray]:
+        """The diagnostics of the episode just played (curves.npz), per seed: the shaped
+        return (agents' mean), the mean entropy of the epsilon-greedy distributions the
+        actions were drawn from, and as the loss the mean squared TD error of its
+        updates. The entropy is cheap here (a sum per step): ``entropy`` is ignored."""
+        S, n = self.S, self.n
+
+        def per_seed(x: np.ndarray) -> np.ndarray:
+            return seq_sum(x.reshape(S, n), 1)
+
+        steps = per_seed(self._steps)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ent = np.where(steps > 0, per_seed(self._ent) / steps, np.nan)
+            td2 = np.where(steps > 0, per_seed(self._td2) / steps, np.nan)
+        return {"shaped_return": (per_seed(self._ret) / n + 0.0).astype(np.float32),
+                "entropy": ent.astype(np.float32), "loss": td2.astype(np.float32)}
+
     def rollout(self, env, u: np.ndarray) -> int:
         """One episode of every seed with online updates (``u [H, 2, S*n]``: the explore
         and the random-action uniform of each step); returns its step count."""
@@ -84,12 +108,14 @@ class QLearning:
         obs = env.reset(S).reshape(-1)
         rows = self.base + obs
         T = 0
+        for k in (self._ret, self._ent, self._td2, self._steps):
+            k[:] = 0.0
         for t in range(self.H):
             if env.done.all():
                 break
             T = t + 1
             live = np.repeat(~env.done, n)
-            greedy = _greedy(self.q.take(rows, axis=0), u[t, 1])
+            greedy, ties = _greedy(self.q.take(rows, axis=0), u[t, 1])
             explore = u[t, 0] < self.epsilon
             a = np.where(explore, (u[t, 1] * self.nA).astype(np.int64), greedy)
             obs, r, ended, _ = env.step(a.reshape(S, n), trusted=True)
@@ -100,12 +126,30 @@ class QLearning:
             cur = qf.take(cell)
             qf[cell] = np.where(live, cur + self.alpha * (target - cur), cur)
             rows = nrows
+            # diagnostics only (after the update, from values it computed anyway)
+            self._ret += np.where(live, r.reshape(-1), 0.0)
+            self._ent += np.where(live, _epsilon_greedy_entropy(ties, self.nA, self.epsilon),
+                                  0.0)
+            self._td2 += np.where(live, (target - cur) ** 2, 0.0)
+            self._steps += live
         return T
 
 
-def _greedy(q: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Per row of ``q [N, A]``, the ``floor(u * ties)``-th of its maximal entries."""
+def _epsilon_greedy_entropy(ties: np.ndarray, nA: np.ndarray, epsilon: float) -> np.ndarray:
+    """The entropy (nats) of epsilon-greedy over ``nA`` actions with ``ties`` best ones
+    (the ties share ``1 - epsilon``, every action gets ``epsilon / nA``)."""
+    k = ties.astype(np.float64)
+    pn = epsilon / nA
+    pb = pn + (1.0 - epsilon) / k
+    with np.errstate(divide="ignore", invalid="ignore"):
+        hn = np.where(pn > 0, -(nA - k) * pn * np.log(pn), 0.0)
+    return -k * pb * np.log(pb) + hn
+
+
+def _greedy(q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of ``q [N, A]``, the ``floor(u * ties)``-th of its maximal entries, and the
+    number of ties."""
     best = q == q.max(axis=1, keepdims=True)
     rank = np.cumsum(best, axis=1)                       # 1-based rank among the ties
     k = (u * rank[:, -1]).astype(np.int64)               # 0 .. ties - 1
-    return (rank <= k[:, None]).sum(axis=1)
+    return (rank <= k[:, None]).sum(axis=1), rank[:, -1]

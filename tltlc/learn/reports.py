@@ -6,6 +6,8 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+from .diagnostics import TOP_STATES, format_end_state
+
 Z95 = 1.959963984540054
 
 
@@ -47,6 +49,7 @@ def format_reports(reports: Sequence[dict], labels: Sequence[str] | None = None)
         ("robustness mean", [f"{r['robustness']['mean']:.3f}" for r in reports]),
         ("robustness > 0", [_pct(r["robustness"]["positive"]) for r in reports]),
     ]
+    rows += _diagnostic_rows(reports)
     head = [""] + list(labels)
     table = [head] + [[name] + cells for name, cells in rows]
     widths = [max(len(row[c]) for row in table) for c in range(len(head))]
@@ -58,3 +61,43 @@ def format_reports(reports: Sequence[dict], labels: Sequence[str] | None = None)
         if k == 0:
             lines.append("  ".join("-" * w for w in widths))
     return "\n".join(lines)
+
+
+def _ends(states: Sequence[dict] | None, jw: bool, top: int = TOP_STATES) -> list[str]:
+    shown = [format_end_state(row, jw) for row in (states or [])[:top]]
+    return shown + [""] * (top - len(shown))
+
+
+def _best(best: dict | None) -> str:
+    if not best:
+        return "-"
+    return f"{best['mean']:.2f} (min {best['min']:g}, start {best['start']:g})"
+
+
+def _diagnostic_rows(reports: Sequence[dict]) -> list[tuple[str, list[str]]]:
+    """Where the episodes end (docs/learning.md, "Diagnostics"): the top end states of the
+    greedy rollouts and of the last tenth of training, one per line; trap shares; the
+    lowest J (and Jw) reached. Reports without them (older report.json) show ``-``."""
+    if not any("end_states" in r for r in reports):
+        return []
+    jw = [r.get("best_Jw") is not None for r in reports]
+    greedy = [_ends(r.get("end_states"), k) for r, k in zip(reports, jw, strict=True)]
+    train = [_ends((r.get("training_end_states") or {}).get("states"), k)
+             for r, k in zip(reports, jw, strict=True)]
+    share = [r.get("trap_share") or {} for r in reports]
+    rows: list[tuple[str, list[str]]] = [
+        ("greedy trap share", [_pct(x.get("greedy")) for x in share]),
+    ]
+    for k in range(TOP_STATES):
+        rows.append(("greedy ends in" if k == 0 else "", [g[k] for g in greedy]))
+    rows.append(("best J reached (mean)", [_best(r.get("best_J")) for r in reports]))
+    if any(jw):
+        rows.append(("best Jw reached (mean)", [_best(r.get("best_Jw")) for r in reports]))
+    rows.append(("training trap share", [_pct(x.get("training")) for x in share]))
+    for k in range(TOP_STATES):
+        rows.append(("training ends in" if k == 0 else "", [t[k] for t in train]))
+    tails = [(r.get("training_end_states") or {}).get("episodes") for r in reports]
+    rows.append(("  (training episodes)", ["-" if t is None else f"{t[0]}-{t[1]}"
+                                           for t in tails]))
+    # continuation lines that no report fills are left out
+    return [(name, cells) for name, cells in rows if name or any(cells)]

@@ -5,7 +5,9 @@
 ``config.json``     the resolved configuration, versions, sha256 of spec, world and FSPA;
 ``policy.npz``      the learned parameters per seed and agent;
 ``curves.npz``      per episode and seed: outcome (+1 success, -1 trap, 0 otherwise, the
-                    normalized original reward), episode length, last FSPA state;
+                    normalized original reward), episode length, last FSPA state, and the
+                    learner's diagnostics (shaped return, entropy, loss);
+``metrics.csv``     one row per 100 episodes over all seeds (:mod:`tltlc.learn.diagnostics`);
 ``checkpoint.npz``  every ``checkpoint_every`` episodes, at the end and on Ctrl-C:
                     parameters, the exact state of every seed's generator, the episode
                     counter and the curves so far.
@@ -192,8 +194,10 @@ def read_run(run_dir: Path) -> dict:
 
 
 def write_run_files(out: Path, meta: dict, params: dict[str, np.ndarray],
-                    curves: dict[str, np.ndarray] | None = None) -> dict[str, Path]:
-    """Write ``policy.npz`` (and ``curves.npz``) atomically; ``config.json`` if missing."""
+                    curves: dict[str, np.ndarray] | None = None,
+                    curves_extra: dict[str, np.ndarray] | None = None) -> dict[str, Path]:
+    """Write ``policy.npz`` (and ``curves.npz``, with the arrays of ``curves_extra``
+    beside the curves) atomically; ``config.json`` if missing."""
     out = Path(out)
     files = {"config": out / "config.json", "policy": out / "policy.npz"}
     if not files["config"].exists():
@@ -209,7 +213,8 @@ def write_run_files(out: Path, meta: dict, params: dict[str, np.ndarray],
         files["curves"] = out / "curves.npz"
         write_atomic(files["curves"], _npz_bytes(
             {"format": np.array(CURVES_FORMAT), "version": np.array(FORMAT_VERSION),
-             "seeds": np.array(meta["seeds"], dtype=np.int64), **curves}))
+             "seeds": np.array(meta["seeds"], dtype=np.int64), **curves,
+             **(curves_extra or {})}))
     return files
 
 

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import TltlcError
 from .config import TrainConfig
-from .curves import Curves
+from .curves import ENTROPY_EVERY, Curves
 from .learner import episodes_per_round, make_learner, shared_keys
 from .rng import UniformStream, generator, seed_sequences
 from .runs import Game, load_game
@@ -123,7 +123,9 @@ class Shard:
             T = self.learner.rollout(self.env, u)
             self.dirty = True                 # until the round is recorded: half-new state
             self.learner.update(T)
-            curves.record(r, self.env, self.game.final, self.game.trap, self.rounds)
+            entropy = (r // self.rounds) % ENTROPY_EVERY == 0
+            curves.record(r, self.env, self.game.final, self.game.trap, self.rounds,
+                          self.learner.episode_stats(self.env, T, entropy))
             steps += int(self.env.t.sum()) * self.n
             self.dirty = False
         return steps

@@ -19,11 +19,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
 
+import numpy as np
+
 from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError, TltlcError
 from ..filenames import path_under, safe_filename
 from .config import TrainConfig, config_from_json, load_config, resolve
 from .curves import Curves, success_rate
+from .diagnostics import METRICS_FILE, StallWatch, StateInfo, metrics_csv, state_info
 from .runs import (
     Checkpoint,
     load_game,
@@ -63,6 +66,7 @@ class RunResult:
     resumed_from: int | None
     files: dict[str, Path] = field(default_factory=dict)
     workers: int = 1              # processes that trained seed ranges side by side
+    warnings: tuple[str, ...] = ()  # the stall warning, if it was given (docs/learning.md)
 
     def summary(self) -> dict:
         return {"run": str(self.out_dir), "algo": self.config.algo,
@@ -76,6 +80,7 @@ class RunResult:
                 "agent_steps_per_second": round(self.agent_steps / self.seconds)
                 if self.seconds > 0 else None,
                 "success_rate_last_100": round(self.success_rate, 6),
+                "warnings": list(self.warnings),
                 "files": {k: str(v) for k, v in self.files.items()}}
 
 
@@ -113,6 +118,11 @@ class _Progress:
             self.last = now
             self.bar.update(self.task, completed=e, rate=f"{rate:.1f}",
                             success=f"{success_rate(curves, e):.1%}")
+
+    def print(self, text: str) -> None:
+        """A line above the bar (on stderr)."""
+        if self.enabled:
+            self.bar.console.print(text, markup=False, highlight=False, soft_wrap=True)
 
     def close(self) -> None:
         if self.enabled:
@@ -154,7 +164,8 @@ def _children_cpu() -> float:
 
 def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
           progress: bool = True, on_episode: Callable[[int], None] | None = None,
-          workers: int | None = None) -> RunResult:
+          workers: int | None = None, warn: Callable[[str], None] | None = None
+          ) -> RunResult:
     """Train ``config.seeds`` runs of ``config.algo`` for ``config.episodes`` episodes.
 
     ``resume=True`` continues from ``out_dir/checkpoint.npz`` (same configuration, same
@@ -165,7 +176,12 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
 
     ``workers`` processes (default :func:`auto_workers`) train contiguous ranges of the
     seeds side by side; as seeds are independent, the result is the same, bit for bit,
-    for any number of workers."""
+    for any number of workers.
+
+    The stall warning (:class:`~tltlc.learn.diagnostics.StallWatch`: no success after a
+    tenth of the episodes and a rising trap share) goes to ``warn`` if given, else above
+    the progress bar if one is shown; it is in the result's ``warnings`` either way.
+    ``metrics.csv`` is written with every checkpoint and at the end."""
     cfg = resolve(config)
     out = Path(out_dir)
     game = load_game(cfg)
@@ -184,11 +200,34 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
         engine = PoolShards(cfg, ranges, start, params, rng_states,
                             [local_executor() for _ in ranges])
 
+    info: StateInfo | None = None      # J and Jw of the states, computed once when needed
+
+    def end_energy() -> tuple[np.ndarray, str]:
+        nonlocal info
+        if info is None:
+            info = state_info(game)
+        return info.end_energy()
+
+    def write_metrics(e: int) -> None:
+        table, name = end_energy()
+        write_atomic(out / METRICS_FILE, metrics_csv(curves.arrays(e), table, name, cfg.algo))
+
     def checkpoint(e: int) -> None:
         p, st = engine.state(e)
         write_checkpoint(ck_path, meta, e, p, st, curves.arrays(e))
+        write_metrics(e)
 
     bar = _Progress(progress, E, start)
+    watch = StallWatch(E, cfg.seeds, cfg)
+    given: list[str] = []
+
+    def emit(msg: str) -> None:
+        given.append(msg)
+        if warn is not None:
+            warn(msg)
+        elif bar.enabled:
+            bar.print(msg)
+
     e = start
     steps = 0
     t0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
@@ -203,6 +242,9 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
                 ce = cfg.checkpoint_every
                 if ce and e // ce > before // ce and e < E:
                     checkpoint(e)
+                msg = watch.check(curves, e)
+                if msg is not None:
+                    emit(msg)
                 bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9), curves)
                 if sigint.hit:
                     raise KeyboardInterrupt
@@ -218,10 +260,13 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
         engine.close()
     if isinstance(engine, PoolShards):
         cpu += _children_cpu() - k0   # the workers' CPU time (they have ended)
-    files = write_run_files(out, meta, final, curves.arrays(e))
+    table, name = end_energy()
+    files = write_run_files(out, meta, final, curves.arrays(e),
+                            {"end_energy": table, "end_energy_name": np.array(name)})
     files["checkpoint"] = ck_path
+    files["metrics"] = out / METRICS_FILE
     return RunResult(out, cfg, e, seconds, cpu, steps, e - start, success_rate(curves, e),
-                     start if resume else None, files, len(ranges))
+                     start if resume else None, files, len(ranges), tuple(given))
 
 
 def _starting_state(out: Path, meta: dict, ck_path: Path, resume: bool, curves: Curves
@@ -305,7 +350,7 @@ def default_run_dir(cfg: TrainConfig) -> Path:
 
 def train_main(config_path: str | None = None, out: str | None = None, *,
                resume: bool = False, progress: bool = True, workers: int | None = None,
-               **flags: Any) -> RunResult:
+               warn: Callable[[str], None] | None = None, **flags: Any) -> RunResult:
     """``tltlc train``: ``config_path`` (YAML, optional) < ``flags`` (``None`` = not given).
 
     With ``resume`` and no configuration at all, the run's own ``config.json`` is used.
@@ -317,4 +362,4 @@ def train_main(config_path: str | None = None, out: str | None = None, *,
     else:
         cfg = load_config(config_path, given)
     run_dir = Path(out) if out is not None else default_run_dir(cfg)
-    return train(cfg, run_dir, resume=resume, progress=progress, workers=workers)
+    return train(cfg, run_dir, resume=resume, progress=progress, workers=workers, warn=warn)

@@ -9,6 +9,12 @@ deployment rollout is optimal (``report.json``'s ``per_seed[].optimal``, written
 standard deviation across those seeds; the legend gives their number. Every seed is used
 with ``all_seeds``, when the run has no (current) ``report.json``, or when no seed
 converged (the legend says which).
+
+With ``diagnostics`` two more panels share the episode axis, for the same seeds and window:
+the trap share (episodes ending in the trap) and the mean energy at the episode's end (Jw,
+the energy over the edges the world can take, or J where the run has no Jw; the trap
+counts as 1 + the largest finite value), from curves.npz's ``last_q`` and ``end_energy``
+(for runs written before ``end_energy`` existed, computed from the run's task).
 """
 
 from __future__ import annotations
@@ -20,8 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from ..artifacts import read_json
-from ..errors import ArtifactError
-from ..learn.runs import load_npz, read_run
+from ..errors import ArtifactError, TltlcError
+from ..learn.config import config_from_json
+from ..learn.diagnostics import state_info
+from ..learn.runs import load_npz, load_run_game, read_run
 from . import FIGURE_FORMATS, output_path, pyplot, save_figure
 
 MAX_DEFAULT_WINDOW = 100
@@ -53,9 +61,12 @@ class RunCurve:
     mean: np.ndarray               # [E]
     std: np.ndarray                # [E]
     note: str | None               # a line for the user, or None
+    trap: np.ndarray | None = None     # [E] trap share (with diagnostics)
+    energy: np.ndarray | None = None   # [E] mean energy at the episode's end
+    energy_name: str = "Jw"            # "Jw", or "J" where the run has no Jw
 
 
-def _load_curves(run: Path) -> tuple[np.ndarray, list[int]]:
+def _load_curves(run: Path) -> tuple[np.ndarray, list[int], dict[str, np.ndarray]]:
 
     path = run / "curves.npz"
     data = load_npz(path, CURVES_FORMAT)
@@ -68,17 +79,27 @@ def _load_curves(run: Path) -> tuple[np.ndarray, list[int]]:
                             f"[episodes, {len(seeds)}]")
     if outcome.shape[0] == 0:
         raise ArtifactError(f"{path}: no episodes recorded yet")
-    return outcome, seeds
+    return outcome, seeds, data
 
 
-def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = False
-              ) -> RunCurve:
+def _end_energy(run: Path, meta: dict, data: dict[str, np.ndarray]
+                ) -> tuple[np.ndarray, str]:
+    """The energy table of the episodes' ends: curves.npz's, or the run's task's."""
+    if "end_energy" in data:
+        return (np.asarray(data["end_energy"], dtype=float),
+                str(data.get("end_energy_name", "Jw")))
+    cfg = config_from_json(meta["config"], str(run / "config.json"))
+    return state_info(load_run_game(run, meta, cfg)).end_energy()
+
+
+def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = False,
+              diagnostics: bool = False) -> RunCurve:
     """The averaged curve of one run folder (see the module's docstring)."""
 
     run = Path(run_dir)
     meta = read_run(run)
     cfg = meta.get("config", {})
-    outcome, seeds = _load_curves(run)
+    outcome, seeds, data = _load_curves(run)
     E, S = outcome.shape
     w = default_window(E) if window is None else window
     note = None
@@ -105,9 +126,24 @@ def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = 
                     used = list(range(S))
                     why = "none-converged"
     smooth = moving_average(outcome[:, used], w)
+    trap = energy = None
+    name = "Jw"
+    if diagnostics:
+        trap = moving_average(outcome[:, used] == -1, w).mean(axis=1)
+        last_q = data.get("last_q")
+        if last_q is None or last_q.shape != outcome.shape:
+            raise ArtifactError(f"{run / 'curves.npz'}: no last_q of shape {outcome.shape}")
+        try:
+            table, name = _end_energy(run, meta, data)
+        except TltlcError as err:
+            raise ArtifactError(f"{run}: no energy table for the episodes' ends ({err})",
+                                hint=err.hint) from None
+        if int(last_q.max()) >= len(table):
+            raise ArtifactError(f"{run / 'curves.npz'}: last_q beyond the energy table")
+        energy = moving_average(table[last_q[:, used]], w).mean(axis=1)
     return RunCurve(str(run), str(cfg.get("algo", "?")), str(cfg.get("reward", "?")),
                     tuple(seeds), tuple(seeds[j] for j in used), why, smooth.mean(axis=1),
-                    smooth.std(axis=1), note)
+                    smooth.std(axis=1), note, trap, energy, name)
 
 
 def _legend(c: RunCurve, label: str) -> str:
@@ -121,9 +157,15 @@ def _legend(c: RunCurve, label: str) -> str:
     return f"{label} (all {S} seeds)"
 
 
-def draw_curves(curves: Sequence[RunCurve], window: int | Sequence[int]) -> object:
+def draw_curves(curves: Sequence[RunCurve], window: int | Sequence[int],
+                diagnostics: bool = False) -> object:
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.2, 4.2))
+    if diagnostics:
+        fig, axes = plt.subplots(3, 1, figsize=(7.2, 8.4), sharex=True,
+                                 gridspec_kw={"height_ratios": [2, 1, 1]})
+        ax = axes[0]
+    else:
+        fig, ax = plt.subplots(figsize=(7.2, 4.2))
     base = [f"{c.algo}, {c.reward}" for c in curves]
     labels = [f"{lab} [{Path(c.run).name}]" if base.count(lab) > 1 else lab
               for lab, c in zip(base, curves, strict=True)]
@@ -136,7 +178,10 @@ def draw_curves(curves: Sequence[RunCurve], window: int | Sequence[int]) -> obje
         ax.fill_between(x, lo, hi, color=col, alpha=0.2, linewidth=0, gid=f"band-{k}")
         ax.plot(x, c.mean, color=col, linewidth=1.6, label=_legend(c, labels[k]),
                 gid=f"curve-{k}")
-    ax.set_xlabel("episode")
+    if diagnostics:
+        _draw_diagnostics(axes[1], axes[2], curves, colours)
+    else:
+        ax.set_xlabel("episode")
     ax.set_ylabel("normalized original reward")
     ax.set_ylim(-1.05, 1.05)
     ax.set_xlim(1, max(2, max(len(c.mean) for c in curves)))
@@ -150,10 +195,31 @@ def draw_curves(curves: Sequence[RunCurve], window: int | Sequence[int]) -> obje
     return fig
 
 
+def _draw_diagnostics(trap_ax, energy_ax, curves: Sequence[RunCurve], colours: list) -> None:
+    """The trap share and the mean energy at the episodes' ends, one line per run."""
+    for k, c in enumerate(curves):
+        col = colours[k % len(colours)]
+        x = np.arange(1, len(c.mean) + 1)
+        if c.trap is not None:
+            trap_ax.plot(x, c.trap, color=col, linewidth=1.4, gid=f"trap-{k}")
+        if c.energy is not None:
+            energy_ax.plot(x, c.energy, color=col, linewidth=1.4, gid=f"energy-{k}")
+    names = sorted({c.energy_name for c in curves})
+    trap_ax.set_ylabel("trap share")
+    trap_ax.set_ylim(-0.03, 1.03)
+    energy_ax.set_ylabel(f"mean {' or '.join(names)} at the end")
+    energy_ax.set_xlabel("episode")
+    top = max([float(c.energy.max()) for c in curves if c.energy is not None] or [1.0])
+    energy_ax.set_ylim(0, 1.05 * max(top, 1e-9))
+    for a in (trap_ax, energy_ax):
+        a.grid(True, linewidth=0.4, alpha=0.5)
+
+
 def render_curves(runs: Sequence[str | Path], out: str | Path | None = None, *,
-                  all_seeds: bool = False, window: int | None = None
-                  ) -> tuple[Path, list[str]]:
+                  all_seeds: bool = False, window: int | None = None,
+                  diagnostics: bool = False) -> tuple[Path, list[str]]:
     """Draw the runs' averaged learning curves into ``out``; returns it and the notes.
+    With ``diagnostics``, the trap share and the mean Jw at the episodes' end below.
 
     Default output: ``RUN/curves.png`` for one run, ``build/curves.png`` for several."""
     if not runs:
@@ -163,7 +229,7 @@ def render_curves(runs: Sequence[str | Path], out: str | Path | None = None, *,
     if out is None:
         out = Path(runs[0]) / "curves.png" if len(runs) == 1 else Path("build") / "curves.png"
     target = output_path(out, FIGURE_FORMATS)
-    curves = [run_curve(r, window, all_seeds) for r in runs]
+    curves = [run_curve(r, window, all_seeds, diagnostics) for r in runs]
     windows = [default_window(len(c.mean)) if window is None else window for c in curves]
-    save_figure(draw_curves(curves, windows), target)
+    save_figure(draw_curves(curves, windows, diagnostics), target)
     return target, [c.note for c in curves if c.note]
