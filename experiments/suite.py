@@ -109,12 +109,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=64)
     ap.add_argument("--episodes", type=int, default=10_000)
-    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--workers", type=int, default=None,
+                    help="worker processes per run (default: one per CPU; the runs are the "
+                         "same for any number)")
     ap.add_argument("--only", nargs="*", default=None, metavar="TASK")
     ap.add_argument("--runs", default=str(REPO / "build" / "suite"))
     ap.add_argument("--out", default=str(REPO / "results"))
     ap.add_argument("--eval-episodes", type=int, default=100)
     args = ap.parse_args(argv)
+    if args.workers is None:   # tltlc's own default is one per 100 seeds: 1 for 64
+        args.workers = max(1, min(os.cpu_count() or 1, args.seeds))
 
     from tltlc.artifacts import json_bytes, write_atomic
     from tltlc.learn.evaluate import evaluate
