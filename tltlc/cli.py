@@ -1,7 +1,9 @@
 """The ``tltlc`` command line: thin Typer commands over library functions.
 
 This is the only module that turns :class:`~tltlc.errors.TltlcError` into messages and
-exit codes (2 for bad input), and it never shows a traceback for them.
+exit codes (2 for bad input), and it never shows a traceback for them. Anything else that
+escapes a command is a bug: :class:`_Guarded` turns it into one line, a crash report and
+exit code 70 (:mod:`tltlc.crash`; ``--debug`` or ``TLTLC_DEBUG=1`` shows the traceback).
 
 Each command imports its stage inside its function: a call loads only what its command
 needs (`tltlc compile SPEC` never loads numpy, matplotlib or the learners; numpy alone is
@@ -12,17 +14,52 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
+from typer.core import TyperGroup
 
 from . import __version__
 from .errors import TltlcError
 
+EXIT_CODES = ("Exit codes: 0 success; 1 findings (check) or a task that is not realizable "
+              "(plan); 2 bad input (one message with the file and the field, and a hint); "
+              "70 internal error (a bug: one line naming a crash report; --debug or "
+              "TLTLC_DEBUG=1 shows the traceback); 130 interrupted (Ctrl-C; train writes a "
+              "checkpoint first).")
+
+_debug = [False]   # --debug of the current call (set by the main callback)
+
+
+class _Guarded(TyperGroup):
+    """The top-level group: an exception that no command turned into a message is
+    reported by the last resort (:func:`tltlc.crash.report_crash`, exit code 70), never as a
+    raw traceback; a stray :class:`TltlcError` gets its own message and code."""
+
+    def main(self, args: Sequence[str] | None = None, *rest: Any, **kw: Any) -> Any:
+        argv = list(sys.argv[1:] if args is None else args)
+        _debug[0] = False
+        try:
+            return super().main(argv, *rest, **kw)
+        except TltlcError as err:   # a command that did not catch its own error
+            raise SystemExit(_fail(err).exit_code) from None
+        except Exception as exc:   # (a closed pipe on stdout is click's: exit code 1)
+            raise SystemExit(_crash(exc, argv)) from None
+
+
+def _crash(exc: BaseException, argv: list[str]) -> int:
+    from .crash import report_crash
+
+    return report_crash(exc, argv, debug=_debug[0])
+
+
 app = typer.Typer(
     name="tltlc",
+    cls=_Guarded,
     help="Compile TLTL task specifications into finite state predicate automata.",
+    epilog=EXIT_CODES,
     context_settings={"help_option_names": ["-h", "--help"]},
     no_args_is_help=True,
     add_completion=False,
@@ -51,16 +88,39 @@ def main(
         Optional[bool],
         typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
     ] = None,
+    debug: Annotated[
+        bool,
+        typer.Option("--debug", help="On an internal error, also print the traceback "
+                     "(same as TLTLC_DEBUG=1)."),
+    ] = False,
 ) -> None:
     """tltlc: TLTL specs -> FSPA -> multi-agent policies."""
+    _debug[0] = debug
 
 
 @app.command("compile")
 def compile_cmd(
-    spec: Annotated[str, typer.Argument(help="The spec file (.tltl), or - for stdin.")],
+    spec: Annotated[
+        Optional[str],
+        typer.Argument(help="The spec file (.tltl), or - for stdin (or -f FORMULA)."),
+    ] = None,
+    formula: Annotated[
+        Optional[str],
+        typer.Option("-f", "--formula", help="Compile this formula instead of a spec file, "
+                     "e.g. -f 'F a & G b' (no `spec` keyword needed; text with definitions "
+                     "and a `spec` line is read as a spec)."),
+    ] = None,
     out: Annotated[
         Optional[str],
-        typer.Option("-o", "--out", help="Output folder (default build/<spec stem>/)."),
+        typer.Option("-o", "--out", help="Output folder (default build/<spec stem>/, "
+                     "build/formula/ for -f); with --format, the file (default and -: "
+                     "stdout)."),
+    ] = None,
+    fmt: Annotated[
+        Optional[str],
+        typer.Option("--format", help="Make only one artifact, on stdout or in -o FILE: "
+                     "json (fspa.json), dot (fspa.dot) or hoa (the automaton in HOA v1, "
+                     "docs/formats.md)."),
     ] = None,
     json_out: Annotated[
         bool, typer.Option("--json", help="Print a JSON summary on stdout.")
@@ -86,26 +146,54 @@ def compile_cmd(
         ),
     ] = None,
 ) -> None:
-    """Compile SPEC into fspa.json, energy.json and fspa.dot."""
-    from .artifacts import read_source
-    from .compile import compile_text
+    """Compile SPEC into fspa.json, energy.json and fspa.dot (or one artifact: --format).
 
+    tltlc compile -f 'F a & G b' --format hoa prints the automaton in HOA v1."""
+    from .artifacts import read_source
+    from .compile import compile_artifact, compile_text
+
+    to_stdout = fmt is not None and out in (None, "-")
     try:
-        text, display = read_source(spec, sys.stdin.read() if spec == "-" else None)
-        result = compile_text(
-            text,
-            display,
-            Path(out) if out else None,
-            max_states=max_states,
-            weights_path=weights,
-            world_path=world,
-        )
+        _compile_args(spec, formula, out, fmt, json_out and to_stdout)
+        if formula is not None:
+            text, display = formula, "<formula>"
+        else:
+            assert spec is not None
+            text, display = read_source(spec, sys.stdin.read() if spec == "-" else None)
+        kw: dict[str, Any] = {"max_states": max_states, "weights_path": weights,
+                              "world_path": world, "formula": formula is not None}
+        if fmt is not None:
+            result, data = compile_artifact(text, display, fmt,
+                                            None if to_stdout else Path(str(out)), **kw)
+        else:
+            result = compile_text(text, display, Path(out) if out else None, **kw)
     except TltlcError as err:
         raise _fail(err) from None
+    if to_stdout:   # the artifact alone: no summary
+        sys.stdout.write(data.decode("utf-8"))
+        return
     summary = result.summary()
     if json_out:
         sys.stdout.write(json.dumps(summary, indent=2, ensure_ascii=False) + "\n")
     _print_summary(summary)
+
+
+def _compile_args(spec: str | None, formula: str | None, out: str | None, fmt: str | None,
+                  json_clash: bool) -> None:
+    """Refuse the combinations of `compile`'s arguments that mean nothing."""
+    if spec is None and formula is None:
+        raise TltlcError("no spec to compile",
+                         hint="give a spec file, - for stdin, or -f FORMULA")
+    if spec is not None and formula is not None:
+        raise TltlcError("both a spec file and -f FORMULA were given",
+                         hint="compile one of them")
+    if out == "-" and fmt is None:
+        raise TltlcError("-o - prints one artifact on stdout, and compile makes three",
+                         hint="choose it with --format json (fspa.json), dot or hoa, "
+                         "or give an output folder")
+    if json_clash:
+        raise TltlcError("--json and --format would both print on stdout",
+                         hint="write the artifact with -o FILE, or leave out --json")
 
 
 def _print_summary(summary: dict) -> None:
@@ -212,7 +300,8 @@ def train_cmd(
     ] = None,
     alpha: Annotated[Optional[float], typer.Option("--alpha")] = None,
     gamma: Annotated[Optional[float], typer.Option("--gamma")] = None,
-    resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint "
+                                                  "(a finished run: nothing changes).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     workers: Annotated[
         Optional[int],
@@ -246,6 +335,8 @@ def train_cmd(
         )
     except TltlcError as err:
         raise _fail(err) from None
+    if result.note is not None:   # resumed a finished run: says so, changes nothing
+        _warn(result.note)
     sys.stdout.write(json.dumps(result.summary(), indent=2, ensure_ascii=False) + "\n")
 
 
@@ -291,18 +382,28 @@ def render_fspa_cmd(
     out: Annotated[
         Optional[str],
         typer.Option("-o", "--out", help="OUT.svg, .png, .pdf or .dot "
-                     "(default: fspa.svg next to fspa.json)."),
+                     "(default: fspa.svg next to fspa.json; -: SVG on stdout)."),
     ] = None,
+    style: Annotated[
+        str,
+        typer.Option("--style", help="full (every guard), summary (no guards or self-loops, "
+                     "one arrow per pair of states) or auto: summary past 400 edges."),
+    ] = "auto",
+    timeout: Annotated[
+        float, typer.Option("--timeout", help="Seconds Graphviz may take.")
+    ] = 120.0,
 ) -> None:
     """Draw an FSPA with Graphviz: J (and Jw) from the energy files next to fspa.json."""
     from .render.fspa import render_fspa
 
     try:
-        result, notes = render_fspa(fspa, out)
+        result, notes = render_fspa(fspa, out, style=style, timeout=timeout)
     except TltlcError as err:
         raise _fail(err) from None
     _notes(notes)
-    if result.rendered:
+    if result.data is not None:   # -o -: the picture alone on stdout
+        sys.stdout.write(result.data.decode("utf-8"))
+    elif result.rendered:
         typer.echo(result.message())
     else:  # `dot` is missing: the DOT source was written, and how to install Graphviz
         sys.stderr.write(result.message() + "\n")

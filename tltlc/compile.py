@@ -1,7 +1,9 @@
-"""The compile stage: spec text -> fspa.json + energy.json + fspa.dot."""
+"""The compile stage: spec text -> fspa.json + energy.json + fspa.dot, or one artifact
+(``--format json|dot|hoa``) on stdout or in a file."""
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,10 +12,19 @@ from .artifacts import json_bytes, sha256_bytes, write_atomic
 from .automata.dot import fspa_to_dot
 from .automata.energy import Energy, energy_json
 from .automata.fspa import DEFAULT_MAX_STATES, Fspa
+from .automata.hoa import fspa_to_hoa
 from .automata.serialize import fspa_json
+from .errors import TltlcError
 from .filenames import path_under, safe_filename
 from .logic.syntax import Spec
-from .task import task_from_text
+from .task import Task, task_from_text
+
+#: ``tltlc compile --format``: the one artifact it prints (or writes to ``-o FILE``), and
+#: its file name inside a folder given as ``-o DIR``
+FORMATS = {"json": "fspa.json", "dot": "fspa.dot", "hoa": "fspa.hoa"}
+_FORMATS_HINT = "use json (fspa.json), dot (fspa.dot) or hoa (HOA v1)"
+# a line that starts a statement: `-f` text with one is a whole spec (definitions, `spec`)
+_STATEMENT = re.compile(r"^\s*(spec\b|[A-Za-z_][A-Za-z0-9_]*\s*:=)", re.M)
 
 
 @dataclass(frozen=True)
@@ -21,7 +32,7 @@ class CompileResult:
     spec: Spec
     fspa: Fspa
     energy: Energy
-    out_dir: Path
+    out_dir: Path | None
     files: dict[str, Path]
     seconds: float
 
@@ -45,7 +56,8 @@ class CompileResult:
 
 def default_out_dir(display_path: str) -> Path:
     """``build/<spec file stem>/``, the stem made safe (:mod:`tltlc.filenames`)."""
-    stem = "stdin" if display_path == "<stdin>" else Path(display_path).stem
+    shown = {"<stdin>": "stdin", "<formula>": "formula"}
+    stem = shown.get(display_path) or Path(display_path).stem
     name = safe_filename(stem, what="the spec file's name",
                          hint="pass the output folder with -o DIR")
     return path_under("build", name)
@@ -60,14 +72,15 @@ def compile_text(
     weights_path: str | None = None,
     world_path: str | None = None,
     write: bool = True,
+    formula: bool = False,
 ) -> CompileResult:
     """Parse, compile and (with ``write``) store the artifacts atomically in ``out_dir``.
 
     With a world, every atom must mean something in it (errors point into the spec), and J
-    is recomputed over the FSPA edges the world can take (energy.world.json, the Jw reward)."""
+    is recomputed over the FSPA edges the world can take (energy.world.json, the Jw reward).
+    With ``formula``, ``text`` is one formula (``tltlc compile -f``), not a spec file."""
     t0 = time.perf_counter()
-    task = task_from_text(text, display_path, world_path, weights_path,
-                          fspa_max_states=max_states)
+    task = _task(text, display_path, max_states, weights_path, world_path, formula)
     spec, fspa, en = task.spec, task.fspa, task.energy
     out = Path(out_dir) if out_dir is not None else default_out_dir(display_path)
     fspa_data = json_bytes(fspa_json(fspa, display_path, task.sha256["spec"]))
@@ -88,3 +101,54 @@ def compile_text(
         if world_data is not None:
             write_atomic(files["energy_world"], world_data)
     return CompileResult(spec, fspa, en, out, files, time.perf_counter() - t0)
+
+
+def _task(text: str, display_path: str, max_states: int, weights_path: str | None,
+          world_path: str | None, formula: bool) -> Task:
+    if formula and not text.strip():
+        raise TltlcError("-f got an empty formula", hint="write one, e.g. -f 'F a & G b'")
+    return task_from_text(text, display_path, world_path, weights_path,
+                          fspa_max_states=max_states,
+                          formula=formula and _STATEMENT.search(text) is None)
+
+
+def artifact_bytes(task: Task, fmt: str) -> bytes:
+    """The artifact ``fmt`` of :data:`FORMATS`: fspa.json, fspa.dot (with J) or HOA v1."""
+    if fmt == "json":
+        return json_bytes(fspa_json(task.fspa, task.spec_path, task.sha256["spec"]))
+    if fmt == "dot":
+        return fspa_to_dot(task.fspa, dict(task.energy.J)).encode("utf-8")
+    if fmt == "hoa":
+        return fspa_to_hoa(task.fspa).encode("utf-8")
+    raise TltlcError(f"unknown --format {fmt!r}", hint=_FORMATS_HINT)
+
+
+def compile_artifact(
+    text: str,
+    display_path: str,
+    fmt: str,
+    out: Path | None = None,
+    *,
+    max_states: int = DEFAULT_MAX_STATES,
+    weights_path: str | None = None,
+    world_path: str | None = None,
+    formula: bool = False,
+) -> tuple[CompileResult, bytes]:
+    """Parse and compile, then make the one artifact ``fmt`` (:data:`FORMATS`): its bytes,
+    written atomically to ``out`` when given (an existing folder gets ``out/<file name>``),
+    else left to the caller (stdout). With a world, its atoms are checked; nothing else is
+    written (energy.world.json belongs to a compile into a folder)."""
+    if fmt not in FORMATS:   # before the work
+        raise TltlcError(f"unknown --format {fmt!r}", hint=_FORMATS_HINT)
+    t0 = time.perf_counter()
+    task = _task(text, display_path, max_states, weights_path, world_path, formula)
+    data = artifact_bytes(task, fmt)
+    files = {}
+    if out is not None:
+        target = Path(out) / FORMATS[fmt] if Path(out).is_dir() else Path(out)
+        write_atomic(target, data)
+        files[fmt] = target
+    result = CompileResult(task.spec, task.fspa, task.energy,
+                           None if out is None else files[fmt].parent, files,
+                           time.perf_counter() - t0)
+    return result, data

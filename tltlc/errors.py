@@ -84,3 +84,8 @@ class WorldError(TltlcError):
 class PlanError(TltlcError):
     """A world search (planner, world energy, world checks) exceeded ``--max-states``, or a
     world and an automaton that the search cannot combine."""
+
+
+class TaskError(TltlcError):
+    """A task with nothing to learn: unsatisfiable, or decided by the world's first state
+    (already satisfied, or already in the trap)."""

@@ -27,7 +27,7 @@ from .automata.fspa import DEFAULT_MAX_STATES as DEFAULT_FSPA_MAX_STATES
 from .automata.fspa import Fspa, compile_formula
 from .automata.serialize import fspa_json
 from .errors import ArtifactError
-from .logic.parse import parse_spec
+from .logic.parse import parse_formula, parse_spec
 from .logic.syntax import Spec
 from .product.limits import DEFAULT_MAX_STATES
 from .world.model import World
@@ -121,9 +121,13 @@ def _read_bytes(path: str | Path, what: str) -> bytes:
 
 def task_from_text(text: str, spec_path: str, world: str | Path | None = None,
                    weights: str | Path | None = None, *,
-                   fspa_max_states: int = DEFAULT_FSPA_MAX_STATES) -> Task:
-    """The task of a spec given as text (``spec_path`` names it in messages)."""
-    spec = parse_spec(text, spec_path)
+                   fspa_max_states: int = DEFAULT_FSPA_MAX_STATES,
+                   formula: bool = False) -> Task:
+    """The task of a spec given as text (``spec_path`` names it in messages); with
+    ``formula``, the text is one formula, without definitions or ``spec`` keyword
+    (``tltlc compile -f``)."""
+    spec = (Spec(parse_formula(text, spec_path), (), spec_path, text) if formula
+            else parse_spec(text, spec_path))
     w = bound = wbytes = None
     if world is not None:
         from .world.load import load_world

@@ -165,7 +165,7 @@ def check(spec: S.Spec, world: World, fspa: Fspa | None = None, *,
     planner or the world graph exceeds it); ``fspa_max_states`` each automaton built."""
     c = _Checker(spec, world, fspa, max_states, fspa_max_states)
     unsat, valid = c.automaton_findings()
-    realizable = c.world_findings(unsat)
+    realizable = c.world_findings(unsat, valid)
     c.atom_findings()
     if not (unsat or valid):
         c.vacuity_findings(realizable)
@@ -210,7 +210,7 @@ class _Checker:
         return unsat, valid
 
     # ------------------------------------------------------------------- the world
-    def world_findings(self, unsat: bool) -> bool:
+    def world_findings(self, unsat: bool, valid: bool = False) -> bool:
         """Realizability, unreached states, the trap; returns whether it is realizable."""
         fspa, wname, H, ms = self.fspa, self.wname, self.H, self.max_states
         realizable = False
@@ -223,6 +223,11 @@ class _Checker:
             else:
                 self.add("info", "makespan", f"{wname} realizes the task in {p.makespan} "
                          f"steps at best (horizon {H})")
+                if p.makespan == 0 and not valid:
+                    self.add("warning", "satisfied-at-start", f"the task is already "
+                             f"satisfied at the start in {wname}: the first state x_0 drives "
+                             "the automaton into a final state, so every episode succeeds "
+                             "before a step and there is nothing to train")
         reach = world_reach(self.world, fspa, max_states=ms, graph=self.graph)
         unreached = [s.id for s in fspa.states if s.id not in reach.states]
         if unreached:

@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
-from ..product.plan import Plan
+from ..product.plan import UNSATISFIABLE, Plan
 
 
 def format_plan(p: Plan) -> str:
     """A readable table: one line per step, one column per agent (``v`` or ``v+s``)."""
     if not p.realizable:
+        if p.reason == UNSATISFIABLE:
+            return p.reason
         return f"not realizable in world {p.world!r}: {p.reason}"
+    if p.makespan == 0:
+        return (f"already satisfied in world {p.world!r}: the first state x_0 (every agent at "
+                f"its start, nothing served) drives the automaton into a final state "
+                f"(q{p.fspa_states[0]}), so the plan is empty (makespan 0)")
     head = ["t", "q"] + [a.agent for a in p.agents]
     rows = []
     for t in range(len(p.fspa_states)):

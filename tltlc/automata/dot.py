@@ -8,12 +8,31 @@ would overlap the edges --, guards in Unicode (:func:`tltlc.automata.guards.guar
 three literals a line), the edges leaving one state in one colour (so that a guard can be
 matched with its edge), self-loops light grey and dashed. Deterministic: states and edges in
 file order.
+
+A *large* automaton (more than :data:`LARGE_PAST_EDGES` edges) is laid out in ranks that
+follow a breadth-first tree from the initial state: only the tree's edges constrain the
+ranks (``constraint=false`` on the others). Graphviz's own ranking of a dense automaton
+with many edges back towards the initial state is slow (for the literal paper spec, 90
+states and 1292 edges, `dot` ran for minutes: its ranking put the states on 50 ranks, and
+each edge crossing k ranks is k nodes of the layout); along the tree it takes under a
+second. The *summary* drawing (``summary=True``, what ``tltlc render fspa`` draws of a
+large automaton by default) has the same states, no guards and no self-loops, and one
+thin arrow per pair of states, with two heads where the edges go both ways.
 """
 
 from __future__ import annotations
 
 from .fspa import Fspa
 from .guards import GUARDS_UP_TO_EDGES, guard_lines
+
+#: past this many edges an automaton is drawn along a breadth-first tree (above), and
+#: ``tltlc render fspa`` draws its summary unless asked for every guard (``--style full``);
+#: the suite's largest task (warehouse, 316 edges) stays below it
+LARGE_PAST_EDGES = 400
+NODESEP = "  nodesep=0.3; ranksep=1.1; newrank=true;"
+# the edges of a large summary pass between the states as hundreds of layout nodes per
+# rank: packed tightly, the literal paper spec's summary is about 14 x 32 in, not 14 x 95
+NODESEP_SUMMARY = "  nodesep=0.02; ranksep=1.1; newrank=true;"
 
 FONT = "DejaVu Sans"
 LITERALS_PER_LINE = 3
@@ -57,17 +76,36 @@ def _state_label(sid: int, trap: bool, J: dict[int, float | None] | None,
     return "<" + text + ">"
 
 
+def tree_parents(fspa: Fspa) -> dict[int, int]:
+    """The breadth-first tree from the initial state over the edges in file order: each
+    reachable state but the initial one -> the state that first reaches it."""
+    succ: dict[int, list[int]] = {}
+    for q, t in fspa.edge_pairs():
+        succ.setdefault(q, []).append(t)
+    parent: dict[int, int] = {}
+    seen = {fspa.initial}
+    queue = [fspa.initial]
+    for q in queue:
+        for t in succ.get(q, ()):
+            if t not in seen:
+                seen.add(t)
+                parent[t] = q
+                queue.append(t)
+    return parent
+
+
 def fspa_to_dot(fspa: Fspa, J: dict[int, float | None] | None = None,
-                Jw: dict[int, float | None] | None = None) -> str:
+                Jw: dict[int, float | None] | None = None, *, summary: bool = False) -> str:
     """The Graphviz source of the drawing (deterministic: states and edges in file order).
 
     Edges leaving one state share a colour (their guards too), so that a guard can be told
-    to belong to its edge; edges into the trap are red, self-loops light grey and dashed."""
+    to belong to its edge; edges into the trap are red, self-loops light grey and dashed.
+    ``summary``: no guards, no self-loops, one arrow per pair of states (module doc)."""
     size = 0.5 if J is None and Jw is None else (0.62 if J is None or Jw is None else 0.72)
     lines = [
         "digraph fspa {",
         "  rankdir=LR;",
-        "  nodesep=0.3; ranksep=1.1; newrank=true;",
+        NODESEP,
         f'  graph [fontname="{FONT}", fontsize=11];',
         f'  node [shape=circle, fontname="{FONT}", width={size}, fixedsize=true,'
         ' style=filled, fillcolor=white, penwidth=1.4];',
@@ -88,6 +126,15 @@ def fspa_to_dot(fspa: Fspa, J: dict[int, float | None] | None = None,
     pairs = fspa.edge_pairs()
     sources = sorted({q for q, t in pairs if q != t})
     colour = {q: EDGE_COLORS[k % len(EDGE_COLORS)] for k, q in enumerate(sources)}
+    large = len(pairs) > LARGE_PAST_EDGES
+    parent = tree_parents(fspa) if large else None
+    if summary:
+        lines[1:1] = _summary_title(fspa.num_states, len(pairs))
+        if large:
+            lines[lines.index(NODESEP)] = NODESEP_SUMMARY
+        lines.extend(_summary_edges(pairs, trap, colour, parent))
+        lines.append("}")
+        return "\n".join(lines) + "\n"
     labelled = len(pairs) <= GUARDS_UP_TO_EDGES
     if not labelled:
         lines.append(f"  // {len(pairs)} edges: guards left out past {GUARDS_UP_TO_EDGES} "
@@ -105,6 +152,41 @@ def fspa_to_dot(fspa: Fspa, J: dict[int, float | None] | None = None,
             attrs.append(f'color="{TRAP_EDGE_COLOR}", fontcolor="{TRAP_EDGE_COLOR}"')
         else:
             attrs.append(f'color="{colour[source]}", fontcolor="{colour[source]}"')
+        if parent is not None and source != target and parent.get(target) != source:
+            attrs.append("constraint=false")
         lines.append(f"  q{source} -> q{target} [{', '.join(attrs)}];")
     lines.append("}")
     return "\n".join(lines) + "\n"
+
+
+def _summary_title(states: int, edges: int) -> list[str]:
+    note = (f"{states} states, {edges} edges: a summary without guards and self-loops, "
+            "one arrow per pair of states (two heads: both ways)\\l"
+            "tltlc render fspa --style full draws every guard\\l")
+    return [f'  label="{note}"; labelloc=t; labeljust=l;']
+
+
+def _summary_edges(pairs: tuple[tuple[int, int], ...], trap: set[int],
+                   colour: dict[int, str], parent: dict[int, int] | None) -> list[str]:
+    """One thin arrow per unordered pair of states, with two heads when both directions are
+    edges, in the direction of the pair's first edge (of its tree edge, in a large drawing,
+    where only the breadth-first tree's edges constrain the ranks); self-loops left out."""
+    edges = set(pairs)
+    seen: set[tuple[int, int]] = set()
+    out = []
+    for q, t in pairs:
+        key = (min(q, t), max(q, t))
+        if q == t or key in seen:
+            continue
+        seen.add(key)
+        both = (t, q) in edges
+        if both and parent is not None and parent.get(q) == t:
+            q, t = t, q
+        attrs = ["arrowsize=0.5", "penwidth=0.6"]
+        if both:
+            attrs.append("dir=both")
+        attrs.append(f'color="{TRAP_EDGE_COLOR if t in trap else colour[q]}"')
+        if parent is not None and parent.get(t) != q:
+            attrs.append("constraint=false")
+        out.append(f"  q{q} -> q{t} [{', '.join(attrs)}];")
+    return out

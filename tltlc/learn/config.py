@@ -33,6 +33,7 @@ from .qlearning import QConfig
 
 ALGOS = ("gaps", "qlearning", "ppo")
 PATH_FIELDS = ("spec", "world", "weights")
+MAX_SEED = 2**63 - 1  # seeds are int64 in policy.npz and curves.npz
 
 
 class ConfigError(TltlcError):
@@ -225,6 +226,11 @@ def _check_values(cfg: TrainConfig, where_of) -> None:
             raise bad(key, f"must be at least 1, got {getattr(cfg, key)}")
     if cfg.seed < 0:
         raise bad("seed", f"must be >= 0, got {cfg.seed}")
+    if cfg.seed + cfg.seeds - 1 > MAX_SEED:
+        raise bad("seed", f"the last seed, seed + seeds - 1 = {cfg.seed + cfg.seeds - 1}, "
+                  f"is beyond {MAX_SEED} (2^63 - 1: run files store seeds as int64)",
+                  f"choose a first seed of at most {MAX_SEED - cfg.seeds + 1} for "
+                  f"{cfg.seeds} seeds")
     if cfg.checkpoint_every < 0:
         raise bad("checkpoint_every", f"must be >= 0, got {cfg.checkpoint_every}")
     if cfg.phi_g not in PHI_PROGRESS:

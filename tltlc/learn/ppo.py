@@ -132,6 +132,12 @@ class Ppo(EpisodeTraces):
     def beta(self) -> float:
         return self.beta0 + (self.beta1 - self.beta0) * self._frac()
 
+    def attach(self, env) -> None:
+        """The environment of the final greedy selection of :meth:`arrays`, for a learner
+        restored at its last episode (no rollout to learn it from): the same policy as the
+        run that never stopped."""
+        self._env = env
+
     def arrays(self) -> dict[str, np.ndarray]:
         """The policy: per seed, the parameters of the best greedy rollout seen (with
         selection on; the current ones for a seed that never succeeded greedily), and the

@@ -22,12 +22,14 @@ merged, the same bytes as one batch of all seeds.
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import functools
 import json
 import multiprocessing as mp
 import os
 import signal
+import sys
 import uuid
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -41,7 +43,7 @@ from .config import TrainConfig
 from .curves import ENTROPY_EVERY, Curves
 from .learner import episodes_per_round, make_learner, shared_keys
 from .rng import UniformStream, generator, seed_sequences
-from .runs import Game, load_game
+from .runs import Game, close_inherited_locks, load_game
 
 WORKER_MIN_SEEDS = 100     # auto: one worker process per this many seeds, at most the CPUs
 WORKER_CHUNK = 50          # episodes of a unit of work (a multiple of the learner's round)
@@ -97,6 +99,9 @@ class Shard:
         gens = [generator(seed_sequences(s)[0]) for s in cfg.seed_list]
         if params is not None:
             self.learner.load(params)
+        attach = getattr(self.learner, "attach", None)
+        if attach is not None:   # PPO's final greedy selection, even with no rollout left
+            attach(self.env)
         if rng_states is not None:
             for g, st in zip(gens, rng_states, strict=True):
                 g.bit_generator.state = st  # type: ignore[assignment]
@@ -241,17 +246,41 @@ def policy_unit(settings: dict, lo: int, hi: int, state: ShardState) -> dict[str
     return shard.policy()
 
 
-def _ignore_sigint() -> None:  # pragma: no cover - runs in the worker processes
+PR_SET_PDEATHSIG = 1   # linux/prctl.h
+
+
+def die_with_parent(parent: int) -> bool:
+    """Have the kernel SIGKILL this process when its parent ends (Linux: ``prctl
+    PR_SET_PDEATHSIG``; elsewhere nothing), and end now if the parent ``parent`` has already
+    gone. Returns whether the kernel will do it."""
+    armed = False
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            armed = libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+        except (OSError, AttributeError):  # pragma: no cover - no usable libc
+            armed = False
+    if os.getppid() != parent:   # it ended before the request above: follow it now
+        os._exit(1)
+    return armed
+
+
+def _worker_init(parent: int) -> None:  # pragma: no cover - runs in the worker processes
+    close_inherited_locks()          # the run folder's lock is the driver's alone
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's business
+    die_with_parent(parent)          # a driver killed with SIGKILL leaves no worker behind
 
 
 def local_executor() -> Executor:
     """One worker process on this machine (the default executor of a shard). It is forked,
     so that a calling script's top level is not run again as spawn would; where there is no
-    fork, spawned. It ignores Ctrl-C, which the driver handles between chunks."""
+    fork, spawned. It ignores Ctrl-C, which the driver handles between chunks, and on Linux
+    it dies with the driver (``PR_SET_PDEATHSIG``: the kernel kills it when the thread that
+    forked it ends, which is the thread that runs the training)."""
 
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-    return ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_ignore_sigint)
+    return ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init,
+                               initargs=(os.getpid(),))
 
 
 # ------------------------------------------------------------------------ engines

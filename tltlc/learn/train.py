@@ -12,6 +12,7 @@ workers.
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -22,13 +23,16 @@ from typing import Any, NoReturn
 import numpy as np
 
 from ..artifacts import json_bytes, write_atomic
-from ..errors import ArtifactError, TltlcError
+from ..errors import ArtifactError, PlanError, TaskError, TltlcError
 from ..filenames import path_under, safe_filename
+from ..product.plan import start_verdict
 from .config import TrainConfig, config_from_json, load_config, resolve
 from .curves import Curves, success_rate
 from .diagnostics import METRICS_FILE, StallWatch, StateInfo, metrics_csv, state_info
 from .runs import (
     Checkpoint,
+    Game,
+    RunLock,
     load_game,
     read_checkpoint,
     read_run,
@@ -39,6 +43,8 @@ from .runs import (
 from .shards import InlineShards, PoolShards, auto_workers, local_executor, split_seeds
 
 PROGRESS_SECONDS = 0.2        # progress bar refresh
+FINISHED_KEYS = ("config", "policy", "curves", "checkpoint", "metrics")
+FINISHED_FILES = ("config.json", "policy.npz", "curves.npz", "checkpoint.npz", METRICS_FILE)
 
 
 class TrainingInterrupted(TltlcError):
@@ -66,7 +72,19 @@ class RunResult:
     resumed_from: int | None
     files: dict[str, Path] = field(default_factory=dict)
     workers: int = 1              # processes that trained seed ranges side by side
-    warnings: tuple[str, ...] = ()  # the stall warning, if it was given (docs/learning.md)
+    warnings: tuple[str, ...] = ()  # the stall warning, a stale lock taken over
+    already_finished: bool = False  # resumed a finished run: nothing was trained
+    completed: tuple[str, ...] = ()  # ... and the files it lacked, written from its checkpoint
+
+    @property
+    def note(self) -> str | None:
+        """What a resume of a finished run says."""
+        if not self.already_finished:
+            return None
+        done = (f"wrote its missing {', '.join(self.completed)} from the checkpoint"
+                if self.completed else "nothing was changed")
+        return (f"{self.out_dir}: the run is already finished ({self.episodes} of "
+                f"{self.config.episodes} episodes); {done}")
 
     def summary(self) -> dict:
         return {"run": str(self.out_dir), "algo": self.config.algo,
@@ -80,6 +98,7 @@ class RunResult:
                 "agent_steps_per_second": round(self.agent_steps / self.seconds)
                 if self.seconds > 0 else None,
                 "success_rate_last_100": round(self.success_rate, 6),
+                "already_finished": self.already_finished,
                 "warnings": list(self.warnings),
                 "files": {k: str(v) for k, v in self.files.items()}}
 
@@ -169,10 +188,16 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     """Train ``config.seeds`` runs of ``config.algo`` for ``config.episodes`` episodes.
 
     ``resume=True`` continues from ``out_dir/checkpoint.npz`` (same configuration, same
-    files) to the same result, bit for bit, as an uninterrupted run. ``on_episode(e)`` is
+    files) to the same result, bit for bit, as an uninterrupted run; resuming a finished
+    run changes nothing (the result's ``already_finished`` is True). ``on_episode(e)`` is
     called after each completed round of episodes ``e`` (1-based, all seeds; with worker
     processes, after each chunk). Ctrl-C (or a KeyboardInterrupt raised by
     ``on_episode``) writes a checkpoint and raises :class:`TrainingInterrupted`.
+
+    A task with nothing to learn (unsatisfiable, or decided by the world's first state) is
+    refused with :class:`~tltlc.errors.TaskError` before anything is written. While it
+    writes ``out_dir``, the training holds its lock (:class:`~tltlc.learn.runs.RunLock`): a
+    second training into the same folder is refused with the holder's pid.
 
     ``workers`` processes (default :func:`auto_workers`) train contiguous ranges of the
     seeds side by side; as seeds are independent, the result is the same, bit for bit,
@@ -180,16 +205,37 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
 
     The stall warning (:class:`~tltlc.learn.diagnostics.StallWatch`: no success after a
     tenth of the episodes and a rising trap share) goes to ``warn`` if given, else above
-    the progress bar if one is shown; it is in the result's ``warnings`` either way.
-    ``metrics.csv`` is written with every checkpoint and at the end."""
+    the progress bar if one is shown; it is in the result's ``warnings`` either way, and so
+    is the note that a stale lock was taken over. ``metrics.csv`` is written with every
+    checkpoint and at the end; at the end ``policy.npz`` is written first."""
     cfg = resolve(config)
     out = Path(out_dir)
     game = load_game(cfg)
+    refuse_decided(game, cfg)
     meta = run_metadata(cfg, game)
+    given: list[str] = []
+    with RunLock(out) as lock:
+        if lock.took_over is not None:
+            given.append(f"{out}: took over the lock of pid {lock.took_over}, which no longer "
+                         "runs (a training that ended without releasing it)")
+            if warn is not None:
+                warn(given[-1])
+            elif progress:
+                sys.stderr.write(given[-1] + "\n")
+        return _train(cfg, out, game, meta, resume, progress, on_episode, workers, warn,
+                      given)
+
+
+def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
+           progress: bool, on_episode: Callable[[int], None] | None, workers: int | None,
+           warn: Callable[[str], None] | None, given: list[str]) -> RunResult:
+    """:func:`train` with the run folder's lock held."""
     E = cfg.episodes
     curves = Curves.empty(E, cfg.seeds, game.world.horizon, game.fspa.num_states)
     ck_path = out / "checkpoint.npz"
     start, params, rng_states = _starting_state(out, meta, ck_path, resume, curves)
+    if resume and start == E and (out / "policy.npz").exists():
+        return _finished(cfg, out, game, meta, curves, given)
     W = auto_workers(cfg.seeds) if workers is None else max(1, int(workers))
     ranges = split_seeds(cfg.seeds, W)
     engine: InlineShards | PoolShards
@@ -219,7 +265,6 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
 
     bar = _Progress(progress, E, start)
     watch = StallWatch(E, cfg.seeds, cfg)
-    given: list[str] = []
 
     def emit(msg: str) -> None:
         given.append(msg)
@@ -250,7 +295,10 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
                     raise KeyboardInterrupt
             bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9), curves, force=True)
         seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
-        checkpoint(e)
+        # the state before the policy: PPO's policy() lets the final parameters compete
+        # in its greedy selection, which the checkpoint must not include (bit-identical
+        # resumes)
+        last_params, last_rng = engine.state(e)
         final = engine.policy()
     except KeyboardInterrupt:
         bar.close()
@@ -260,13 +308,65 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
         engine.close()
     if isinstance(engine, PoolShards):
         cpu += _children_cpu() - k0   # the workers' CPU time (they have ended)
-    table, name = end_energy()
-    files = write_run_files(out, meta, final, curves.arrays(e),
-                            {"end_energy": table, "end_energy_name": np.array(name)})
+    # the trained policy first, before anything that could still fail (the world search
+    # behind the energy table, a full disk): a run whose policy.npz exists is never lost.
+    # Ctrl-C here waits for these few writes (the run is trained).
+    with _Sigint():
+        files = write_run_files(out, meta, final)
+        write_checkpoint(ck_path, meta, e, last_params, last_rng, curves.arrays(e))
+        table, name = end_energy()
+        files.update(write_run_files(out, meta, None, curves.arrays(e),
+                                     {"end_energy": table, "end_energy_name": np.array(name)}))
+        write_metrics(e)
     files["checkpoint"] = ck_path
     files["metrics"] = out / METRICS_FILE
     return RunResult(out, cfg, e, seconds, cpu, steps, e - start, success_rate(curves, e),
                      start if resume else None, files, len(ranges), tuple(given))
+
+
+def _finished(cfg: TrainConfig, out: Path, game: Game, meta: dict, curves: Curves,
+              given: list[str]) -> RunResult:
+    """Resuming a finished run (its checkpoint at the last episode, its policy.npz written):
+    nothing is trained and nothing rewritten; only files that a training stopped after its
+    policy.npz did not write (curves.npz, metrics.csv) are written, from the checkpoint."""
+    E = cfg.episodes
+    missing = tuple(f for f in ("curves.npz", METRICS_FILE) if not (out / f).exists())
+    if missing:
+        table, name = state_info(game).end_energy()
+        if "curves.npz" in missing:
+            write_run_files(out, meta, None, curves.arrays(E),
+                            {"end_energy": table, "end_energy_name": np.array(name)})
+        if METRICS_FILE in missing:
+            write_atomic(out / METRICS_FILE,
+                         metrics_csv(curves.arrays(E), table, name, cfg.algo))
+    files = {k: out / f for k, f in zip(FINISHED_KEYS, FINISHED_FILES, strict=True)}
+    return RunResult(out, cfg, E, 0.0, 0.0, 0, 0, success_rate(curves, E), E, files, 0,
+                     tuple(given), already_finished=True, completed=missing)
+
+
+def refuse_decided(game: Game, cfg: TrainConfig) -> None:
+    """Raise :class:`~tltlc.errors.TaskError` for a task decided before any step
+    (:func:`tltlc.product.plan.start_verdict`): there is nothing to learn."""
+    try:
+        verdict = start_verdict(game.world, game.fspa)
+    except PlanError:   # pragma: no cover - a world the first-state check cannot evaluate
+        return
+    if verdict is None:
+        return
+    world = f"world {game.world.name!r}"
+    check = f"`tltlc check {cfg.spec} --world {cfg.world}` says more"
+    if verdict.kind == "unsatisfiable":
+        what = "the task is unsatisfiable (no trace reaches a final state of its automaton)"
+        hint = f"fix the spec; {check}"
+    elif verdict.kind == "trap":
+        what = (f"the task is unrealizable in {world}: its first state x_0 already drives "
+                "the automaton into the trap, so every episode fails before a step")
+        hint = f"fix the spec or the agents' starts; {check}"
+    else:
+        what = (f"the task is already satisfied in {world}: its first state x_0 drives the "
+                "automaton into a final state, so every episode succeeds before a step")
+        hint = f"fix the spec or the agents' starts; {check}"
+    raise TaskError(f"{cfg.spec}: nothing to train: {what}", hint=hint)
 
 
 def _starting_state(out: Path, meta: dict, ck_path: Path, resume: bool, curves: Curves

@@ -9,9 +9,73 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..automata.fspa import Fspa
+from ..automata.tables import CubeTable
 from ..errors import PlanError
 from ..world.model import World
+from ..world.predicates import bind_predicates
 from .search import DEFAULT_MAX_STATES, DeltaTable, ProductSearch, WorldGraph
+
+# ------------------------------------------------------------- tasks decided at x_0
+
+UNSATISFIABLE = ("the task is unsatisfiable: no trace reaches a final state of its automaton, "
+                 "in any world")
+TRAPPED_AT_START = ("the first state x_0 (every agent at its start, nothing served) already "
+                    "drives the automaton into the trap")
+SATISFIED_AT_START = ("the task is already satisfied: the first state x_0 (every agent at its "
+                      "start, nothing served) drives the automaton into a final state")
+
+
+@dataclass(frozen=True)
+class StartVerdict:
+    """A task decided before any step: ``kind`` is ``unsatisfiable`` (in logic),
+    ``trap`` or ``satisfied`` (q_0 = δ(q_init, x_0) is the trap, or final, in this world);
+    ``reason`` says so in words."""
+
+    kind: str
+    reason: str
+
+
+def satisfiable(fspa: Fspa) -> bool:
+    """Does some non-empty trace reach a final state (a final state after one letter)?"""
+    # every state but the initial one is entered by a letter (the automaton is explored
+    # from its initial state), so only a lone final initial state needs its edges read
+    if any(s.final for s in fspa.states if s.id != fspa.initial):
+        return True
+    if not fspa.states[fspa.initial].final:
+        return False
+    seen = {e.target for e in fspa.outgoing(fspa.initial)}
+    todo = list(seen)
+    while todo:
+        for e in fspa.outgoing(todo.pop()):
+            if e.target not in seen:
+                seen.add(e.target)
+                todo.append(e.target)
+    return any(fspa.states[q].final for q in seen)
+
+
+def initial_state(world: World, fspa: Fspa) -> int:
+    """q_0 = δ(q_init, x_0): the automaton's state after the world's first state."""
+    names = list(fspa.predicates)
+    bound = bind_predicates(names, world)
+    starts = np.array([[a.start for a in world.agents]], dtype=np.int64)
+    truth = np.asarray(bound.truth(starts, np.zeros((1, len(world.requests)), dtype=bool)),
+                       dtype=bool).reshape(1, len(names))
+    table = CubeTable(fspa, names)
+    return int(table.delta(table.codes(truth))[table.initial, 0])
+
+
+def start_verdict(world: World, fspa: Fspa) -> StartVerdict | None:
+    """The verdict on a task that is decided before the team takes a step (unsatisfiable,
+    trapped or satisfied at x_0), or None for a task worth playing: what ``tltlc train``
+    refuses and ``tltlc plan`` and ``tltlc check`` say plainly."""
+    if not satisfiable(fspa):
+        return StartVerdict("unsatisfiable", UNSATISFIABLE)
+    q0 = fspa.states[initial_state(world, fspa)]
+    if q0.trap:
+        return StartVerdict("trap", TRAPPED_AT_START)
+    if q0.final:
+        return StartVerdict("satisfied", SATISFIED_AT_START)
+    return None
 
 # ------------------------------------------------------------------------------ plan
 
@@ -98,10 +162,12 @@ def plan(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES,
         return result(realizable=False, makespan=None, agents=(), fspa_states=(),
                       finished=(), reason=reason, needed=needed)
 
+    if not satisfiable(fspa):
+        return unrealizable(UNSATISFIABLE)
     if d.final[q[0]]:
         return _reconstruct(world, g, levels, 0, result)
     if d.trap[q[0]]:
-        return unrealizable("the first state x_0 already drives the automaton into the trap")
+        return unrealizable(TRAPPED_AT_START)
     t = 0
     beyond = False
     while True:

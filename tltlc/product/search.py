@@ -192,7 +192,7 @@ class WorldGraph:
                 self._letter_lut[c] = lid
         new_codes = np.array(fresh, dtype=np.int64)
         rows = ((new_codes[:, None] >> np.arange(self.k, dtype=np.int64)) & 1).astype(bool)
-        self.letter_truth = np.concatenate([self.letter_truth, rows.reshape(-1, self.k)])
+        self.letter_truth = np.concatenate([self.letter_truth, rows.reshape(len(fresh), self.k)])
 
     @property
     def num_letters(self) -> int:

@@ -9,6 +9,14 @@ overlap the edges --, guards in Unicode (``go(s1) ∧ ¬do(s1)``, each cube on i
 state in one colour (so that a guard can be matched with its edge), self-loops light grey
 and dashed. ``dot`` runs as a subprocess (an argument list, no shell). Where it is missing, the
 DOT source is written next to the output and :func:`render_fspa` says how to install it.
+
+Styles: ``full`` is the drawing above; ``summary`` leaves out the guards and self-loops and
+draws one arrow per pair of states (:mod:`tltlc.automata.dot`); ``auto`` (the default) is
+``full`` up to ``LARGE_PAST_EDGES`` edges and ``summary`` past it, so that a large
+automaton is drawn in seconds (the literal paper spec's 90 states and 1292 edges: well
+under a second for the summary). ``dot`` runs under a time limit (``timeout``, default
+:data:`DOT_TIMEOUT_S`); running past it is a :class:`RenderTimeoutError`, one line that
+says so and how to draw less.
 """
 
 from __future__ import annotations
@@ -19,28 +27,38 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..artifacts import read_json, sha256_bytes, write_atomic
-from ..automata.dot import fspa_to_dot
+from ..automata.dot import LARGE_PAST_EDGES, fspa_to_dot
 from ..automata.fspa import Fspa
 from ..automata.serialize import READS, fspa_from_json
 from ..errors import ArtifactError
 from . import RenderError, output_path
 
 FSPA_FORMATS = (".svg", ".png", ".pdf", ".dot")
-DOT_TIMEOUT_S = 120
+STYLES = ("auto", "full", "summary")
+DOT_TIMEOUT_S = 120.0
+STDOUT = "-"
 INSTALL_HINT = "install Graphviz (apt-get install graphviz / brew install graphviz)"
+
+
+class RenderTimeoutError(RenderError):
+    """Graphviz ran past its time limit."""
+
+
 @dataclass(frozen=True)
 class FspaRender:
     """What :func:`render_fspa` wrote: ``out`` (the picture, or the DOT source where ``dot``
-    is missing) and whether ``dot`` ran."""
+    is missing) and whether ``dot`` ran; for ``-o -``, ``data`` holds the SVG for stdout."""
 
     out: Path
     rendered: bool
     target: Path
+    style: str = "full"
+    data: bytes | None = None
 
     def message(self) -> str:
         """One line for the user."""
         if self.rendered:
-            return f"wrote {self.out}"
+            return f"wrote {self.out}" + (" (summary)" if self.style == "summary" else "")
         fmt = self.target.suffix.lower().lstrip(".")
         return (f"Graphviz `dot` not found: wrote {self.out}; {INSTALL_HINT}, then run "
                 f"`dot -T{fmt} {self.out} -o {self.target}`")
@@ -85,15 +103,20 @@ def _energy_next_to(fspa_path: Path, fspa_bytes: bytes, name: str
     return J, None
 
 
-def run_dot(source: str, fmt: str, dot: str) -> bytes:
-    """``dot -T<fmt>`` on ``source`` (stdin) -> the picture's bytes."""
+def run_dot(source: str, fmt: str, dot: str, timeout: float = DOT_TIMEOUT_S,
+            what: str = "the automaton", hint: str | None = None) -> bytes:
+    """``dot -T<fmt>`` on ``source`` (stdin) -> the picture's bytes, within ``timeout``
+    seconds (past it, ``dot`` is killed and :class:`RenderTimeoutError` raised)."""
     argv = [dot, f"-T{fmt}"]
     if fmt == "png":
         argv.append("-Gdpi=150")
     try:
         done = subprocess.run(argv, input=source.encode("utf-8"), capture_output=True,
-                              timeout=DOT_TIMEOUT_S, check=False)
-    except (OSError, subprocess.TimeoutExpired) as exc:
+                              timeout=timeout, check=False)
+    except subprocess.TimeoutExpired:
+        raise RenderTimeoutError(f"Graphviz `dot` timed out after {timeout:g} s drawing {what}",
+                                 hint=hint or "raise --timeout") from None
+    except OSError as exc:
         raise RenderError(f"could not run {dot} ({exc})", hint=INSTALL_HINT) from None
     if done.returncode != 0 or not done.stdout:
         err = done.stderr.decode("utf-8", "replace").strip().splitlines()
@@ -105,15 +128,24 @@ def run_dot(source: str, fmt: str, dot: str) -> bytes:
 # --------------------------------------------------------------------------- main
 
 
-def render_fspa(fspa_path: str | Path, out: str | Path | None = None
+def render_fspa(fspa_path: str | Path, out: str | Path | None = None, *,
+                style: str = "auto", timeout: float = DOT_TIMEOUT_S
                 ) -> tuple[FspaRender, list[str]]:
-    """Draw ``fspa_path`` to ``out`` (default: ``fspa.svg`` next to it).
+    """Draw ``fspa_path`` to ``out`` (default: ``fspa.svg`` next to it; ``-``: SVG in the
+    result's ``data``, for stdout) in ``style`` (:data:`STYLES`), ``dot`` given ``timeout``
+    seconds.
 
     Returns what was written and notes (energy files left out). Where ``dot`` is missing,
     the DOT source goes to ``out`` with the suffix ``.dot``."""
+    if style not in STYLES:
+        raise RenderError(f"unknown --style {style!r}", hint="use " + ", ".join(STYLES))
+    if not timeout > 0:
+        raise RenderError(f"--timeout {timeout:g}: not a positive number of seconds",
+                          hint="e.g. --timeout 30")
     fspa, data, path = load_fspa(fspa_path)
-    target = output_path(out if out is not None else path.with_name("fspa.svg"),
-                         FSPA_FORMATS)
+    to_stdout = str(out) == STDOUT
+    target = (Path("fspa.svg") if to_stdout else
+              output_path(out if out is not None else path.with_name("fspa.svg"), FSPA_FORMATS))
     notes = []
     J, note = _energy_next_to(path, data, "energy.json")
     if note:
@@ -121,15 +153,28 @@ def render_fspa(fspa_path: str | Path, out: str | Path | None = None
     Jw, note = _energy_next_to(path, data, "energy.world.json")
     if note:
         notes.append(note)
-    source = fspa_to_dot(fspa, J, Jw)
+    edges = len(fspa.edge_pairs())
+    if style == "auto":
+        style = "summary" if edges > LARGE_PAST_EDGES else "full"
+    source = fspa_to_dot(fspa, J, Jw, summary=style == "summary")
     fmt = target.suffix.lower().lstrip(".")
     if fmt == "dot":
         write_atomic(target, source.encode("utf-8"))
-        return FspaRender(target, True, target), notes
+        return FspaRender(target, True, target, style), notes
     dot = shutil.which("dot")
     if dot is None:
+        if to_stdout:
+            raise RenderError("Graphviz `dot` not found: no SVG to print", hint=INSTALL_HINT)
         dot_path = target.with_suffix(".dot")
         write_atomic(dot_path, source.encode("utf-8"))
-        return FspaRender(dot_path, False, target), notes
-    write_atomic(target, run_dot(source, fmt, dot))
-    return FspaRender(target, True, target), notes
+        return FspaRender(dot_path, False, target, style), notes
+    what = f"{fspa.num_states} states and {edges} edges ({style})"
+    hint = (f"raise --timeout, or write the source with -o {target.with_suffix('.dot').name}"
+            " and lay it out elsewhere")
+    if style == "full" and edges > LARGE_PAST_EDGES:
+        hint = "draw the summary (--style summary), " + hint
+    picture = run_dot(source, fmt, dot, timeout, what, hint)
+    if to_stdout:
+        return FspaRender(Path(STDOUT), True, target, style, picture), notes
+    write_atomic(target, picture)
+    return FspaRender(target, True, target, style), notes
