@@ -451,7 +451,9 @@ def test_run_folder_contents_and_guards(tmp_path: Path):
     result = train(cfg, run, progress=False)
     meta = json.loads((run / "config.json").read_text())
     assert meta["format"] == "tltlc.run" and meta["config"]["episodes"] == 3
-    assert meta["config"]["spec"] == PAPER_SPEC and meta["tltlc_version"] == tltlc.__version__
+    # the inputs' paths are relative to the run folder (tests/test_portable_cli.py)
+    assert (run / meta["config"]["spec"]).resolve() == Path(PAPER_SPEC).resolve()
+    assert meta["tltlc_version"] == tltlc.__version__
     assert meta["numpy_version"] == np.__version__
     assert set(meta["sha256"]) == {"spec", "world", "fspa"}
     assert all(len(v) == 64 for v in meta["sha256"].values())

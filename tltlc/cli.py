@@ -278,36 +278,68 @@ def check_cmd(
     raise typer.Exit(exit_code(findings, strict))
 
 
+# the defaults of the training settings as `train --help` shows them: written out here, as
+# reading them from tltlc.learn.config would load numpy and the learners on every call
+# (tests/test_portable_cli.py checks them against TrainConfig)
+TRAIN_DEFAULTS = {"algo": "ppo", "reward": "original+phi", "episodes": "10000", "seeds": "1",
+                  "seed": "0", "memory": "4", "alpha": "0.01", "gamma": "0.995",
+                  "ppo_lr": "0.01", "step_cost": "0.2"}
+
+
+def _default(key: str) -> str:
+    return TRAIN_DEFAULTS[key]
+
+
+_RUN_PATH = "the path in RUN/config.json"
+
+
+def _shown(text: str, default: str) -> str:
+    """A help text with its default, for options whose default is not their value (None:
+    "not given", filled later from --config, the run folder or the defaults)."""
+    return f"{text} (default: {default})"
+
+
 @app.command("train")
 def train_cmd(
-    spec: Annotated[Optional[str], typer.Option("--spec", help="The spec file (.tltl).")] = None,
-    world: Annotated[Optional[str], typer.Option("--world", help="The world file.")] = None,
-    out: Annotated[Optional[str], typer.Option("--out", "-o", help="The run folder.")] = None,
+    spec: Annotated[Optional[str], typer.Option("--spec", help=_shown(
+        "The spec file (.tltl; not stdin: the run records its path and hash). With "
+        "--resume: the run's spec moved elsewhere, checked by hash.", "from --config"))
+    ] = None,
+    world: Annotated[Optional[str], typer.Option("--world", help=_shown(
+        "The world file (YAML). With --resume: the run's world moved elsewhere, checked "
+        "by hash.", "from --config"))] = None,
+    out: Annotated[Optional[str], typer.Option("--out", "-o", help=_shown(
+        "The run folder.", "runs/<world>-<algo>-<reward>"))] = None,
     config: Annotated[
         Optional[str], typer.Option("--config", help="train.yaml; flags override it.")
     ] = None,
-    algo: Annotated[
-        Optional[str], typer.Option("--algo", help="ppo (the default), gaps or qlearning.")
-    ] = None,
-    reward: Annotated[
-        Optional[str], typer.Option("--reward", help="A sum of terms, e.g. original+rho+J.")
-    ] = None,
-    episodes: Annotated[Optional[int], typer.Option("--episodes", min=1)] = None,
-    seeds: Annotated[Optional[int], typer.Option("--seeds", min=1, help="How many seeds.")] = None,
-    seed: Annotated[Optional[int], typer.Option("--seed", help="The first seed.")] = None,
-    memory: Annotated[
-        Optional[int], typer.Option("--memory", min=1, help="Memory nodes M.")
-    ] = None,
-    alpha: Annotated[Optional[float], typer.Option("--alpha")] = None,
-    gamma: Annotated[Optional[float], typer.Option("--gamma")] = None,
+    algo: Annotated[Optional[str], typer.Option("--algo", help=_shown(
+        "ppo, gaps or qlearning.", _default("algo")))] = None,
+    reward: Annotated[Optional[str], typer.Option("--reward", help=_shown(
+        "A sum of terms, e.g. original+rho+J.", _default("reward")))] = None,
+    episodes: Annotated[Optional[int], typer.Option("--episodes", min=1, help=_shown(
+        "Training episodes per seed.", _default("episodes")))] = None,
+    seeds: Annotated[Optional[int], typer.Option("--seeds", min=1, help=_shown(
+        "How many seeds.", _default("seeds")))] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help=_shown(
+        "The first seed.", _default("seed")))] = None,
+    memory: Annotated[Optional[int], typer.Option("--memory", min=1, help=_shown(
+        "Memory nodes M of the policy graphs (ppo, gaps).", _default("memory")))] = None,
+    alpha: Annotated[Optional[float], typer.Option("--alpha", help=_shown(
+        "GAPS learning rate (gaps only).", _default("alpha")))] = None,
+    gamma: Annotated[Optional[float], typer.Option("--gamma", help=_shown(
+        "Discount factor (ppo, gaps; qlearning: q_gamma in --config).",
+        _default("gamma")))] = None,
+    lr: Annotated[Optional[float], typer.Option("--lr", help=_shown(
+        "PPO's Adam step size, ppo_lr (ppo only).", _default("ppo_lr")))] = None,
+    step_cost: Annotated[Optional[float], typer.Option("--step-cost", help=_shown(
+        "PPO's cost per agent and step played (ppo only).", _default("step_cost")))] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint "
                                                   "(a finished run: nothing changes).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
-    workers: Annotated[
-        Optional[int],
-        typer.Option("--workers", min=1, help="Processes that train seed ranges side by side "
-                     "(default: one per 100 seeds, at most the CPUs); same result for any."),
-    ] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", min=1, help=_shown(
+        "Processes that train seed ranges side by side; same result for any.",
+        "one per 100 seeds, at most the CPUs"))] = None,
 ) -> None:
     """Train one finite policy graph per agent, all seeds in one vectorized batch.
 
@@ -332,6 +364,8 @@ def train_cmd(
             memory=memory,
             alpha=alpha,
             gamma=gamma,
+            ppo_lr=lr,
+            step_cost=step_cost,
         )
     except TltlcError as err:
         raise _fail(err) from None
@@ -347,12 +381,16 @@ def evaluate_cmd(
         int, typer.Option("--episodes", min=1, help="Stochastic rollouts per seed.")
     ] = 100,
     json_out: Annotated[bool, typer.Option("--json", help="Print the reports as JSON.")] = False,
+    spec: Annotated[Optional[str], typer.Option("--spec", help=_shown(
+        "The runs' spec file, moved elsewhere (checked by hash).", _RUN_PATH))] = None,
+    world: Annotated[Optional[str], typer.Option("--world", help=_shown(
+        "The runs' world file, moved elsewhere (checked by hash).", _RUN_PATH))] = None,
 ) -> None:
     """Evaluate trained runs as deployed (own vertex and memory only) against the optimum."""
     from .learn.evaluate import evaluate_main
 
     try:
-        reports, table = evaluate_main(runs, episodes)
+        reports, table = evaluate_main(runs, episodes, spec=spec, world=world)
     except TltlcError as err:
         raise _fail(err) from None
     if json_out:
@@ -425,12 +463,17 @@ def render_world_cmd(
         typer.Option("-o", "--out", help="OUT.png, .svg or .pdf (default: "
                      "RUN/trajectory-seed<K>.png, or build/<world name>.png)."),
     ] = None,
+    spec: Annotated[Optional[str], typer.Option("--spec", help=_shown(
+        "With --run: the run's spec file, moved elsewhere (checked by hash).", _RUN_PATH))
+    ] = None,
 ) -> None:
-    """Draw a world; with --run, the greedy deployment route of each agent (paper, Fig. 5)."""
+    """Draw a world; with --run, the greedy deployment route of each agent (paper, Fig. 5).
+
+    With --run, WORLD must be the run's world (checked by hash), wherever it lies now."""
     from .render.world import render_world
 
     try:
-        target, tr = render_world(world, out, run, seed)
+        target, tr = render_world(world, out, run, seed, spec=spec)
     except TltlcError as err:
         raise _fail(err) from None
     if tr is None:

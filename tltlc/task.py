@@ -163,3 +163,32 @@ def changed_inputs(recorded: Mapping[str, str], current: Mapping[str, str]) -> l
     (a run's ``config.json``) differs from ``current`` (a freshly loaded
     :attr:`Task.sha256`): empty when nothing changed."""
     return [what for what, sha in recorded.items() if current.get(what) != sha]
+
+
+def input_sha256(what: str, path: str | Path) -> str:
+    """The sha256 a run records for its input ``what`` (``spec``: the file's text,
+    ``world`` and ``weights``: its bytes), read from ``path``."""
+    if what == "spec":
+        if str(path) == "-":
+            raise ArtifactError("a trained run's spec is read from a file, not from stdin (-)",
+                                hint="pass the spec file's path with --spec SPEC")
+        text, _ = read_source(str(path))
+        return sha256_bytes(text.encode("utf-8"))
+    if str(path) == "-":
+        raise ArtifactError(f"a trained run's {what} is read from a file, not from stdin (-)",
+                            hint=f"pass the {what} file's path with --{what} FILE")
+    return sha256_bytes(_read_bytes(path, what))
+
+
+def check_given_input(what: str, path: str | Path, recorded: Mapping[str, str],
+                      run: str) -> None:
+    """Refuse ``path`` as the ``what`` file of the run ``run`` unless its hash is the one the
+    run recorded (``recorded``: the ``sha256`` of its ``config.json``)."""
+    sha = recorded.get(what)
+    if sha is None:
+        raise ArtifactError(f"{run}: the run records no {what} hash to check {path} against",
+                            hint=f"leave out --{what}")
+    if input_sha256(what, path) != sha:
+        raise ArtifactError(f"{path}: not the {what} file the run {run} was trained on "
+                            f"(its sha256 differs from the one in {run}/config.json)",
+                            hint=f"pass the {what} file the run was trained on, unchanged")

@@ -17,6 +17,7 @@ from __future__ import annotations
 import ast
 import dataclasses
 import inspect
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -337,13 +338,56 @@ def resolve(cfg: TrainConfig) -> TrainConfig:
 
 
 def config_from_json(obj: Mapping[str, Any], where: str) -> TrainConfig:
-    """A :class:`TrainConfig` from the ``config`` object of a run's ``config.json``."""
+    """A :class:`TrainConfig` from the ``config`` object of a run's ``config.json``
+    (``where``): its relative paths are relative to the run folder, the folder of
+    ``where``, and come back absolute (older runs stored absolute paths, kept as they are)."""
     known = {f.name for f in fields(TrainConfig)}
     unknown = sorted(set(obj) - known)
     if unknown:
         raise ConfigError("unknown setting in a run's configuration", key=unknown[0],
                           path=where, hint="the run was written by another tltlc version")
+    values = dict(obj)
+    base = Path(where).parent
+    for key in PATH_FIELDS:
+        if isinstance(values.get(key), str):
+            values[key] = str((base / values[key]).resolve())
     try:
-        return TrainConfig(**dict(obj))
+        return TrainConfig(**values)
     except TypeError as exc:
         raise ConfigError(f"incomplete configuration ({exc})", path=where) from None
+
+
+def portable_config_json(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
+    """``cfg.to_json()`` as a run's ``config.json`` stores it: the input paths relative to
+    the run folder ``run_dir``, so that a project moved with its run folders still finds
+    them (an input on another drive stays absolute)."""
+    obj = cfg.to_json()
+    run = Path(run_dir).resolve()
+    for key in PATH_FIELDS:
+        if obj.get(key) is not None:
+            try:
+                obj[key] = Path(os.path.relpath(Path(obj[key]).resolve(), run)).as_posix()
+            except ValueError:  # pragma: no cover - another drive (Windows)
+                obj[key] = str(Path(obj[key]).resolve())
+    return obj
+
+
+RUN_INPUTS = ("spec", "world")   # the inputs --spec / --world may point to elsewhere
+
+
+def run_config(run: str | Path, meta: Mapping[str, Any], *, spec: str | Path | None = None,
+               world: str | Path | None = None) -> TrainConfig:
+    """The configuration of the trained run ``run`` (its ``config.json`` read as ``meta``),
+    with ``spec`` and ``world``, where given, in place of the files it records: each must
+    have the sha256 the run recorded (:func:`tltlc.task.check_given_input`), else an
+    :class:`~tltlc.errors.ArtifactError` says which file differs."""
+    from ..task import check_given_input
+
+    run = Path(run)
+    cfg = config_from_json(meta["config"], str(run / "config.json"))
+    changes: dict[str, Any] = {}
+    for what, given in (("spec", spec), ("world", world)):
+        if given is not None:
+            check_given_input(what, given, meta.get("sha256", {}), str(run))
+            changes[what] = str(Path(given).resolve())
+    return dataclasses.replace(cfg, **changes) if changes else cfg

@@ -32,7 +32,7 @@ from ..errors import ArtifactError
 from ..game.env import VecEnv
 from ..logic.robustness import DEFAULT_RHO_MAX, robustness_of_prefixes
 from ..product.plan import plan
-from .config import config_from_json
+from .config import run_config
 from .diagnostics import (
     TRAINING_TAIL,
     StateInfo,
@@ -89,16 +89,19 @@ def trajectory_robustness(game, pos: np.ndarray, fin: np.ndarray, steps: np.ndar
                                   list(game.fspa.predicates))
 
 
-def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True) -> dict:
+def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
+             spec: str | Path | None = None, world: str | Path | None = None) -> dict:
     """Evaluate the run in ``run_dir`` in deployment mode; writes ``report.json``.
 
-    ``episodes`` is the number ``K`` of stochastic rollouts per seed (0: greedy only)."""
+    ``episodes`` is the number ``K`` of stochastic rollouts per seed (0: greedy only);
+    ``spec`` and ``world``, where given, replace the files the run records (moved
+    elsewhere: checked by hash, :func:`~tltlc.learn.config.run_config`)."""
 
     run = Path(run_dir)
     if episodes < 0:
         raise ArtifactError(f"the number of evaluation episodes must be >= 0, got {episodes}")
     meta = read_run(run)
-    cfg = config_from_json(meta["config"], str(run / "config.json"))
+    cfg = run_config(run, meta, spec=spec, world=world)
     game = load_run_game(run, meta, cfg)
     policy = load_npz(run / "policy.npz", POLICY_FORMAT)
     ctrl = controllers_of(policy)
@@ -201,8 +204,10 @@ def _where_episodes_end(run: Path, seeds: list[int], q: np.ndarray, trapped: np.
     return out
 
 
-def evaluate_main(runs: Sequence[str], episodes: int = 100) -> tuple[list[dict], str]:
+def evaluate_main(runs: Sequence[str], episodes: int = 100, *, spec: str | None = None,
+                  world: str | None = None) -> tuple[list[dict], str]:
     """``tltlc evaluate RUN...``: evaluate each run (writing its report.json); returns the
-    reports and the side-by-side table."""
-    reports = [evaluate(r, episodes) for r in runs]
+    reports and the side-by-side table. ``spec`` and ``world``, where given, are the runs'
+    inputs moved elsewhere (checked by hash against each run)."""
+    reports = [evaluate(r, episodes, spec=spec, world=world) for r in runs]
     return reports, format_reports(reports)

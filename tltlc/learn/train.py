@@ -15,7 +15,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
@@ -26,7 +26,16 @@ from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError, PlanError, TaskError, TltlcError
 from ..filenames import path_under, safe_filename
 from ..product.plan import start_verdict
-from .config import TrainConfig, config_from_json, load_config, resolve
+from .config import (
+    PATH_FIELDS,
+    RUN_INPUTS,
+    ConfigError,
+    TrainConfig,
+    load_config,
+    portable_config_json,
+    resolve,
+    run_config,
+)
 from .curves import Curves, success_rate
 from .diagnostics import METRICS_FILE, StallWatch, StateInfo, metrics_csv, state_info
 from .runs import (
@@ -213,6 +222,7 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     game = load_game(cfg)
     refuse_decided(game, cfg)
     meta = run_metadata(cfg, game)
+    meta["config"] = portable_config_json(cfg, out)   # paths relative to the run folder
     given: list[str] = []
     with RunLock(out) as lock:
         if lock.took_over is not None:
@@ -420,9 +430,12 @@ def _resume_state(out: Path, meta: dict, ck_path: Path) -> Checkpoint:
         raise ArtifactError(f"{ck_path}: no checkpoint to resume from",
                             hint="start a new run without --resume")
     ck = read_checkpoint(ck_path)
-    if stored["config"] != meta["config"] or ck.config != meta["config"]:
-        diff = sorted(k for k in meta["config"]
-                      if stored["config"].get(k) != meta["config"][k])
+    # the paths may differ (a moved run folder, --spec/--world elsewhere, an older run's
+    # absolute paths): the inputs' hashes below say whether the files are the same
+    mine = _settings(meta["config"])
+    if _settings(stored["config"]) != mine or _settings(ck.config) != mine:
+        theirs = _settings(stored["config"])
+        diff = sorted(k for k in mine if theirs.get(k) != mine[k])
         raise ArtifactError(f"{out}: the run was trained with another configuration"
                             + (f" ({', '.join(diff)} differ)" if diff else ""),
                             hint="resume with the configuration in its config.json")
@@ -434,6 +447,12 @@ def _resume_state(out: Path, meta: dict, ck_path: Path) -> Checkpoint:
         raise ArtifactError(f"{ck_path}: checkpoint at episode {ck.episode}, beyond the "
                             f"configured {meta['config']['episodes']}")
     return ck
+
+
+def _settings(conf: dict) -> dict:
+    """A stored configuration as resuming compares it: the input paths only as given or
+    not (their files are compared by hash)."""
+    return {k: (v is not None if k in PATH_FIELDS else v) for k, v in conf.items()}
 
 
 # ------------------------------------------------------------------------- for the CLI
@@ -448,6 +467,29 @@ def default_run_dir(cfg: TrainConfig) -> Path:
     return path_under("runs", name)
 
 
+# the flags of `tltlc train` that set a learner's own setting, and the learners they apply to
+LEARNER_FLAGS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "memory": ("--memory", ("ppo", "gaps")),
+    "gamma": ("--gamma", ("ppo", "gaps")),
+    "alpha": ("--alpha", ("gaps",)),
+    "ppo_lr": ("--lr", ("ppo",)),
+    "step_cost": ("--step-cost", ("ppo",)),
+}
+
+
+def refuse_foreign_flags(algo: str, given: Mapping[str, Any]) -> None:
+    """Refuse a flag of :data:`LEARNER_FLAGS` that the learner ``algo`` would ignore,
+    naming the ones it takes."""
+    for key, (flag, algos) in LEARNER_FLAGS.items():
+        if key in given and algo not in algos:
+            takes = [f for f, a in LEARNER_FLAGS.values() if algo in a]
+            raise ConfigError(f"{flag} applies to {' and '.join(algos)}, not to {algo}",
+                              hint=(f"{algo} takes " + ", ".join(takes)
+                                    + " (its other settings: docs/learning.md)") if takes
+                              else f"{algo} takes none of these flags; set q_alpha, q_gamma "
+                              "and q_epsilon in a --config file (docs/learning.md)")
+
+
 def train_main(config_path: str | None = None, out: str | None = None, *,
                resume: bool = False, progress: bool = True, workers: int | None = None,
                warn: Callable[[str], None] | None = None, **flags: Any) -> RunResult:
@@ -457,9 +499,15 @@ def train_main(config_path: str | None = None, out: str | None = None, *,
     Raises :class:`~tltlc.learn.config.ConfigError`, :class:`~tltlc.errors.ArtifactError`,
     :class:`TrainingInterrupted` (exit code 130), or the spec/world errors."""
     given = {k: v for k, v in flags.items() if v is not None}
-    if resume and out is not None and config_path is None and not given:
-        cfg = config_from_json(read_run(Path(out))["config"], str(Path(out) / "config.json"))
+    for key in ("spec", "world"):
+        if given.get(key) == "-":
+            raise ConfigError(f"train reads its {key} from a file, not from stdin (-)",
+                              key=key, hint=f"save it to a file and pass --{key} FILE (the "
+                              "run folder records the path and hash of every input)")
+    if resume and out is not None and config_path is None and set(given) <= set(RUN_INPUTS):
+        cfg = run_config(out, read_run(Path(out)), **given)
     else:
         cfg = load_config(config_path, given)
+    refuse_foreign_flags(cfg.algo, given)
     run_dir = Path(out) if out is not None else default_run_dir(cfg)
     return train(cfg, run_dir, resume=resume, progress=progress, workers=workers, warn=warn)

@@ -12,7 +12,7 @@ from ..artifacts import read_json
 from ..errors import ArtifactError
 from ..game.env import VecEnv
 from ..product.plan import plan
-from .config import config_from_json
+from .config import run_config
 from .evaluate import controllers_of, rollout
 from .runs import POLICY_FORMAT, load_npz, load_run_game, read_run
 
@@ -56,12 +56,16 @@ def default_seed(run_dir: Path, seeds: list[int]) -> int:
     return seeds[0]
 
 
-def greedy_trajectory(run_dir: str | Path, seed: int | None = None) -> Trajectory:
-    """Replay the run's policy of ``seed`` (default: :func:`default_seed`) greedily."""
+def greedy_trajectory(run_dir: str | Path, seed: int | None = None, *,
+                      spec: str | Path | None = None,
+                      world: str | Path | None = None) -> Trajectory:
+    """Replay the run's policy of ``seed`` (default: :func:`default_seed`) greedily;
+    ``spec`` and ``world``, where given, replace the files the run records (checked by
+    hash, :func:`~tltlc.learn.config.run_config`)."""
 
     run = Path(run_dir)
     meta = read_run(run)
-    cfg = config_from_json(meta["config"], str(run / "config.json"))
+    cfg = run_config(run, meta, spec=spec, world=world)
     policy = _load_policy(run / "policy.npz")
     seeds = [int(s) for s in policy["seeds"]]
     if seed is None:

@@ -370,9 +370,11 @@ def _title(world: World, trajectory: Trajectory | None) -> str:
 
 
 def render_world(world_path: str | Path, out: str | Path | None = None,
-                 run: str | Path | None = None, seed: int | None = None
-                 ) -> tuple[Path, Trajectory | None]:
-    """Draw the world file ``world_path`` (and the greedy trajectory of ``run``'s ``seed``).
+                 run: str | Path | None = None, seed: int | None = None, *,
+                 spec: str | Path | None = None) -> tuple[Path, Trajectory | None]:
+    """Draw the world file ``world_path`` (and the greedy trajectory of ``run``'s ``seed``,
+    replayed in ``world_path``, which must be the run's world, and in ``spec``, where given,
+    else the spec the run records; both checked by hash).
 
     Default output: ``RUN/trajectory-seed<K>.png`` with a run, else
     ``build/<world name>.png``."""
@@ -380,6 +382,8 @@ def render_world(world_path: str | Path, out: str | Path | None = None,
     world = load_world(world_path)
     if seed is not None and run is None:
         raise ArtifactError("--seed needs --run", hint="pass the run folder with --run RUN")
+    if spec is not None and run is None:
+        raise ArtifactError("--spec needs --run", hint="pass the run folder with --run RUN")
     target = output_path(out, FIGURE_FORMATS) if out is not None else None
     trajectory = None
     if run is not None:
@@ -388,7 +392,7 @@ def render_world(world_path: str | Path, out: str | Path | None = None,
         if changed_inputs({"world": meta.get("sha256", {}).get("world")}, given):
             raise ArtifactError(f"{world_path}: not the world the run {run} was trained on",
                                 hint=f"pass {meta['config'].get('world', 'its world file')}")
-        trajectory = greedy_trajectory(run, seed)
+        trajectory = greedy_trajectory(run, seed, spec=spec, world=world_path)
         if target is None:
             target = Path(run) / f"trajectory-seed{trajectory.seed}.png"
     if target is None:

@@ -1,0 +1,243 @@
+"""Portable runs and command-line habits (issue 13, items 6 and 7).
+
+- A run's ``config.json`` stores its input paths relative to the run folder: a project moved
+  after training still evaluates, renders (``render world --run``) and resumes from its new
+  place; ``--spec`` / ``--world`` point to inputs that moved elsewhere, checked by hash (a
+  changed file is refused, naming it). Older runs with absolute paths still read.
+- ``train`` refuses the flags its learner would ignore, naming the ones it takes; PPO's
+  learning rate and step cost are flags; ``--help`` shows the defaults and every option has
+  a description; ``--spec -`` is refused with a hint that is right.
+- The README's tour (its ``$`` lines in console blocks) runs as written, with the venv's
+  ``bin`` on PATH, in a copy of ``specs/``: each command exits 0 unless its line ends with
+  ``# exit N``, and every line shown below it is printed (``...`` stands for any lines, a
+  line ending in ``...`` for any end of line).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import click
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from tltlc.cli import TRAIN_DEFAULTS, app
+from tltlc.learn import TrainConfig
+from tltlc.learn.train import TrainingInterrupted, train
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = ROOT / "specs" / "paper"
+
+
+def invoke(args: list[str], **kw):
+    return CliRunner().invoke(app, [str(a) for a in args], prog_name="tltlc", **kw)
+
+
+def ok(args: list[str], **kw):
+    result = invoke(args, **kw)
+    assert result.exit_code == 0, result.output
+    return result
+
+
+def refused(args: list[str], **kw):
+    result = invoke(args, **kw)
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    return result
+
+
+def project(root: Path) -> Path:
+    """A project folder holding the paper's spec and world (copies)."""
+    root.mkdir(parents=True)
+    shutil.copy(PAPER / "spec.tltl", root / "spec.tltl")
+    shutil.copy(PAPER / "world.yaml", root / "world.yaml")
+    return root
+
+
+def interrupted_run(proj: Path) -> Path:
+    """A run of 2 seeds x 32 episodes in ``proj/runs/a``, stopped after 16 episodes."""
+    run = proj / "runs" / "a"
+    cfg = TrainConfig(spec=str(proj / "spec.tltl"), world=str(proj / "world.yaml"), seeds=2,
+                      episodes=32, checkpoint_every=16)
+
+    def stop(e: int) -> None:
+        if e >= 16:
+            raise KeyboardInterrupt
+
+    with pytest.raises(TrainingInterrupted):
+        train(cfg, run, progress=False, on_episode=stop)
+    assert (run / "checkpoint.npz").exists() and not (run / "policy.npz").exists()
+    return run
+
+
+def test_config_json_stores_paths_relative_to_the_run(tmp_path):
+    proj = project(tmp_path / "p")
+    run = proj / "run"
+    ok(["train", "--spec", proj / "spec.tltl", "--world", proj / "world.yaml", "--seeds", "1",
+        "--episodes", "16", "--lr", "0.02", "--step-cost", "0.1", "--out", run, "--quiet"])
+    conf = json.loads((run / "config.json").read_text())["config"]
+    assert conf["spec"] == "../spec.tltl" and conf["world"] == "../world.yaml"
+    assert conf["ppo_lr"] == 0.02 and conf["step_cost"] == 0.1   # the new flags
+
+
+def test_moved_project_evaluates_renders_and_resumes(tmp_path):
+    run = interrupted_run(project(tmp_path / "old"))
+    new = tmp_path / "moved" / "new"
+    new.parent.mkdir()
+    shutil.move(str(tmp_path / "old"), str(new))
+    run = new / "runs" / "a"
+    ok(["train", "--resume", "--out", run, "--quiet"])                  # resume from the new place
+    assert (run / "policy.npz").exists()
+    ok(["evaluate", run, "--episodes", "2"])
+    out = ok(["render", "world", new / "world.yaml", "--run", run, "--seed", "0",
+              "-o", new / "t.png"])
+    assert "seed 0" in out.stdout and (new / "t.png").exists()
+    ok(["train", "--resume", "--out", run, "--quiet"])                  # finished: nothing changes
+
+
+def test_inputs_moved_elsewhere_are_given_and_checked_by_hash(tmp_path):
+    run = interrupted_run(project(tmp_path / "p"))
+    lone = tmp_path / "elsewhere" / "run"
+    shutil.move(str(run), str(lone))
+    inputs = project(tmp_path / "inputs")
+    spec, world = inputs / "spec.tltl", inputs / "world.yaml"
+    shutil.rmtree(tmp_path / "p")
+
+    result = refused(["train", "--resume", "--out", lone, "--quiet"])   # its inputs are gone
+    assert "spec.tltl: no such spec file" in result.stderr
+    ok(["train", "--resume", "--out", lone, "--quiet", "--spec", spec, "--world", world])
+    assert refused(["evaluate", lone, "--episodes", "1"]).stderr
+    ok(["evaluate", lone, "--episodes", "2", "--spec", spec, "--world", world])
+    ok(["render", "world", world, "--run", lone, "--spec", spec, "-o", tmp_path / "t.png"])
+
+    changed = tmp_path / "changed"
+    changed.mkdir()
+    (changed / "spec.tltl").write_text(spec.read_text() + "# a comment\n")
+    (changed / "world.yaml").write_text(world.read_text() + "# a comment\n")
+    for args in (["evaluate", lone, "--spec", changed / "spec.tltl", "--world", world],
+                 ["train", "--resume", "--out", lone, "--spec", changed / "spec.tltl"],
+                 ["render", "world", world, "--run", lone, "--spec", changed / "spec.tltl"]):
+        err = refused(args).stderr
+        assert f"{changed / 'spec.tltl'}: not the spec file the run {lone} was trained on" \
+            in err, err
+    err = refused(["evaluate", lone, "--spec", spec, "--world", changed / "world.yaml"]).stderr
+    assert "not the world file the run" in err, err
+    err = refused(["evaluate", lone, "--spec", "-", "--world", world]).stderr
+    assert "not from stdin" in err and "--spec SPEC" in err, err
+
+
+def test_older_runs_with_absolute_paths_still_read(tmp_path):
+    proj = project(tmp_path / "p")
+    run = interrupted_run(proj)
+    path = run / "config.json"
+    meta = json.loads(path.read_text())
+    meta["config"].update(spec=str(proj / "spec.tltl"), world=str(proj / "world.yaml"))
+    path.write_text(json.dumps(meta))
+    ok(["train", "--resume", "--out", run, "--quiet"])
+    ok(["evaluate", run, "--episodes", "1"])
+
+
+@pytest.mark.parametrize("args, wrong, takes", [
+    (["--alpha", "0.1"], "--alpha applies to gaps, not to ppo",
+     "ppo takes --memory, --gamma, --lr, --step-cost"),
+    (["--algo", "gaps", "--lr", "0.1"], "--lr applies to ppo, not to gaps",
+     "gaps takes --memory, --gamma, --alpha"),
+    (["--algo", "gaps", "--step-cost", "0.1"], "--step-cost applies to ppo", "gaps takes"),
+    (["--algo", "qlearning", "--memory", "3"], "--memory applies to ppo and gaps",
+     "qlearning takes none of these flags"),
+    (["--algo", "qlearning", "--gamma", "0.9"], "--gamma applies to ppo and gaps", "q_gamma"),
+])
+def test_flags_of_another_learner_are_refused(tmp_path, args, wrong, takes):
+    run = tmp_path / "run"
+    err = refused(["train", "--spec", PAPER / "spec.tltl", "--world", PAPER / "world.yaml",
+                   "--episodes", "16", "--out", run, "--quiet", *args]).stderr
+    assert wrong in err and takes in err, err
+    assert not run.exists()
+
+
+def test_train_spec_from_stdin_is_refused_with_a_right_hint(tmp_path):
+    for flag, other in (("--spec", ["--world", PAPER / "world.yaml"]),
+                        ("--world", ["--spec", PAPER / "spec.tltl"])):
+        err = refused(["train", flag, "-", *other, "--out", tmp_path / "r", "--quiet"],
+                      input="spec F do(s1)\n").stderr
+        assert "not from stdin (-)" in err and f"pass {flag} FILE" in err, err
+        assert "use - to read" not in err
+
+
+def test_help_shows_defaults_and_describes_every_option():
+    fields = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    assert TRAIN_DEFAULTS == {k: str(fields[k]) for k in TRAIN_DEFAULTS}
+    out = invoke(["train", "--help"], env={"COLUMNS": "200", "NO_COLOR": "1"}).stdout
+    for text in ("Training episodes per seed. (default: 10000)", "(default: ppo)",
+                 "(default: original+phi)", "--lr", "(default: 0.2)"):
+        assert text in out, out
+
+    def walk(cmd: click.Command, path: str):
+        yield path, cmd
+        for name, sub in getattr(cmd, "commands", {}).items():
+            yield from walk(sub, f"{path} {name}")
+
+    undocumented = [f"{path} {p.opts[0]}" for path, cmd in walk(typer.main.get_command(app),
+                                                                 "tltlc")
+                    for p in cmd.params if not getattr(p, "help", None)]
+    assert undocumented == []
+
+
+# --------------------------------------------------------------------- the README tour
+
+Step = tuple[str, int, list[str]]
+
+
+def tour() -> list[Step]:
+    """The ``$`` lines of the README's console blocks: (command, exit code, shown output)."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    steps: list[Step] = []
+    for block in re.findall(r"```console\n(.*?)```", text, re.S):
+        for line in block.splitlines():
+            if line.startswith("$ "):
+                m = re.search(r"\s+#\s*exit (\d+)\s*$", line)
+                steps.append((line[2:m.start()] if m else line[2:],
+                              int(m.group(1)) if m else 0, []))
+            elif steps and line.strip() and block.lstrip().startswith("$"):
+                steps[-1][2].append(line)
+    return steps
+
+
+def shown(expected: list[str], printed: str) -> None:
+    """Every line of ``expected`` is printed, in order (spaces compacted; ``...``: any
+    lines between; a line ending in ``...``: any end)."""
+    lines = [" ".join(x.split()) for x in printed.splitlines()]
+    i = 0
+    for want in expected:
+        want = " ".join(want.split())
+        if want == "...":
+            continue
+        prefix = want.endswith("...")
+        want = want.removesuffix("...").rstrip()
+        while i < len(lines) and not (lines[i].startswith(want) if prefix else lines[i] == want):
+            i += 1
+        assert i < len(lines), f"not printed: {want!r}\n{printed}"
+        i += 1
+
+
+def test_readme_tour_runs_as_written(tmp_path):
+    steps = tour()
+    assert len(steps) >= 5 and steps[0][0].startswith("tltlc compile ")
+    shutil.copytree(ROOT / "specs" / "paper", tmp_path / "specs" / "paper")
+    bin_dir = Path(sys.executable).parent     # the venv's bin, as `. .venv/bin/activate` does
+    env = dict(os.environ, PATH=f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
+               NO_COLOR="1", COLUMNS="100", PYTHONIOENCODING="utf-8")
+    assert shutil.which("tltlc", path=env["PATH"]), "tltlc is not in the venv's bin"
+    for command, code, expected in steps:
+        proc = subprocess.run(["bash", "-c", command], cwd=tmp_path, env=env, text=True,
+                              capture_output=True, timeout=120)
+        assert proc.returncode == code, (command, proc.stdout, proc.stderr)
+        shown(expected, proc.stdout + proc.stderr)
