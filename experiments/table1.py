@@ -72,10 +72,14 @@ def train_one(name: str, settings: dict, seeds: int, episodes: int, runs: str,
     cfg = load_config(None, {"spec": str(spec), "world": str(world), "seeds": seeds,
                              "episodes": episodes, **settings})
     timing_file = run / "timing.json"
-    if (run / "policy.npz").exists() and timing_file.exists() and \
-            relevant(json.loads((run / "config.json").read_text())["config"]) == \
-            relevant(cfg.to_json()):
-        return json.loads(timing_file.read_text())
+    if (run / "policy.npz").exists() and timing_file.exists():
+        from tltlc.learn.config import config_from_json
+
+        # config.json keeps its paths relative to the run folder: compare them resolved
+        done = config_from_json(json.loads((run / "config.json").read_text())["config"],
+                                str(run / "config.json"))
+        if relevant(done.to_json()) == relevant(cfg.to_json()):
+            return json.loads(timing_file.read_text())
     resume = (run / "checkpoint.npz").exists()
     if not resume and run.exists():
         import shutil
