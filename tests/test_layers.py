@@ -4,7 +4,8 @@ Every ``import`` in every module of ``tltlc/`` (at the top, inside functions, un
 ``TYPE_CHECKING``) is resolved to the module it names, and the importing module's layer must
 be at or above the imported one's. Layers, lowest first::
 
-    base      errors, artifacts, filenames, positioned (YAML), schema, the root's __version__
+    base      errors, artifacts, filenames, positioned (YAML), schema, limits, the root's
+              __version__
     logic     the TLTL language: syntax, parser, printer, robustness
     automata  the FSPA: construction, minimization, energy, serialization
     world     world files and the predicates bound to them
@@ -30,7 +31,7 @@ PKG = ROOT / "tltlc"
 
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("base", ("tltlc.errors", "tltlc.artifacts", "tltlc.filenames", "tltlc.positioned",
-              "tltlc.schema", "tltlc.__version__")),
+              "tltlc.schema", "tltlc.limits", "tltlc.__version__")),
     ("logic", ("tltlc.logic",)),
     ("automata", ("tltlc.automata",)),
     ("world", ("tltlc.world",)),

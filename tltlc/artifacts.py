@@ -5,11 +5,21 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
 
 from .errors import ArtifactError
+from .limits import (
+    MAX_INPUT_BYTES,
+    Refused,
+    clip,
+    json_loads,
+    read_limited,
+    size_text,
+    text_limited,
+)
 
 
 def sha256_bytes(data: bytes) -> str:
@@ -53,14 +63,25 @@ def write_atomic(path: Path, data: bytes) -> None:
         raise
 
 
+def load_json_file(path: Path, what: str = "JSON artifact", *,
+                   missing_hint: str = "run `tltlc compile` first") -> Any:
+    """A JSON file, read within the bounds of :mod:`tltlc.limits` (a regular file, at most
+    16 MiB, at most 64 levels deep, no NaN); every problem is an :class:`ArtifactError` that
+    names the file."""
+    try:
+        return json_loads(read_limited(path))
+    except FileNotFoundError:
+        raise ArtifactError(f"{path}: no such file", hint=missing_hint) from None
+    except OSError as exc:
+        raise ArtifactError(f"{path}: cannot read the {what} ({exc.strerror or exc})") \
+            from None
+    except Refused as exc:
+        raise ArtifactError(f"{path}: not a readable {what} ({exc.reason})") from None
+
+
 def read_json(path: Path, expected_format: str, versions: tuple[int, ...] = (1,)) -> dict:
     """Read an artifact and check its ``format`` tag and ``version`` (one of ``versions``)."""
-    try:
-        obj = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ArtifactError(f"{path}: no such file", hint="run `tltlc compile` first") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ArtifactError(f"{path}: not a readable JSON artifact ({exc})") from None
+    obj = load_json_file(path)
     if not isinstance(obj, dict) or obj.get("format") != expected_format:
         raise ArtifactError(
             f"{path}: not a {expected_format} artifact",
@@ -68,24 +89,61 @@ def read_json(path: Path, expected_format: str, versions: tuple[int, ...] = (1,)
         )
     if obj.get("version") not in versions or isinstance(obj.get("version"), bool):
         raise ArtifactError(
-            f"{path}: unsupported {expected_format} version {obj.get('version')!r}",
+            f"{path}: unsupported {expected_format} version {clip(repr(obj.get('version')))}",
             hint="recompile the spec with this tltlc",
         )
     return obj
 
 
-def read_source(spec_path: str, stdin_text: str | None = None) -> tuple[str, str]:
-    """(text, display path) of a spec file, or of standard input for ``-``."""
-    if spec_path == "-":
-        return (stdin_text or ""), "<stdin>"
+def read_stdin(stream: Any = None) -> str:
+    """Standard input as text, at most :data:`tltlc.limits.MAX_INPUT_BYTES` (read in
+    bytes, so ``/dev/zero`` on stdin stops at the bound); a closed or missing stdin is an
+    error, not an AttributeError."""
+    stream = sys.stdin if stream is None else stream
+    raw = getattr(stream, "buffer", None)
+    if stream is None or raw is None:
+        raise ArtifactError("<stdin>: there is no standard input to read the spec from",
+                            hint="pass a spec file instead of -")
     try:
-        return Path(spec_path).read_text(encoding="utf-8"), spec_path
+        data = raw.read(MAX_INPUT_BYTES + 1)
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"<stdin>: cannot read the spec ({exc})",
+                            hint="pass a spec file instead of -") from None
+    if len(data) > MAX_INPUT_BYTES:
+        raise ArtifactError(f"<stdin>: the spec is larger than the limit of "
+                            f"{size_text(MAX_INPUT_BYTES)}", hint="pass a smaller spec")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ArtifactError(f"<stdin>: the spec is not UTF-8 text (byte {exc.start})") \
+            from None
+
+
+def read_source(spec_path: str, stdin_text: str | None = None) -> tuple[str, str]:
+    """(text, display path) of a spec file, or of standard input for ``-``; at most
+    :data:`tltlc.limits.MAX_INPUT_BYTES`, and only from a regular file."""
+    if spec_path == "-":
+        try:
+            return text_limited(stdin_text or ""), "<stdin>"
+        except Refused as exc:
+            raise ArtifactError(f"<stdin>: cannot read the spec ({exc.reason})") from None
+    try:
+        data = read_limited(spec_path)
     except FileNotFoundError:
         raise ArtifactError(
             f"{spec_path}: no such spec file",
             hint="check the path; use - to read the spec from stdin",
         ) from None
-    except UnicodeDecodeError:
-        raise ArtifactError(f"{spec_path}: not a UTF-8 text file") from None
+    except Refused as exc:
+        raise ArtifactError(f"{spec_path}: cannot read the spec ({exc.reason})",
+                            hint="pass a spec file; use - to read the spec from stdin") \
+            from None
     except OSError as exc:
         raise ArtifactError(f"{spec_path}: cannot read ({exc.strerror})") from None
+    except ValueError:  # a NUL byte in the path
+        raise ArtifactError(f"{spec_path!r}: not a usable path (it contains a NUL byte)") \
+            from None
+    try:
+        return data.decode("utf-8"), spec_path
+    except UnicodeDecodeError:
+        raise ArtifactError(f"{spec_path}: not a UTF-8 text file") from None

@@ -49,6 +49,12 @@ class _Guarded(TyperGroup):
             raise SystemExit(_crash(exc, argv)) from None
 
 
+def _stdin() -> str:
+    from .artifacts import read_stdin
+
+    return read_stdin()
+
+
 def _crash(exc: BaseException, argv: list[str]) -> int:
     from .crash import report_crash
 
@@ -159,7 +165,7 @@ def compile_cmd(
             text, display = formula, "<formula>"
         else:
             assert spec is not None
-            text, display = read_source(spec, sys.stdin.read() if spec == "-" else None)
+            text, display = read_source(spec, _stdin() if spec == "-" else None)
         kw: dict[str, Any] = {"max_states": max_states, "weights_path": weights,
                               "world_path": world, "formula": formula is not None}
         if fmt is not None:
@@ -227,7 +233,7 @@ def plan_cmd(
     from .task import load_task
 
     try:
-        task = load_task(spec, world, stdin_text=sys.stdin.read() if spec == "-" else None)
+        task = load_task(spec, world, stdin_text=_stdin() if spec == "-" else None)
         result = plan(task.need_world(), task.fspa, max_states=max_states)
     except TltlcError as err:
         raise _fail(err) from None
@@ -262,7 +268,7 @@ def check_cmd(
         raise _fail(TltlcError(f"unknown --format {fmt!r}", hint="use text, json or github"))
     try:
         report = check_files(
-            spec, world, max_states=max_states, stdin_text=sys.stdin.read() if spec == "-" else None
+            spec, world, max_states=max_states, stdin_text=_stdin() if spec == "-" else None
         )
     except TltlcError as err:
         raise _fail(err) from None

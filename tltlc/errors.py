@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+ECHO_WIDTH = 160
+"""The most characters of a source line an error shows (a window around the column)."""
+
 
 @dataclass(frozen=True)
 class Location:
@@ -47,11 +50,18 @@ class TltlcError(Exception):
         loc = self.location
         if loc is not None and loc.source_line is not None and loc.column is not None:
             src = loc.source_line.rstrip("\r\n")
-            lines.append("    " + src)
             width = 1
             if loc.end_column is not None and loc.end_column > loc.column:
                 width = loc.end_column - loc.column
-            pad = "".join(ch if ch == "\t" else " " for ch in src[: loc.column - 1])
+            start = loc.column - 1
+            if len(src) > ECHO_WIDTH:  # a huge line: show a window around the column
+                lo = max(0, min(start - ECHO_WIDTH // 2, len(src) - ECHO_WIDTH))
+                head, tail = ("..." if lo else ""), ("..." if lo + ECHO_WIDTH < len(src) else "")
+                src = head + src[lo: lo + ECHO_WIDTH] + tail
+                start = start - lo + len(head)
+                width = max(1, min(width, len(src) - start))
+            lines.append("    " + src)
+            pad = "".join(ch if ch == "\t" else " " for ch in src[:start])
             lines.append("    " + pad + "^" * width)
         if self.hint:
             lines.append(f"hint: {self.hint}")

@@ -29,6 +29,41 @@ import yaml
 from yaml.constructor import ConstructorError, SafeConstructor
 
 from .errors import Location, TltlcError
+from .limits import (
+    MAX_DEPTH,
+    MAX_INPUT_BYTES,
+    YAML_ALIAS_BUDGET,
+    Refused,
+    clip,
+    read_limited,
+    size_text,
+)
+
+_NUMBER_TAGS = ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")
+
+
+class _TooDeep(Exception):
+    def __init__(self, line: int):
+        super().__init__(line)
+        self.line = line
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """The safe loader, composing at most :data:`~tltlc.limits.MAX_DEPTH` levels (PyYAML's
+    composer recurses, so a deeper file would end in ``RecursionError``)."""
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise _TooDeep(self.peek_event().start_mark.line + 1)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
 
 @dataclass(frozen=True)
@@ -138,6 +173,8 @@ class Document:
         self.noun = noun
         self.docs = docs
         self.constructor = SafeConstructor()
+        self.seen: set[int] = set()   # the YAML nodes built so far (aliases rebuild them)
+        self.rebuilt = 0              # values built a second time or more, through aliases
 
     @classmethod
     def from_file(cls, path: str | Path, error: ErrorFactory, *, noun: str,
@@ -145,9 +182,11 @@ class Document:
         """Read ``path`` as UTF-8; an unreadable file is a located error too."""
         p = str(path)
         try:
-            data = Path(path).read_bytes()
-        except OSError as exc:
+            data = read_limited(path)
+        except (OSError, ValueError, Refused) as exc:
             reason = ("no such file" if isinstance(exc, FileNotFoundError)
+                      else exc.reason if isinstance(exc, Refused)
+                      else "a NUL byte in the path" if isinstance(exc, ValueError)
                       else exc.strerror or str(exc))
             raise error(Problem(f"cannot read the {noun} ({reason})", p, None, None,
                                 f"check the path; a {noun} is YAML (see {docs})")) from None
@@ -179,8 +218,16 @@ class Document:
         return None if node is None else self.build(node, "", set())
 
     def compose(self) -> yaml.Node | None:
+        if len(self.text) > MAX_INPUT_BYTES:
+            raise self.fail(None, None, f"the {self.noun} is larger than the limit of "
+                            f"{size_text(MAX_INPUT_BYTES)}", "split or shorten the file")
+        loader: _BoundedLoader | None = None
         try:
-            return yaml.compose(self.text, Loader=yaml.SafeLoader)
+            loader = _BoundedLoader(self.text)  # checks the characters already
+            return loader.get_single_node()
+        except _TooDeep as exc:
+            raise self.fail(exc.line, None, f"lists and mappings nest more than {MAX_DEPTH} "
+                            "levels deep", "flatten the file") from None
         except yaml.MarkedYAMLError as exc:
             mark = exc.problem_mark or exc.context_mark
             line = mark.line + 1 if mark is not None else None
@@ -199,9 +246,21 @@ class Document:
             reason = getattr(exc, "reason", None) or "unreadable characters"
             raise self.fail(line, None, f"invalid YAML: {reason}",
                             "remove the control character from the file") from None
+        finally:
+            if loader is not None:
+                loader.dispose()
 
     def build(self, node: yaml.Node, path: str, active: set[int]) -> Node:
         line = node.start_mark.line + 1
+        if id(node) in self.seen:   # reached again through an alias: counts against a budget
+            self.rebuilt += 1
+            if self.rebuilt > YAML_ALIAS_BUDGET:
+                raise self.fail(line, path, f"YAML aliases expand to more than "
+                                f"{YAML_ALIAS_BUDGET} values",
+                                "write the values out instead of repeating aliases (a file "
+                                "of nested aliases can expand to billions of values)")
+        else:
+            self.seen.add(id(node))
         if isinstance(node, yaml.ScalarNode):
             return Node("scalar", self.scalar(node, path), line, path, raw=node.value)
         if id(node) in active:
@@ -245,11 +304,16 @@ class Document:
             active.discard(id(node))
 
     def scalar(self, node: yaml.ScalarNode, path: str) -> Any:
+        if node.tag in _NUMBER_TAGS and ":" in node.value and node.style is None:
+            raise self.fail(node.start_mark.line + 1, path,
+                            f"{clip(node.value)!r} is a YAML 1.1 sexagesimal (base 60) number",
+                            f"YAML 1.1 reads {clip(node.value)} as a number in base 60 (1:0 is "
+                            "60); write the number in decimal, or quote it if it is a name")
         try:
             return self.constructor.construct_object(node, deep=True)
         except (ConstructorError, ValueError, OverflowError) as exc:
             problem = getattr(exc, "problem", None) or str(exc)
             raise self.fail(node.start_mark.line + 1, path,
-                            f"cannot read the value {node.value!r}: {problem}",
+                            f"cannot read the value {clip(node.value)!r}: {clip(problem)}",
                             "use plain YAML values (names, numbers, lists, mappings); "
                             "tags such as !!python are not allowed") from None

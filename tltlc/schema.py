@@ -172,7 +172,11 @@ class Number(Scalar):
 
     def bound(self, value: Any, shown: str, subject: str) -> Mismatch | None:
         low = self.exclusive_minimum
-        if not math.isfinite(value) or (low is not None and not value > low):
+        try:
+            finite = math.isfinite(value)
+        except OverflowError:  # an integer of hundreds of digits: no float holds it
+            finite = False
+        if not finite or (low is not None and not value > low):
             what = "a positive number" if low == 0 else (
                 "a finite number" if low is None else f"a finite number > {low}")
             return Mismatch(f"expected {what}, got {_raw(shown)}",

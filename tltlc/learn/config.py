@@ -351,10 +351,16 @@ def config_from_json(obj: Mapping[str, Any], where: str) -> TrainConfig:
     for key in PATH_FIELDS:
         if isinstance(values.get(key), str):
             values[key] = str((base / values[key]).resolve())
+    where_of = {"path": where}
+    for key, value in list(values.items()):
+        if value is not None or key in ("weights",):
+            values[key] = _check_type(key, value, where_of) if value is not None else None
     try:
-        return TrainConfig(**values)
+        cfg = TrainConfig(**values)
     except TypeError as exc:
         raise ConfigError(f"incomplete configuration ({exc})", path=where) from None
+    _check_values(cfg, lambda _key: where_of)   # a hand-edited algo "dqn", gamma 2, ...
+    return cfg
 
 
 def portable_config_json(cfg: TrainConfig, run_dir: str | Path) -> dict[str, Any]:
