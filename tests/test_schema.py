@@ -80,7 +80,8 @@ def test_generated_schema_says_what_the_loader_checks() -> None:
                                   "horizon"]
     assert list(schema["properties"]) == ["format", "version", "name", "graph", "requests",
                                           "agents", "horizon", "actions", "constants"]
-    assert schema["properties"]["horizon"] == {"type": "integer", "minimum": 1}
+    assert schema["properties"]["horizon"] == {"type": "integer", "minimum": 1,
+                                               "maximum": world_schema.MAX_HORIZON}
     assert schema["properties"]["actions"] == {"enum": ["neighbors", "vertices"],
                                                "default": "neighbors"}
     assert schema["properties"]["constants"]["properties"]["go"]["default"] == 0.5

@@ -68,7 +68,7 @@ app = typer.Typer(
     epilog=EXIT_CODES,
     context_settings={"help_option_names": ["-h", "--help"]},
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,   # --install-completion, --show-completion (no start-up cost)
     pretty_exceptions_enable=False,
 )
 
@@ -342,10 +342,14 @@ def train_cmd(
         "PPO's cost per agent and step played (ppo only).", _default("step_cost")))] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint "
                                                   "(a finished run: nothing changes).")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar (no heartbeat "
+                                        "lines when stderr is not a terminal).")] = False,
     workers: Annotated[Optional[int], typer.Option("--workers", min=1, help=_shown(
         "Processes that train seed ranges side by side; same result for any.",
         "one per 100 seeds, at most the CPUs"))] = None,
+    max_memory: Annotated[Optional[str], typer.Option("--max-memory", help=_shown(
+        "Refuse settings whose estimated memory exceeds this, e.g. 4G "
+        "(docs/learning.md, Resource preflight).", "the memory available"))] = None,
 ) -> None:
     """Train one finite policy graph per agent, all seeds in one vectorized batch.
 
@@ -360,6 +364,7 @@ def train_cmd(
             progress=not quiet,
             workers=workers,
             warn=_warn,
+            max_memory=max_memory,
             spec=spec,
             world=world,
             algo=algo,
@@ -391,12 +396,16 @@ def evaluate_cmd(
         "The runs' spec file, moved elsewhere (checked by hash).", _RUN_PATH))] = None,
     world: Annotated[Optional[str], typer.Option("--world", help=_shown(
         "The runs' world file, moved elsewhere (checked by hash).", _RUN_PATH))] = None,
+    max_memory: Annotated[Optional[str], typer.Option("--max-memory", help=_shown(
+        "Refuse settings whose estimated memory exceeds this, e.g. 4G "
+        "(docs/learning.md, Resource preflight).", "the memory available"))] = None,
 ) -> None:
     """Evaluate trained runs as deployed (own vertex and memory only) against the optimum."""
     from .learn.evaluate import evaluate_main
 
     try:
-        reports, table = evaluate_main(runs, episodes, spec=spec, world=world)
+        reports, table = evaluate_main(runs, episodes, spec=spec, world=world,
+                                       max_memory=max_memory)
     except TltlcError as err:
         raise _fail(err) from None
     if json_out:

@@ -34,6 +34,10 @@ not say its shape (1 GiB)."""
 NPZ_HEADER_BYTES = 16 * 1024
 """Slack per npz member beyond its array's data: the ``.npy`` header."""
 
+MAX_FORMULA_NODES = 100_000
+"""Operators and atoms of a spec's formula once its definitions are expanded (a definition
+is copied at each use: 30 lines that each use the previous one twice would make 2^30)."""
+
 MAX_ECHO = 200
 """Characters of an input line (or value) that an error message shows."""
 

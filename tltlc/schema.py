@@ -128,6 +128,7 @@ class Integer(Scalar):
 
     minimum: int | None = None
     const: int | None = None
+    maximum: int | None = None
     hint: ClassVar[str] = "write a whole number without quotes, e.g. 5"
 
     def expected(self) -> str:
@@ -145,12 +146,17 @@ class Integer(Scalar):
                                 "write a whole number of at least 1")
             return Mismatch(f"{subject} must be at least {self.minimum}, got {value}",
                             f"write a whole number of at least {self.minimum}")
+        if self.maximum is not None and value > self.maximum:
+            return Mismatch(f"{subject} must be at most {self.maximum}, got {value}",
+                            f"write a whole number of at most {self.maximum}")
         return None
 
     def json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"type": "integer"}
         if self.minimum is not None:
             out["minimum"] = self.minimum
+        if self.maximum is not None:
+            out["maximum"] = self.maximum
         if self.const is not None:
             out["const"] = self.const
         return out

@@ -23,7 +23,7 @@ thin arrow per pair of states, with two heads where the edges go both ways.
 from __future__ import annotations
 
 from .fspa import Fspa
-from .guards import GUARDS_UP_TO_EDGES, guard_lines
+from .guards import GUARDS_UP_TO_EDGES, GUARDS_UP_TO_PATHS, guard_lines, guards_fit
 
 #: past this many edges an automaton is drawn along a breadth-first tree (above), and
 #: ``tltlc render fspa`` draws its summary unless asked for every guard (``--style full``);
@@ -135,10 +135,11 @@ def fspa_to_dot(fspa: Fspa, J: dict[int, float | None] | None = None,
         lines.extend(_summary_edges(pairs, trap, colour, parent))
         lines.append("}")
         return "\n".join(lines) + "\n"
-    labelled = len(pairs) <= GUARDS_UP_TO_EDGES
+    labelled = guards_fit(len(pairs), fspa.diagram)
     if not labelled:
         lines.append(f"  // {len(pairs)} edges: guards left out past {GUARDS_UP_TO_EDGES} "
-                     "(fspa.json's diagram holds them)")
+                     f"edges or {GUARDS_UP_TO_PATHS} diagram paths (fspa.json's diagram "
+                     "holds them)")
     edges = fspa.edges if labelled else [None] * len(pairs)
     for (source, target), e in zip(pairs, edges, strict=True):
         attrs = []

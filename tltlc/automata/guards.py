@@ -21,6 +21,28 @@ from .diagram import Diagram, paused_gc
 #: automaton by the diagram (docs/formats.md)
 GUARDS_UP_TO_EDGES = 10_000
 
+#: ... and whose diagram has at most this many paths from the states' roots to their
+#: successors' leaves (:func:`diagram_paths`): an estimate of the guards' total DNF size
+#: (cubes), which a chain of 20 xors makes 2^20 on three states (docs/formats.md)
+GUARDS_UP_TO_PATHS = 100_000
+
+def diagram_paths(d: Diagram) -> int:
+    """The number of paths in ``d`` from every state's root to a leaf, summed over the
+    states: the size of the disjoint cover the diagram spells out, which the guards' prime
+    irredundant covers stay close to. Linear in the nodes (children come before parents)."""
+    paths: list[int] = []
+    for _v, lo, hi in d.nodes:
+        paths.append((1 if lo < 0 else paths[lo]) + (1 if hi < 0 else paths[hi]))
+    return sum(1 if r < 0 else paths[r] for r in d.roots)
+
+
+def guards_fit(num_edges: int, d: Diagram) -> bool:
+    """Whether fspa.json and fspa.dot write the guards of an automaton of ``num_edges``
+    edges and diagram ``d``: at most :data:`GUARDS_UP_TO_EDGES` edges and at most
+    :data:`GUARDS_UP_TO_PATHS` diagram paths."""
+    return num_edges <= GUARDS_UP_TO_EDGES and diagram_paths(d) <= GUARDS_UP_TO_PATHS
+
+
 # A cube is a tuple of literal codes in variable order: 2*v for v, 2*v + 1 for !v.
 Cube = tuple[int, ...]
 

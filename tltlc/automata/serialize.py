@@ -6,7 +6,7 @@ from __future__ import annotations
 from .. import __version__
 from .diagram import Diagram, canonical, from_cubes
 from .fspa import Fspa, State
-from .guards import GUARDS_UP_TO_EDGES
+from .guards import guards_fit
 
 FORMAT_VERSION = 2
 READS = (1, 2)
@@ -14,7 +14,7 @@ READS = (1, 2)
 
 def fspa_json(fspa: Fspa, source_path: str, source_sha256: str) -> dict:
     pairs = fspa.edge_pairs()
-    guards = len(pairs) <= GUARDS_UP_TO_EDGES
+    guards = guards_fit(len(pairs), fspa.diagram)
     if guards:
         edges = [{"source": e.source, "target": e.target, "guard": e.guard,
                   "dnf": [{a: v for a, v in cube} for cube in e.dnf]} for e in fspa.edges]

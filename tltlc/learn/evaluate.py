@@ -42,7 +42,8 @@ from .diagnostics import (
     state_info,
 )
 from .policy_graph import Controllers, greedy, run_policy_graphs
-from .reports import format_reports, wilson
+from .preflight import check_evaluate
+from .reports import format_reports, run_settings, wilson
 from .rng import generator, seed_sequences
 from .runs import CURVES_FORMAT, POLICY_FORMAT, load_npz, load_run_game, read_run
 
@@ -90,7 +91,8 @@ def trajectory_robustness(game, pos: np.ndarray, fin: np.ndarray, steps: np.ndar
 
 
 def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
-             spec: str | Path | None = None, world: str | Path | None = None) -> dict:
+             spec: str | Path | None = None, world: str | Path | None = None,
+             max_memory: str | int | None = None) -> dict:
     """Evaluate the run in ``run_dir`` in deployment mode; writes ``report.json``.
 
     ``episodes`` is the number ``K`` of stochastic rollouts per seed (0: greedy only);
@@ -103,6 +105,7 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
     meta = read_run(run)
     cfg = run_config(run, meta, spec=spec, world=world)
     game = load_run_game(run, meta, cfg)
+    check_evaluate(cfg, game.world, int(episodes), MAX_BATCH_ROWS, max_memory)
     policy = load_npz(run / "policy.npz", POLICY_FORMAT)
     ctrl = controllers_of(policy)
     seeds = [int(s) for s in policy["seeds"]]
@@ -205,9 +208,12 @@ def _where_episodes_end(run: Path, seeds: list[int], q: np.ndarray, trapped: np.
 
 
 def evaluate_main(runs: Sequence[str], episodes: int = 100, *, spec: str | None = None,
-                  world: str | None = None) -> tuple[list[dict], str]:
+                  world: str | None = None, max_memory: str | None = None
+                  ) -> tuple[list[dict], str]:
     """``tltlc evaluate RUN...``: evaluate each run (writing its report.json); returns the
     reports and the side-by-side table. ``spec`` and ``world``, where given, are the runs'
     inputs moved elsewhere (checked by hash against each run)."""
-    reports = [evaluate(r, episodes, spec=spec, world=world) for r in runs]
-    return reports, format_reports(reports)
+    reports = [evaluate(r, episodes, spec=spec, world=world, max_memory=max_memory)
+               for r in runs]
+    settings = [run_settings(read_run(Path(r))) for r in runs] if len(runs) > 1 else None
+    return reports, format_reports(reports, settings=settings)

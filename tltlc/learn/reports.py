@@ -1,7 +1,9 @@
-"""Evaluation reports side by side, and the Wilson interval of their rates."""
+"""Evaluation reports side by side, the settings in which runs differ, and the Wilson
+interval of their rates."""
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -9,6 +11,7 @@ from pathlib import Path
 from .diagnostics import TOP_STATES, format_end_state
 
 Z95 = 1.959963984540054
+SHOWN = ("algo", "reward", "seeds", "episodes")   # settings the table has rows for
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -24,12 +27,45 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     return (lo, hi)
 
 
+SPEC_FILES = ("spec", "world")   # settings compared by file name and content hash
+
+
+def run_settings(meta: dict) -> dict[str, str]:
+    """The training settings of a run (its ``config.json``, read by
+    :func:`~tltlc.learn.runs.read_run`) as comparable text: the spec and the world by file
+    name and the first 12 hex digits of their SHA-256 (where they lie is no setting)."""
+    cfg = meta.get("config") or {}
+    sha = meta.get("sha256") or {}
+    out: dict[str, str] = {}
+    for key, value in cfg.items():
+        if key in SPEC_FILES and value is not None:
+            digest = str(sha.get(key) or "")[:12]
+            out[key] = f"{Path(str(value)).name} ({digest})" if digest else Path(str(value)).name
+        elif isinstance(value, str):
+            out[key] = value
+        else:
+            out[key] = json.dumps(value, sort_keys=True, ensure_ascii=False)
+    return out
+
+
+def differing_settings(settings: Sequence[dict[str, str]]) -> list[str]:
+    """The keys whose values are not the same in all of ``settings`` (in their order; a key
+    one run lacks counts as differing)."""
+    keys: list[str] = []
+    for s in settings:
+        keys += [k for k in s if k not in keys]
+    return [k for k in keys if len({s.get(k, "-") for s in settings}) > 1]
+
+
 def _pct(x: float | None) -> str:
     return "-" if x is None else f"{100 * x:.1f}%"
 
 
-def format_reports(reports: Sequence[dict], labels: Sequence[str] | None = None) -> str:
-    """Several reports as one table: one column per report, one row per figure."""
+def format_reports(reports: Sequence[dict], labels: Sequence[str] | None = None,
+                   settings: Sequence[dict[str, str]] | None = None) -> str:
+    """Several reports as one table: one column per report, one row per figure. With the
+    runs' ``settings`` (:func:`run_settings`) and several reports, the table ends with the
+    settings that differ: a line naming them, and one row each for those not shown above."""
     if labels is None:
         labels = [Path(r["run"]).name for r in reports]
     rows: list[tuple[str, list[str]]] = [
@@ -50,6 +86,11 @@ def format_reports(reports: Sequence[dict], labels: Sequence[str] | None = None)
         ("robustness > 0", [_pct(r["robustness"]["positive"]) for r in reports]),
     ]
     rows += _diagnostic_rows(reports)
+    differ: list[str] | None = None
+    if settings is not None and len(settings) > 1:
+        differ = differing_settings(settings)
+        rows += [(f"{k} (differs)", [s.get(k, "-") for s in settings])
+                 for k in differ if k not in SHOWN]
     head = [""] + list(labels)
     table = [head] + [[name] + cells for name, cells in rows]
     widths = [max(len(row[c]) for row in table) for c in range(len(head))]
@@ -60,6 +101,8 @@ def format_reports(reports: Sequence[dict], labels: Sequence[str] | None = None)
         lines.append("  ".join(cells).rstrip())
         if k == 0:
             lines.append("  ".join("-" * w for w in widths))
+    if differ is not None:
+        lines.append("settings that differ: " + (", ".join(differ) if differ else "none"))
     return "\n".join(lines)
 
 

@@ -11,6 +11,8 @@ workers.
 
 from __future__ import annotations
 
+import math
+import os
 import signal
 import sys
 import threading
@@ -36,8 +38,9 @@ from .config import (
     resolve,
     run_config,
 )
-from .curves import Curves, success_rate
+from .curves import SUCCESS_WINDOW, Curves, success_rate
 from .diagnostics import METRICS_FILE, StallWatch, StateInfo, metrics_csv, state_info
+from .preflight import check_train
 from .runs import (
     Checkpoint,
     Game,
@@ -52,6 +55,8 @@ from .runs import (
 from .shards import InlineShards, PoolShards, auto_workers, local_executor, split_seeds
 
 PROGRESS_SECONDS = 0.2        # progress bar refresh
+HEARTBEAT_SECONDS = 10.0      # a plain progress line this often when stderr is no terminal
+HEARTBEAT_ENV = "TLTLC_HEARTBEAT_SECONDS"   # ... or this often
 FINISHED_KEYS = ("config", "policy", "curves", "checkpoint", "metrics")
 FINISHED_FILES = ("config.json", "policy.npz", "curves.npz", "checkpoint.npz", METRICS_FILE)
 
@@ -112,11 +117,56 @@ class RunResult:
                 "files": {k: str(v) for k, v in self.files.items()}}
 
 
+def heartbeat_seconds() -> float:
+    """Seconds between two heartbeat lines: ``TLTLC_HEARTBEAT_SECONDS``, else
+    :data:`HEARTBEAT_SECONDS`."""
+    raw = os.environ.get(HEARTBEAT_ENV, "").strip()
+    if not raw:
+        return HEARTBEAT_SECONDS
+    try:
+        value = float(raw)
+    except ValueError:
+        raise ConfigError(f"{HEARTBEAT_ENV}={raw!r}: not a number of seconds",
+                          hint="e.g. TLTLC_HEARTBEAT_SECONDS=30") from None
+    if not math.isfinite(value) or value <= 0:
+        raise ConfigError(f"{HEARTBEAT_ENV}={raw!r}: must be a positive number of seconds",
+                          hint="e.g. TLTLC_HEARTBEAT_SECONDS=30")
+    return value
+
+
+def _clock(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+
+
+def heartbeat_line(e: int, total: int, rate: float, curves: Curves, elapsed: float) -> str:
+    """One plain progress line: episodes done, episodes/s, success rate and trap share of
+    the last 100 episodes (all seeds), elapsed time and ETA."""
+    recent = curves.outcome[max(0, e - SUCCESS_WINDOW):e]
+    trap = float((recent == -1).mean()) if recent.size else 0.0
+    eta = _clock((total - e) / rate) if rate > 0 else "-"
+    return (f"train {e}/{total} episodes ({e / max(total, 1):.0%}), {rate:.1f} episodes/s, "
+            f"success {success_rate(curves, e):.1%} and trap {trap:.1%} (last "
+            f"{SUCCESS_WINDOW}), elapsed {_clock(elapsed)}, ETA {eta}")
+
+
 class _Progress:
+    """The progress shown on stderr: a rich bar when stderr is a terminal; otherwise (in the
+    background, under a scheduler, into a log file) one plain line every
+    :func:`heartbeat_seconds` and a last one at the end, never cut to a width."""
+
     def __init__(self, enabled: bool, total: int, start: int):
         self.enabled = enabled
+        self.total = total
         self.last = 0.0
+        self.t0 = time.perf_counter()
+        self.bar: Any = None
         if not enabled:
+            return
+        self.every = heartbeat_seconds()
+        self.last_beat = self.t0
+        self.tty = sys.stderr.isatty()
+        if not self.tty:
             return
         # rich's progress machinery only when a bar is shown (library callers, --quiet)
         from rich.console import Console
@@ -142,6 +192,11 @@ class _Progress:
         if not self.enabled:
             return
         now = time.perf_counter()
+        if self.bar is None:   # the heartbeat: a line every `every` seconds, and the last
+            if force or now - self.last_beat >= self.every:
+                self.last_beat = now
+                self.print(heartbeat_line(e, self.total, rate, curves, now - self.t0))
+            return
         if force or now - self.last >= PROGRESS_SECONDS:
             self.last = now
             self.bar.update(self.task, completed=e, rate=f"{rate:.1f}",
@@ -149,13 +204,19 @@ class _Progress:
 
     def print(self, text: str) -> None:
         """A line above the bar (on stderr)."""
-        if self.enabled:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            sys.stderr.write(text + "\n")
+            sys.stderr.flush()
+        else:
             self.bar.console.print(text, markup=False, highlight=False, soft_wrap=True)
 
     def close(self) -> None:
         if self.enabled:
             self.enabled = False
-            self.bar.stop()
+            if self.bar is not None:
+                self.bar.stop()
 
 
 class _Sigint:
@@ -192,8 +253,8 @@ def _children_cpu() -> float:
 
 def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
           progress: bool = True, on_episode: Callable[[int], None] | None = None,
-          workers: int | None = None, warn: Callable[[str], None] | None = None
-          ) -> RunResult:
+          workers: int | None = None, warn: Callable[[str], None] | None = None,
+          max_memory: str | int | None = None) -> RunResult:
     """Train ``config.seeds`` runs of ``config.algo`` for ``config.episodes`` episodes.
 
     ``resume=True`` continues from ``out_dir/checkpoint.npz`` (same configuration, same
@@ -216,11 +277,19 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     tenth of the episodes and a rising trap share) goes to ``warn`` if given, else above
     the progress bar if one is shown; it is in the result's ``warnings`` either way, and so
     is the note that a stale lock was taken over. ``metrics.csv`` is written with every
-    checkpoint and at the end; at the end ``policy.npz`` is written first."""
+    checkpoint and at the end; at the end ``policy.npz`` is written first.
+
+    ``progress`` shows a bar on stderr when it is a terminal; otherwise a plain line (episodes,
+    episodes/s, success and trap share of the last 100, ETA) every
+    :func:`heartbeat_seconds` (``TLTLC_HEARTBEAT_SECONDS``, default 10) and at the end."""
     cfg = resolve(config)
+    if progress:
+        heartbeat_seconds()        # a bad TLTLC_HEARTBEAT_SECONDS: refused before any write
     out = Path(out_dir)
     game = load_game(cfg)
     refuse_decided(game, cfg)
+    # before any array: refuse settings whose memory exceeds the limit (docs/learning.md)
+    check_train(cfg, game.world, game.fspa.num_states, len(game.fspa.predicates), max_memory)
     meta = run_metadata(cfg, game)
     meta["config"] = portable_config_json(cfg, out)   # paths relative to the run folder
     given: list[str] = []
@@ -492,7 +561,8 @@ def refuse_foreign_flags(algo: str, given: Mapping[str, Any]) -> None:
 
 def train_main(config_path: str | None = None, out: str | None = None, *,
                resume: bool = False, progress: bool = True, workers: int | None = None,
-               warn: Callable[[str], None] | None = None, **flags: Any) -> RunResult:
+               warn: Callable[[str], None] | None = None, max_memory: str | None = None,
+               **flags: Any) -> RunResult:
     """``tltlc train``: ``config_path`` (YAML, optional) < ``flags`` (``None`` = not given).
 
     With ``resume`` and no configuration at all, the run's own ``config.json`` is used.
@@ -510,4 +580,5 @@ def train_main(config_path: str | None = None, out: str | None = None, *,
         cfg = load_config(config_path, given)
     refuse_foreign_flags(cfg.algo, given)
     run_dir = Path(out) if out is not None else default_run_dir(cfg)
-    return train(cfg, run_dir, resume=resume, progress=progress, workers=workers, warn=warn)
+    return train(cfg, run_dir, resume=resume, progress=progress, workers=workers, warn=warn,
+                 max_memory=max_memory)

@@ -18,6 +18,7 @@ from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from ..errors import Location, SpecError
+from ..limits import MAX_FORMULA_NODES
 from . import parser_tables
 from . import syntax as S
 
@@ -377,6 +378,37 @@ class _Builder:
         self.env: dict[str, S.Formula] = {}
         self.all_defs: dict[str, int] = {}
         self.current: str | None = None
+        self._sizes: dict[int, int] = {}   # id of a built formula -> its expanded size
+
+    def expanded_size(self, f: S.Formula) -> int:
+        """Operators and atoms of ``f`` with every definition copied at its uses, counted
+        on the shared nodes (linear in the distinct nodes, not in the expansion)."""
+        sizes = self._sizes
+        stack = [f]
+        while stack:
+            g = stack[-1]
+            if id(g) in sizes:
+                stack.pop()
+                continue
+            kids = S.children(g)
+            todo = [k for k in kids if id(k) not in sizes]
+            if todo:
+                stack.extend(todo)
+                continue
+            stack.pop()
+            sizes[id(g)] = 1 + sum(sizes[id(k)] for k in kids)
+        return sizes[id(f)]
+
+    def check_size(self, f: S.Formula, node: Tree | Token, what: str) -> None:
+        n = self.expanded_size(f)
+        if n > MAX_FORMULA_NODES:
+            raise self.fail(
+                node,
+                f"{what} expands to {n} operators and atoms, more than {MAX_FORMULA_NODES} "
+                "(each use of a definition copies it)",
+                "a definition used twice in the next one doubles the formula at each line; "
+                "use each definition once, or write the shared part out once",
+            )
 
     def fail(self, node: Tree | Token | S.Span | None, message: str, hint: str | None) -> SpecError:
         span = node if isinstance(node, S.Span) or node is None else self.span(node)
@@ -427,6 +459,7 @@ class _Builder:
                 name_tok, _, body = st.children
                 self.current = str(name_tok)
                 f = self.formula(body)
+                self.check_size(f, name_tok, f"the definition of {self.current!r}")
                 self.env[self.current] = f
                 definitions.append(S.Definition(self.current, f, self.span(st)))
                 self.current = None
@@ -434,6 +467,7 @@ class _Builder:
                 specs.append(st)
                 if len(specs) == 1:
                     formula = self.formula(st.children[1])
+                    self.check_size(formula, st.children[0], "the spec formula")
         if not specs:
             raise SpecError(
                 "no `spec` line: the file does not say which formula is the task",

@@ -8,7 +8,9 @@ deployment rollout is optimal (``report.json``'s ``per_seed[].optimal``, written
 ``tltlc evaluate``), as the paper averages the runs that converged. The shaded band is one
 standard deviation across those seeds; the legend gives their number. Every seed is used
 with ``all_seeds``, when the run has no (current) ``report.json``, or when no seed
-converged (the legend says which).
+converged (the legend says which). With several runs, the title names the settings in
+which they differ (``config.json``; the spec and the world by file name and hash) and each
+legend entry gives its values of them.
 
 With ``diagnostics`` two more panels share the episode axis, for the same seeds and window:
 the trap share (episodes ending in the trap) and the mean energy at the episode's end (Jw,
@@ -20,7 +22,7 @@ counts as 1 + the largest finite value), from curves.npz's ``last_q`` and ``end_
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +31,7 @@ from ..artifacts import read_json
 from ..errors import ArtifactError, TltlcError
 from ..learn.config import config_from_json
 from ..learn.diagnostics import state_info
+from ..learn.reports import differing_settings, run_settings
 from ..learn.runs import load_npz, load_run_game, read_run
 from . import FIGURE_FORMATS, output_path, pyplot, save_figure
 
@@ -64,6 +67,7 @@ class RunCurve:
     trap: np.ndarray | None = None     # [E] trap share (with diagnostics)
     energy: np.ndarray | None = None   # [E] mean energy at the episode's end
     energy_name: str = "Jw"            # "Jw", or "J" where the run has no Jw
+    settings: dict[str, str] = field(default_factory=dict)   # reports.run_settings
 
 
 def _load_curves(run: Path) -> tuple[np.ndarray, list[int], dict[str, np.ndarray]]:
@@ -143,7 +147,7 @@ def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = 
         energy = moving_average(table[last_q[:, used]], w).mean(axis=1)
     return RunCurve(str(run), str(cfg.get("algo", "?")), str(cfg.get("reward", "?")),
                     tuple(seeds), tuple(seeds[j] for j in used), why, smooth.mean(axis=1),
-                    smooth.std(axis=1), note, trap, energy, name)
+                    smooth.std(axis=1), note, trap, energy, name, run_settings(meta))
 
 
 def _legend(c: RunCurve, label: str) -> str:
@@ -166,7 +170,10 @@ def draw_curves(curves: Sequence[RunCurve], window: int | Sequence[int],
         ax = axes[0]
     else:
         fig, ax = plt.subplots(figsize=(7.2, 4.2))
-    base = [f"{c.algo}, {c.reward}" for c in curves]
+    differ = differing_settings([c.settings for c in curves]) if len(curves) > 1 else []
+    base = [", ".join([c.algo, c.reward] + [f"{k}={c.settings.get(k, '-')}" for k in differ
+                                             if k not in ("algo", "reward")])
+            for c in curves]
     labels = [f"{lab} [{Path(c.run).name}]" if base.count(lab) > 1 else lab
               for lab, c in zip(base, curves, strict=True)]
     windows = [window] * len(curves) if isinstance(window, int) else list(window)
@@ -189,8 +196,11 @@ def draw_curves(curves: Sequence[RunCurve], window: int | Sequence[int],
     ax.grid(True, linewidth=0.4, alpha=0.5)
     ws = sorted(set(windows))
     wtext = ", ".join(str(w) for w in ws)
-    ax.set_title(f"Learning curves: mean ± 1 s.d. over seeds, moving average of {wtext} "
-                 f"episode{'s' if ws != [1] else ''}", fontsize=10, loc="left")
+    title = (f"Learning curves: mean ± 1 s.d. over seeds, moving average of {wtext} "
+             f"episode{'s' if ws != [1] else ''}")
+    if len(curves) > 1:
+        title += "\nsettings that differ: " + (", ".join(differ) if differ else "none")
+    ax.set_title(title, fontsize=10, loc="left", gid="title")
     ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
     return fig
 

@@ -47,6 +47,7 @@ KEYWORDS = frozenset(KEYWORD_LIST)
 NAME_PATTERN = "[A-Za-z_][A-Za-z0-9_]*"
 MAX_NAME = 64  # agent, request and vertex names (they appear in predicates and pictures)
 MAX_WORLD_NAME = 200  # a title; file names made from it are shorter still (tltlc.filenames)
+MAX_HORIZON = 100_000  # steps of an episode: a batch keeps every step of its episodes in memory
 
 NAME = String(pattern=NAME_PATTERN, not_in=KEYWORD_LIST, max_length=MAX_NAME)
 VERTEX = OneOf((Integer(minimum=0), Ref("name")))
@@ -94,7 +95,11 @@ WORLD = Record({
     "graph": Field(OneOf((Ref("gridGraph"), Ref("generalGraph"))), required=True),
     "requests": Field(MapOf(Ref("request"), keys=Ref("name")), required=True),
     "agents": Field(MapOf(Ref("agent"), keys=Ref("name"), min_items=1), required=True),
-    "horizon": Field(Integer(minimum=1), required=True, what="the horizon"),
+    "horizon": Field(Integer(minimum=1, maximum=MAX_HORIZON), required=True,
+                     what="the horizon",
+                     hint=f"the horizon is the most steps of an episode: a whole number "
+                          f"from 1 to {MAX_HORIZON} (the learners keep every step of a "
+                          "batch of episodes in memory)"),
     "actions": Field(Enum(ACTIONS), default="neighbors",
                      hint="neighbors: move to the k-th neighbour; vertices: the paper's "
                           "A_i = V_i ∪ Σ_i ∪ {ε}"),
