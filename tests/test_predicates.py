@@ -7,7 +7,6 @@ at a time with its own breadth-first search (it shares no code with tltlc.world.
 
 from __future__ import annotations
 
-import time
 from collections import deque
 from pathlib import Path
 
@@ -265,16 +264,16 @@ def test_vectorised_values_match_naive(case: str) -> None:
     np.testing.assert_array_equal(b.truth(pos, fin), want > 0)
 
 
-def test_values_are_fast_on_big_batches(paper: World) -> None:
+def test_values_on_big_batches(paper: World) -> None:
+    """A big batch gives the rows of small ones (speed: benchmarks/env.py, not a test)."""
     b = bind_predicates(list(CASES["paper"][1]), paper)
     rng = np.random.default_rng(0)
     pos = rng.integers(0, 25, size=(200_000, 2))
     fin = rng.random((200_000, 3)) < 0.1
-    b.values(pos[:10], fin[:10])
-    t0 = time.perf_counter()
     out = b.values(pos, fin)
     assert out.shape == (200_000, 10)
-    assert time.perf_counter() - t0 < 2.0  # about 50 ms here; no Python loop over B
+    np.testing.assert_array_equal(out[:10], b.values(pos[:10], fin[:10]))
+    np.testing.assert_array_equal(out[-7:], b.values(pos[-7:], fin[-7:]))
 
 
 def test_input_checks(paper: World) -> None:

@@ -12,9 +12,10 @@ from .artifacts import json_bytes, sha256_bytes, write_atomic
 from .automata.dot import fspa_to_dot
 from .automata.energy import Energy, energy_json
 from .automata.fspa import DEFAULT_MAX_STATES, Fspa
+from .automata.guards import diagram_paths
 from .automata.hoa import fspa_to_hoa
 from .automata.serialize import fspa_json
-from .errors import TltlcError
+from .errors import CompileLimitError, TltlcError
 from .filenames import path_under, safe_filename
 from .logic.syntax import Spec
 from .task import Task, task_from_text
@@ -22,6 +23,9 @@ from .task import Task, task_from_text
 #: ``tltlc compile --format``: the one artifact it prints (or writes to ``-o FILE``), and
 #: its file name inside a folder given as ``-o DIR``
 FORMATS = {"json": "fspa.json", "dot": "fspa.dot", "hoa": "fspa.hoa"}
+#: HOA writes every edge's guard; past this many diagram paths (the size of the disjoint
+#: cover, which the guards' prime covers stay close to) it is refused (docs/formats.md)
+HOA_UP_TO_PATHS = 1_000_000
 _FORMATS_HINT = "use json (fspa.json), dot (fspa.dot) or hoa (HOA v1)"
 # a line that starts a statement: `-f` text with one is a whole spec (definitions, `spec`)
 _STATEMENT = re.compile(r"^\s*(spec\b|[A-Za-z_][A-Za-z0-9_]*\s*:=)", re.M)
@@ -119,6 +123,12 @@ def artifact_bytes(task: Task, fmt: str) -> bytes:
     if fmt == "dot":
         return fspa_to_dot(task.fspa, dict(task.energy.J)).encode("utf-8")
     if fmt == "hoa":
+        paths = diagram_paths(task.fspa.diagram)
+        if paths > HOA_UP_TO_PATHS:   # HOA has no other way to give an edge than its guard
+            raise CompileLimitError(
+                f"{task.spec_path}: the automaton's guards are too large to print as HOA "
+                f"({paths:,} diagram paths, more than {HOA_UP_TO_PATHS:,})",
+                hint="fspa.json (--format json) carries the automaton as its node table")
         return fspa_to_hoa(task.fspa).encode("utf-8")
     raise TltlcError(f"unknown --format {fmt!r}", hint=_FORMATS_HINT)
 
