@@ -87,9 +87,9 @@ def compile_text(
     task = _task(text, display_path, max_states, weights_path, world_path, formula)
     spec, fspa, en = task.spec, task.fspa, task.energy
     out = Path(out_dir) if out_dir is not None else default_out_dir(display_path)
-    fspa_data = json_bytes(fspa_json(fspa, display_path, task.sha256["spec"]))
+    fspa_data = artifact_bytes(task, "json")
     energy_data = json_bytes(energy_json(en, sha256_bytes(fspa_data)))
-    dot_data = fspa_to_dot(fspa, dict(en.J)).encode("utf-8")
+    dot_data = artifact_bytes(task, "dot")
     files = {"fspa": out / "fspa.json", "energy": out / "energy.json", "dot": out / "fspa.dot"}
     world_data = None
     if world_path is not None:

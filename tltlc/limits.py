@@ -50,11 +50,16 @@ class Refused(Exception):
         self.reason = reason
 
 
-def size_text(n: int) -> str:
-    for unit, size in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
-        if n >= size and n % size == 0:
-            return f"{n // size} {unit}"
-    return f"{n} bytes"
+def size_text(n: float, places: int | None = None) -> str:
+    """``n`` bytes in the largest binary unit: exactly (``16 MiB``, else ``n bytes``) or,
+    with ``places``, rounded (``43.4 GiB``: the preflight's estimates)."""
+    units = (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10))
+    for unit, size in units:
+        if places is not None and n >= size:
+            return f"{n / size:.{places}f} {unit}"
+        if places is None and n >= size and n % size == 0:
+            return f"{int(n) // size} {unit}"
+    return f"{int(n)} bytes"
 
 
 def check_regular(path: str | Path) -> os.stat_result:

@@ -59,30 +59,25 @@ class Covers:
         self._isop: dict[tuple[int, int], tuple[tuple[Cube, ...], int]] = {}
         self._covers: dict[int, list[Cube]] = {}
 
-    def of(self, f: int) -> list[Cube]:
+    def of(self, f: int, split: bool = True) -> list[Cube]:
+        """The cover of ``f``, sorted by (size, literals). ``split=False`` skips the search
+        for a cut (for the upper factor of a split, which has none below its top)."""
         r = self._covers.get(f)
-        if r is None:
-            if f == FALSE:
-                r = []
-            elif f == TRUE:
-                r = [()]
-            else:
-                single = self._as_cube(f)
-                if single is not None:
-                    r = [single]
-                else:
-                    parts = self._split(f)
-                    if parts is None:
-                        r = sorted(self._run(f, f)[0], key=cube_key)
-                    else:
-                        g, h = parts
-                        cg = self._covers.get(g)
-                        if cg is None:  # g does not split: its cube, or ISOP
-                            one = self._as_cube(g)
-                            cg = self._covers[g] = ([one] if one is not None else
-                                                    sorted(self._run(g, g)[0], key=cube_key))
-                        r = sorted([x + y for x in cg for y in self.of(h)], key=cube_key)
-            self._covers[f] = r
+        if r is not None:
+            return r
+        if f == FALSE:
+            r = []
+        elif f == TRUE:
+            r = [()]
+        elif (single := self._as_cube(f)) is not None:
+            r = [single]
+        elif split and (parts := self._split(f)) is not None:
+            g, h = parts
+            r = sorted([x + y for x in self.of(g, split=False) for y in self.of(h)],
+                       key=cube_key)
+        else:
+            r = sorted(self._run(f, f)[0], key=cube_key)
+        self._covers[f] = r
         return r
 
     def _split(self, f: int) -> tuple[int, int] | None:

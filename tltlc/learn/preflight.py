@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..errors import TltlcError
 from ..game.env import MAX_JOINT_ENTRIES
+from ..limits import size_text
 from ..product.dynamics import num_actions
 from ..world.model import World
 from .config import TrainConfig
@@ -54,11 +55,8 @@ def parse_size(text: str) -> int:
     return int(float(m.group(1)) * UNITS[unit])
 
 
-def size_text(n: float) -> str:
-    for unit, size in (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
-        if n >= size:
-            return f"{n / size:.1f} {unit}"
-    return f"{int(n)} bytes"
+def _size(n: float) -> str:
+    return size_text(n, places=1)
 
 
 def _read_int(path: str, pattern: str | None = None) -> int | None:
@@ -113,9 +111,9 @@ def _refuse(task: str, parts: list[Part], max_memory: str | int | None) -> None:
         return
     big = max(parts, key=lambda p: p.bytes)
     raise ResourceError(
-        f"{big.field}: {task} needs about {size_text(total)} of memory, more than the "
-        f"{size_text(limit[0])} available ({limit[1]}); the largest part is {big.what}, "
-        f"{size_text(big.bytes)} ({big.factors})",
+        f"{big.field}: {task} needs about {_size(total)} of memory, more than the "
+        f"{_size(limit[0])} available ({limit[1]}); the largest part is {big.what}, "
+        f"{_size(big.bytes)} ({big.factors})",
         hint=f"lower {big.change}, or set a higher --max-memory (docs/learning.md, "
         "\"Resource preflight\")")
 
