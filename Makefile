@@ -64,7 +64,7 @@ bench: $(STAMP)
 reproduce: $(BASE)
 	$(BIN)/python experiments/table1.py
 
-# the task suite (specs/suite/: 10 tasks x 2 configurations x 64 seeds x 10 000 episodes):
+# the task suite (specs/suite/: 10 tasks x 3 configurations x 64 seeds x 10 000 episodes):
 # results/suite.md and results/suite.json; reuses finished runs in build/suite
 suite: $(BASE)
 	$(BIN)/python experiments/suite.py

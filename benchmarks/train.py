@@ -80,9 +80,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline", default=None,
                     help="compare `tltlc train` of this tree with this git revision instead")
     ap.add_argument("--reps", type=int, default=2, help="with --baseline: runs per tree")
+    ap.add_argument("--recipes", action="store_true",
+                    help="compare the default recipe with the former one (this tree, "
+                         "in process, --reps times each, alternating)")
     args = ap.parse_args(argv)
     if args.baseline:
         return side_by_side(args)
+    if args.recipes:
+        return recipes(args)
 
     cfg = config(args)
     game = load_game(cfg)
@@ -155,6 +160,55 @@ def main(argv: list[str] | None = None) -> int:
     lines += table
     if args.markdown:
         args.markdown.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return 0
+
+
+def recipes(args: argparse.Namespace) -> int:
+    """The default recipe against the former one (experiments/table1.py's
+    ``FORMER_RECIPE``), on the paper task, ``--seeds`` x ``--episodes``, in this tree:
+    training throughput in agent-steps per second (the episode loops' clocks) and seed-
+    episodes per second, side by side in one run."""
+    sys.path.insert(0, str(REPO / "experiments"))
+    from table1 import FORMER_RECIPE
+
+    base = {"spec": str(SPEC), "world": str(WORLD), "seeds": args.seeds,
+            "episodes": args.episodes, "checkpoint_every": 0}
+    confs = {"default recipe": load_config(None, base),
+             "former recipe": load_config(None, {**base, **FORMER_RECIPE})}
+    rows: dict[str, list] = {k: [] for k in confs}
+    for _ in range(args.reps):
+        for name, cfg in confs.items():
+            with tempfile.TemporaryDirectory(prefix="tltlc-bench-recipes-") as tmp:
+                res = train(cfg, Path(tmp), progress=False, workers=args.workers)
+            rows[name].append(res)
+            print(f"{name}: {res.seconds:.1f} s, {res.agent_steps:,} agent-steps, "
+                  f"{res.agent_steps / res.seconds:,.0f} agent-steps/s", flush=True)
+    lines = ["# Training throughput: the default recipe against the former one", "",
+             f"- command: `{' '.join(shlex.quote(a) for a in [sys.executable, *sys.argv])}`",
+             f"- machine: {cpu_name()} ({os.cpu_count()} CPUs), Python "
+             f"{platform.python_version()}, numpy {np.__version__}",
+             f"- task: specs/paper, {args.seeds} seeds × {args.episodes} episodes, "
+             f"{args.reps} runs each, alternating; the episode loops' wall clock", "",
+             "| recipe | wall s (each run) | agent-steps | mean episode length "
+             "| agent-steps/s | seed-episodes/s |", "|---|---|---:|---:|---:|---:|"]
+    best = {}
+    n = len(load_game(confs["default recipe"]).world.agents)
+    for name, results in rows.items():
+        r = min(results, key=lambda x: x.seconds)
+        best[name] = r
+        se = args.seeds * r.episodes_run
+        lines.append(f"| {name} | {', '.join(f'{x.seconds:.1f}' for x in results)} | "
+                     f"{r.agent_steps:,} | {r.agent_steps / (n * se):.1f} | "
+                     f"{r.agent_steps / r.seconds:,.0f} | {se / r.seconds:,.0f} |")
+    d, f = best["default recipe"], best["former recipe"]
+    lines += ["", f"- agent-steps/s, default / former (fastest runs): "
+              f"**{(d.agent_steps / d.seconds) / (f.agent_steps / f.seconds):.2f}×**; "
+              f"wall time, default / former: {d.seconds / f.seconds:.2f}× (the default "
+              "recipe's policies end episodes sooner, so it plays fewer steps)"]
+    text = "\n".join(lines)
+    print(text)
+    if args.markdown:
+        args.markdown.write_text(text + "\n", encoding="utf-8")
     return 0
 
 

@@ -30,6 +30,9 @@ SPEC = REPO / "specs" / "paper" / "spec.tltl"
 WORLD = REPO / "specs" / "paper" / "world.yaml"
 FIRST_SEED = 1000
 
+sys.path.insert(0, str(REPO / "experiments"))
+from table1 import FORMER_RECIPE  # noqa: E402  (the recipe these rows vary)
+
 # (row label, training settings, world edits); kappa and the batch: docs/learning.md
 VARIANTS: list[tuple[str, dict, dict]] = [
     ("default", {}, {}),
@@ -95,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
         run = Path(args.runs) / slug(label)
         world = world_variant(edits, run.parent / (slug(label) + "-world"))
         cfg = load_config(None, {"spec": str(SPEC), "world": str(world), "seeds": args.seeds,
-                                 "seed": FIRST_SEED, "episodes": args.episodes, **settings})
+                                 "seed": FIRST_SEED, "episodes": args.episodes,
+                                 **FORMER_RECIPE, **settings})
         timing = run / "timing.json"
         if not ((run / "policy.npz").exists() and timing.exists()):
             if run.exists():

@@ -38,15 +38,22 @@ from machine import cpu_name  # noqa: E402
 SPEC = REPO / "specs" / "paper" / "spec.tltl"
 WORLD = REPO / "specs" / "paper" / "world.yaml"
 
+# The default recipe before the time-to-go potential and the services + clock observation
+# (docs/learning.md, "The former recipe"): PPO, original+phi, M = 4, Monte-Carlo advantages
+FORMER_RECIPE = {"algo": "ppo", "reward": "original+phi", "observation": "vertex", "memory": 4,
+                 "ppo_advantage": "mc", "ppo_lazy": False, "ppo_lr": 0.01}
 # The paper's settings (Section 5): GAPS with M = 10, alpha = 0.01, gamma = 0.995, tau = 1.
-PAPER_GAPS = {"algo": "gaps", "memory": 10, "alpha": 0.01, "gamma": 0.995, "tau": 1.0}
+PAPER_GAPS = {"algo": "gaps", "memory": 10, "alpha": 0.01, "gamma": 0.995, "tau": 1.0,
+              "observation": "vertex"}
 CONFIGS = [
     # name, settings, the paper's Table 1 figure (rate of convergence to the optimal policy)
     ("gaps-original+rho", {**PAPER_GAPS, "reward": "original+rho"}, 0.684),
     ("gaps-original+rho+J", {**PAPER_GAPS, "reward": "original+rho+J"}, 0.830),
     ("gaps-original", {**PAPER_GAPS, "reward": "original"}, 0.702),
-    ("qlearning-original+rho+J", {"algo": "qlearning", "reward": "original+rho+J"}, 0.0),
+    ("qlearning-original+rho+J", {"algo": "qlearning", "reward": "original+rho+J",
+                                  "observation": "vertex"}, 0.0),
     ("ppo-default", {}, None),      # tltlc train's defaults: our recipe
+    ("ppo-former", FORMER_RECIPE, None),   # the default recipe before this one
     # GAPS (the paper's alpha, gamma, tau) with our recipe's reward and memory size:
     # "does the recipe's learner matter, or only its reward?"
     ("gaps-default-reward", {"algo": "gaps"}, None),
@@ -160,6 +167,12 @@ def write_table(reports: dict, timings: dict, args, out: Path, total_wall: float
     lo, hi = newcombe(p["count"], n, a["count"], n)
     lines += [f"Our default recipe against the paper's best column: "
               f"{100 * (p['value'] - a['value']):+.1f} points, Newcombe 95 % interval "
+              f"[{100 * lo:+.1f}, {100 * hi:+.1f}].", ""]
+    f = reports["ppo-former"]["optimal_rate"]
+    lo, hi = newcombe(p["count"], n, f["count"], n)
+    lines += [f"The default recipe against the former one (`ppo-former`: `original+phi`, "
+              f"the vertex alone observed, M = 4, Monte-Carlo advantages): "
+              f"{100 * (p['value'] - f['value']):+.1f} points, Newcombe 95 % interval "
               f"[{100 * lo:+.1f}, {100 * hi:+.1f}].", ""]
     g = reports["gaps-default-reward"]["optimal_rate"]
     lo, hi = newcombe(p["count"], n, g["count"], n)

@@ -93,7 +93,7 @@ def test_settings_that_differ(runs):
               "robustness": {"mean": 0.0, "positive": 0.0}}
     table = format_reports([report, report], ["a", "b"], settings=[s1, s2])
     assert table.splitlines()[-1] == "settings that differ: seed, memory"
-    assert re.search(r"^memory \(differs\) +4 +8$", table, re.M), table
+    assert re.search(r"^memory \(differs\) +1 +8$", table, re.M), table
     assert format_reports([report, report], ["a", "b"], settings=[s1, s3]).endswith(
         "settings that differ: none")
     assert "differ" not in format_reports([report], ["a"])
@@ -113,8 +113,8 @@ def test_evaluate_and_render_curves_show_the_settings_that_differ(runs, tmp_path
     assert result.exit_code == 0, result.output
     text = svg.read_text(encoding="utf-8")
     assert "settings that differ: seed, memory" in text
-    assert "ppo, original+phi, seed=0, memory=4" in text
-    assert "ppo, original+phi, seed=5, memory=8" in text
+    assert "ppo, original+togo, seed=0, memory=1" in text
+    assert "ppo, original+togo, seed=5, memory=8" in text
     result = invoke(["render", "curves", str(r1), str(r3), "-o", str(svg)])
     assert result.exit_code == 0, result.output
     assert "settings that differ: none" in svg.read_text(encoding="utf-8")

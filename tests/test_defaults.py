@@ -18,7 +18,12 @@ from tests.conftest import PAPER
 from tests.oracles.naive_env import NaiveEnv
 from tltlc.game import env as env_module
 from tltlc.game import pettingzoo
-from tltlc.game.rewards import DEFAULT_REWARD, RewardParams
+from tltlc.game.rewards import (
+    DEFAULT_OBSERVATION,
+    DEFAULT_REWARD,
+    ENV_OBSERVATION,
+    RewardParams,
+)
 from tltlc.learn.config import TrainConfig
 from tltlc.learn.gaps import GapsConfig
 from tltlc.learn.policy_graph import GraphConfig
@@ -42,7 +47,8 @@ def field_defaults(cls: Any) -> dict[str, Any]:
 
 def test_the_reward_defaults_are_the_default_recipes() -> None:
     """The values themselves (docs/learning.md, "The default recipe"; docs/rewards.md)."""
-    assert DEFAULT_REWARD == "original+phi"
+    assert DEFAULT_REWARD == "original+togo"
+    assert DEFAULT_OBSERVATION == "vertex+services+clock"
     p = RewardParams()
     assert (p.kappa, p.phi_g, p.phi_end, p.gamma, p.C) == (2.0, "go-mean", "hold", 0.995, 1.0)
 
@@ -55,6 +61,8 @@ def test_envs_take_every_reward_default_from_reward_params(entry: str) -> None:
     for knob in REWARD_KNOBS:
         assert got[knob] == want[knob], (entry, knob)
     assert got["reward"] == DEFAULT_REWARD
+    # the env's observation is the paper's O_i = V_i; TrainConfig's is the recipe's
+    assert got["observation"] == ENV_OBSERVATION == "vertex"
 
 
 @pytest.mark.parametrize("fn", [env_module.Episode.__init__, env_module.make_env,
@@ -71,6 +79,7 @@ def test_train_config_reads_the_reward_defaults() -> None:
     got = field_defaults(TrainConfig)
     want = field_defaults(RewardParams)
     assert got["reward"] == DEFAULT_REWARD
+    assert got["observation"] == DEFAULT_OBSERVATION
     for knob in ("gamma", "kappa", "phi_g", "phi_end", "C"):
         assert got[knob] == want[knob], knob
     assert got["q_gamma"] == want["gamma"]
@@ -82,7 +91,8 @@ def test_train_config_reads_each_learners_defaults() -> None:
              ("alpha", GapsConfig, "alpha"), ("q_epsilon", QConfig, "epsilon"),
              ("q_alpha", QConfig, "alpha"), ("step_cost", PpoConfig, "step_cost")}
     pairs |= {(f"ppo_{f.name}", PpoConfig, f.name) for f in dataclasses.fields(PpoConfig)
-              if f.name != "step_cost"}
+              if f.name not in ("step_cost", "lam")}
+    pairs.add(("ppo_lambda", PpoConfig, "lam"))
     for flat, cls, name in sorted(pairs, key=lambda t: t[0]):
         assert got[flat] == field_defaults(cls)[name], flat
     # and the nested configs of a default TrainConfig are the learners' defaults

@@ -46,9 +46,10 @@ HAZARD = ROOT / "specs" / "suite" / "sequence-hazard"
 def paper(**kw) -> TrainConfig:
     """The paper example with the paper's learner (GAPS, M = 10, original+rho+J)."""
     base = dict(spec=str(PAPER / "spec.tltl"), world=str(PAPER / "world.yaml"),
-                checkpoint_every=0, algo="gaps", reward="original+rho+J", memory=10)
+                checkpoint_every=0, algo="gaps", reward="original+rho+J", memory=10,
+                observation="vertex")
     if kw.get("algo") == "ppo":     # the default recipe
-        del base["reward"], base["memory"]
+        del base["reward"], base["memory"], base["observation"]
     base.update(kw)
     return TrainConfig(**base)
 
@@ -417,13 +418,14 @@ def test_train_warns_on_stderr_when_no_success_and_the_trap_share_rises(tmp_path
     res = invoke(["train", "--spec", HAZARD / "spec.tltl", "--world", HAZARD / "world.yaml",
                   "--algo", "gaps", "--reward", "original+rho", "--alpha", "0.2",
                   "--memory", "4", "--episodes", "300", "--seeds", "8", "--quiet",
-                  "--out", tmp_path / "run"])
+                  "--observation", "vertex", "--out", tmp_path / "run"])
     assert res.exit_code == 0, res.output
     lines = [ln for ln in res.stderr.splitlines() if ln.startswith("warning:")]
     assert len(lines) == 1, res.stderr
     assert "no episode of any of the 8 seeds has succeeded" in lines[0]
     assert "trap share is rising" in lines[0]
-    assert "--reward original+phi" in lines[0] and "--algo ppo" in lines[0]
+    assert "--reward original+togo" in lines[0] and "--algo ppo" in lines[0]
+    assert "--observation vertex+services+clock, now vertex" in lines[0]
     assert json.loads(res.stdout)["warnings"] == lines
     assert (tmp_path / "run" / "metrics.csv").exists()
 
@@ -454,7 +456,7 @@ def test_evaluate_shows_where_a_failing_run_stalls(tmp_path: Path):
     run = tmp_path / "run"
     cfg = TrainConfig(spec=str(HAZARD / "spec.tltl"), world=str(HAZARD / "world.yaml"),
                       algo="gaps", reward="original+rho+J", memory=10, seeds=4,
-                      episodes=200, checkpoint_every=0)
+                      episodes=200, checkpoint_every=0, observation="vertex")
     train(cfg, run, progress=False)
     res = invoke(["evaluate", run, "--episodes", "5"])
     assert res.exit_code == 0, res.output

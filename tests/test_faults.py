@@ -68,10 +68,15 @@ def _mount_tmpfs(where: Path, size: str) -> str | None:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="tmpfs is Linux's")
 def test_disk_full_while_writing_a_checkpoint(tmp_path):
-    """A 300 KiB tmpfs holds config.json and the first checkpoint (~160 KB, two seeds);
-    writing the second one (through a temporary file next to the first) fills it."""
+    """A tmpfs of 1.5 checkpoints holds config.json and the first checkpoint (two seeds;
+    its size measured on a run of 200 episodes); writing the second one (through a
+    temporary file next to the first) fills it."""
+    probe = tmp_path / "probe"
+    train(TrainConfig(spec=SPEC, world=WORLD, seeds=2, episodes=200, checkpoint_every=200),
+          probe, progress=False)
+    size = (probe / "checkpoint.npz").stat().st_size
     disk = tmp_path / "disk"
-    why = _mount_tmpfs(disk, "300k")
+    why = _mount_tmpfs(disk, f"{(3 * size // 2 + (64 << 10)) >> 10}k")
     if why is not None:
         pytest.skip(why)
     try:
@@ -92,7 +97,8 @@ def test_disk_full_while_writing_a_checkpoint(tmp_path):
         config_bytes = (run / "config.json").read_bytes()
         assert read_checkpoint(run / "checkpoint.npz").episode == 200
         # with room again, the run resumes to the result of an uninterrupted run
-        grow = subprocess.run(["mount", "-o", "remount,size=8m", str(disk)],
+        grow = subprocess.run(["mount", "-o", f"remount,size={(8 * size >> 20) + 8}m",
+                               str(disk)],
                               capture_output=True, text=True)
         assert grow.returncode == 0, grow.stderr
         resumed = tltlc("train", "--out", str(run), "--resume", "--quiet")

@@ -17,6 +17,7 @@ import resource
 import shutil
 import subprocess
 import sys
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -117,12 +118,26 @@ def _limited(args: list[str], limit: int = 3 << 30) -> tuple[subprocess.Complete
     def cap() -> None:
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    proc = subprocess.run([sys.executable, "-m", "tltlc", *args], capture_output=True,
-                          text=True, timeout=120, preexec_fn=cap,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return proc, max(peak, before) * 1024
+    # the child reports its own peak (RUSAGE_SELF at exit): RUSAGE_CHILDREN here would be
+    # the largest of every child this test process ever waited for
+    with tempfile.NamedTemporaryFile("r", suffix=".peak") as peak_file:
+        proc = subprocess.run([sys.executable, "-c", _PEAK_WRAPPER, *args],
+                              capture_output=True, text=True, timeout=120, preexec_fn=cap,
+                              env={**os.environ, "PYTHONPATH": str(ROOT),
+                                   "TLTLC_TEST_PEAK": peak_file.name})
+        peak = int(open(peak_file.name).read() or 0)
+    return proc, peak * 1024
+
+
+_PEAK_WRAPPER = """\
+import atexit, os, resource, runpy, sys
+def _peak():
+    with open(os.environ["TLTLC_TEST_PEAK"], "w") as f:
+        f.write(str(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
+atexit.register(_peak)
+sys.argv = ["tltlc", *sys.argv[1:]]
+runpy.run_module("tltlc", run_name="__main__")
+"""
 
 
 def billion_laughs() -> str:

@@ -4,8 +4,8 @@ Every ``import`` in every module of ``tltlc/`` (at the top, inside functions, un
 ``TYPE_CHECKING``) is resolved to the module it names, and the importing module's layer must
 be at or above the imported one's. Layers, lowest first::
 
-    base      errors, artifacts, filenames, positioned (YAML), schema, limits, the root's
-              __version__
+    base      errors, artifacts, filenames, positioned (YAML), schema, limits, resources,
+              the root's __version__
     logic     the TLTL language: syntax, parser, printer, robustness
     automata  the FSPA: construction, minimization, energy, serialization
     world     world files and the predicates bound to them
@@ -14,6 +14,7 @@ be at or above the imported one's. Layers, lowest first::
     game      the FSPA-POSG: rewards, the vectorized env, the PettingZoo adapter
     analysis  reports over a task: the plan as text, tltlc check
     learn     learners, training, evaluation, run folders
+    sweep     sweeps: tasks x configurations of runs, their executors and summary
     render    pictures
     cli       the command line (cli, __main__, docs_cli) and the public API facade
 
@@ -31,7 +32,7 @@ PKG = ROOT / "tltlc"
 
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("base", ("tltlc.errors", "tltlc.artifacts", "tltlc.filenames", "tltlc.positioned",
-              "tltlc.schema", "tltlc.limits", "tltlc.__version__")),
+              "tltlc.schema", "tltlc.limits", "tltlc.resources", "tltlc.__version__")),
     ("logic", ("tltlc.logic",)),
     ("automata", ("tltlc.automata",)),
     ("world", ("tltlc.world",)),
@@ -40,6 +41,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("game", ("tltlc.game",)),
     ("analysis", ("tltlc.analysis",)),
     ("learn", ("tltlc.learn",)),
+    ("sweep", ("tltlc.sweep",)),
     ("render", ("tltlc.render",)),
     ("cli", ("tltlc.cli", "tltlc.__main__", "tltlc.docs_cli", "tltlc")),
 ]

@@ -47,9 +47,9 @@ def paper(**kw) -> TrainConfig:
     """The paper example with the paper's learner (GAPS, M = 10, original+rho+J) unless
     ``kw`` says otherwise."""
     base = dict(spec=PAPER_SPEC, world=PAPER_WORLD, checkpoint_every=0, algo="gaps",
-                reward="original+rho+J", memory=10)
+                reward="original+rho+J", memory=10, observation="vertex")
     if kw.get("algo") == "ppo":  # the default recipe
-        del base["reward"], base["memory"]
+        del base["reward"], base["memory"], base["observation"]
     base.update(kw)
     return TrainConfig(**base)
 
@@ -59,7 +59,8 @@ def corridor(tmp_path: Path) -> TrainConfig:
     (tmp_path / "world.yaml").write_text(CORRIDOR)
     (tmp_path / "spec.tltl").write_text("spec F do(s1)\n")
     return TrainConfig(spec=str(tmp_path / "spec.tltl"), world=str(tmp_path / "world.yaml"),
-                       reward="original", checkpoint_every=0, algo="gaps", memory=10)
+                       reward="original", checkpoint_every=0, algo="gaps", memory=10,
+                       observation="vertex")
 
 
 def npz(path: Path) -> dict[str, np.ndarray]:
@@ -87,13 +88,22 @@ def test_config_from_yaml_and_flags(tmp_path: Path):
     (tmp_path / "s.tltl").write_text("spec F do(s1)\n")
     cfg_file = tmp_path / "sub" / "train.yaml"
     cfg_file.parent.mkdir()
-    cfg_file.write_text("spec: ../s.tltl\nworld: ../w.yaml\nalgo: qlearning\nepisodes: 30\n"
+    cfg_file.write_text("spec: ../s.tltl\nworld: ../w.yaml\nalgo: gaps\nepisodes: 30\n"
                         "alpha: 1\n")
     cfg = load_config(cfg_file, {"episodes": 7, "seeds": None})
-    assert cfg.algo == "qlearning" and cfg.episodes == 7 and cfg.seeds == 1
+    assert cfg.algo == "gaps" and cfg.episodes == 7 and cfg.seeds == 1
     assert cfg.alpha == 1.0 and isinstance(cfg.alpha, float)
     assert cfg.spec == str((tmp_path / "s.tltl").resolve())   # relative to the YAML file
     assert cfg.world == str((tmp_path / "w.yaml").resolve())
+
+
+def test_a_foreign_setting_at_its_default_value_is_accepted(tmp_path: Path):
+    """A full dump of a configuration (every key, most at their defaults) stays loadable
+    for any learner: only a value the learner would ignore is refused."""
+    path = tmp_path / "c.yaml"
+    path.write_text(f"spec: a\nworld: b\nalgo: qlearning\nalpha: {TrainConfig.alpha}\n"
+                    f"ppo_lr: {TrainConfig.ppo_lr}\n")
+    assert load_config(path).algo == "qlearning"
 
 
 @pytest.mark.parametrize(("text", "key", "line", "words"), [
@@ -106,6 +116,11 @@ def test_config_from_yaml_and_flags(tmp_path: Path):
     ("spec: a\nworld: b\nseeds: 2\nseeds: 3\n", "seeds", 4, "given twice"),
     ("spec: a\nworld: b\nseeds: [1, 2]\n", "seeds", 3, "single value"),
     ("world: b\n", "spec", None, "required"),
+    # a setting the chosen learner would ignore (issue 13: refused, not silently dropped)
+    ("spec: a\nworld: b\nalgo: qlearning\nalpha: 1\n", "alpha", 4, "applies to gaps"),
+    ("spec: a\nworld: b\nalgo: gaps\nppo_lr: 0.5\n", "ppo_lr", 4, "applies to ppo"),
+    ("spec: a\nworld: b\nppo_lambda: 0.5\nalgo: qlearning\n", "ppo_lambda", 3,
+     "would ignore it"),
 ])
 def test_config_errors_name_file_line_and_key(tmp_path: Path, text, key, line, words):
     path = tmp_path / "bad.yaml"
@@ -227,6 +242,8 @@ def test_learners_learn_an_easy_task(corridor: TrainConfig, tmp_path: Path, algo
     E = 152 if algo == "ppo" else 150   # ppo: a multiple of its batch
     cfg = dataclasses.replace(corridor, algo=algo, seeds=10, episodes=E, alpha=0.5,
                               memory=2, q_alpha=0.5, ppo_lr=0.1)   # large steps: quick
+    if algo == "ppo":   # PPO with the default recipe's observation (services and clock)
+        cfg = dataclasses.replace(cfg, observation=TrainConfig.observation)
     train(cfg, tmp_path / algo, progress=False)
     curves = npz(tmp_path / algo / "curves.npz")
     assert curves["outcome"].shape == (E, 10)
@@ -250,7 +267,8 @@ def test_a_seed_alone_equals_the_same_seed_in_a_batch(tmp_path: Path, algo: str)
     keys = ["q"] if algo == "qlearning" else ["theta_action", "theta_node"]
     for k in keys:
         assert a[k][0].tobytes() == b[k][7].tobytes()
-        assert not np.array_equal(b[k][7], b[k][8])       # seeds differ
+        if b[k].shape[-1] > 1:   # (one memory node: theta_node is 0 for every seed)
+            assert not np.array_equal(b[k][7], b[k][8])   # seeds differ
     ca, cb = npz(tmp_path / "alone" / "curves.npz"), npz(tmp_path / "batch" / "curves.npz")
     for k in ("outcome", "length", "last_q"):
         assert ca[k][:, 0].tobytes() == cb[k][:, 7].tobytes()

@@ -114,7 +114,7 @@ def test_inputs_moved_elsewhere_are_given_and_checked_by_hash(tmp_path):
     result = refused(["train", "--resume", "--out", lone, "--quiet"])   # its inputs are gone
     assert "spec.tltl: no such spec file" in result.stderr
     ok(["train", "--resume", "--out", lone, "--quiet", "--spec", spec, "--world", world])
-    assert refused(["evaluate", lone, "--episodes", "1"]).stderr
+    ok(["evaluate", lone, "--episodes", "1"])      # the resume recorded where they are now
     ok(["evaluate", lone, "--episodes", "2", "--spec", spec, "--world", world])
     ok(["render", "world", world, "--run", lone, "--spec", spec, "-o", tmp_path / "t.png"])
 
@@ -134,6 +134,52 @@ def test_inputs_moved_elsewhere_are_given_and_checked_by_hash(tmp_path):
     assert "not from stdin" in err and "--spec SPEC" in err, err
 
 
+def test_a_resume_with_inputs_elsewhere_records_their_paths(tmp_path):
+    run = interrupted_run(project(tmp_path / "p"))
+    lone = tmp_path / "elsewhere" / "run"
+    shutil.move(str(run), str(lone))
+    inputs = project(tmp_path / "inputs")
+    shutil.rmtree(tmp_path / "p")
+    before = json.loads((lone / "config.json").read_text())
+    ok(["train", "--resume", "--out", lone, "--quiet", "--spec", inputs / "spec.tltl",
+        "--world", inputs / "world.yaml"])
+    after = json.loads((lone / "config.json").read_text())
+    assert after["config"]["spec"] == "../../inputs/spec.tltl"    # relative to the run
+    assert after["config"]["world"] == "../../inputs/world.yaml"
+    assert after["sha256"] == before["sha256"]                     # the same files
+    before["config"].update(spec=after["config"]["spec"], world=after["config"]["world"])
+    assert after == before                                         # nothing else changed
+    ok(["evaluate", lone, "--episodes", "2"])
+    # a finished run stays byte-identical, even with the inputs given elsewhere again
+    copy = project(tmp_path / "again")
+    files = {p.name: p.read_bytes() for p in lone.iterdir()}
+    ok(["train", "--resume", "--out", lone, "--quiet", "--spec", copy / "spec.tltl",
+        "--world", copy / "world.yaml"])
+    assert {p.name: p.read_bytes() for p in lone.iterdir()} == files
+
+
+def test_missing_or_changed_run_inputs_name_the_file_and_the_flags(tmp_path):
+    proj = project(tmp_path / "p")
+    run = proj / "run"
+    ok(["train", "--spec", proj / "spec.tltl", "--world", proj / "world.yaml", "--seeds", "1",
+        "--episodes", "8", "--out", run, "--quiet"])
+    for what, name, flag in (("spec", "spec.tltl", "--spec FILE"),
+                             ("world", "world.yaml", "--world FILE")):
+        moved = proj / (name + ".away")
+        (proj / name).rename(moved)
+        err = refused(["evaluate", run, "--episodes", "1"]).stderr
+        head, hint = err.splitlines()[0], err.splitlines()[1]
+        assert head == (f"error: {run}: the run's {what} file {(proj / name).resolve()} is "
+                        "missing (config.json records it relative to the run folder)"), err
+        assert flag in hint and "checked by hash" in hint, hint
+        assert len(err.strip().splitlines()) == 2, err
+        moved.rename(proj / name)
+    (proj / "spec.tltl").write_text((proj / "spec.tltl").read_text() + "# a comment\n")
+    err = refused(["evaluate", run, "--episodes", "1"]).stderr
+    assert "the spec file changed since the run was trained" in err, err
+    assert "--spec FILE" in err and "checked by hash" in err, err
+
+
 def test_older_runs_with_absolute_paths_still_read(tmp_path):
     proj = project(tmp_path / "p")
     run = interrupted_run(proj)
@@ -143,6 +189,28 @@ def test_older_runs_with_absolute_paths_still_read(tmp_path):
     path.write_text(json.dumps(meta))
     ok(["train", "--resume", "--out", run, "--quiet"])
     ok(["evaluate", run, "--episodes", "1"])
+
+
+def test_runs_from_before_the_observation_setting_keep_their_meaning(tmp_path):
+    """A run folder written before ``observation``, ``ppo_advantage``, ``ppo_lambda`` and
+    ``ppo_lazy`` existed records none of them: it is read with the values it was trained
+    with (the vertex alone, Monte-Carlo advantages, dense Adam), not today's defaults."""
+    proj = project(tmp_path / "p")
+    run = proj / "runs" / "old"
+    cfg = TrainConfig(spec=str(proj / "spec.tltl"), world=str(proj / "world.yaml"), seeds=2,
+                      episodes=16, reward="original+phi", memory=4, observation="vertex",
+                      ppo_advantage="mc", ppo_lazy=False)
+    train(cfg, run, progress=False)
+    path = run / "config.json"
+    meta = json.loads(path.read_text())
+    for key in ("observation", "ppo_advantage", "ppo_lambda", "ppo_lazy"):
+        del meta["config"][key]
+    path.write_text(json.dumps(meta))
+    before = (run / "policy.npz").read_bytes()
+    report = json.loads(ok(["evaluate", run, "--episodes", "1", "--json"]).stdout)
+    assert report[0]["seeds"] == 2 if isinstance(report, list) else report["seeds"] == 2
+    ok(["train", "--resume", "--out", run, "--quiet"])    # finished: nothing changes
+    assert (run / "policy.npz").read_bytes() == before
 
 
 @pytest.mark.parametrize("args, wrong, takes", [
@@ -177,7 +245,8 @@ def test_help_shows_defaults_and_describes_every_option():
     assert TRAIN_DEFAULTS == {k: str(fields[k]) for k in TRAIN_DEFAULTS}
     out = invoke(["train", "--help"], env={"COLUMNS": "200", "NO_COLOR": "1"}).stdout
     for text in ("Training episodes per seed. (default: 10000)", "(default: ppo)",
-                 "(default: original+phi)", "--lr", "(default: 0.2)"):
+                 "(default: original+togo)", "--lr", "(default: 0.2)",
+                 "(default: vertex+services+clock)"):
         assert text in out, out
 
     def walk(cmd: click.Command, path: str):

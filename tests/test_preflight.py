@@ -175,8 +175,10 @@ def test_the_paper_task_with_500_seeds_passes_preflight():
     world = task.need_world()
     total = sum(p.bytes for p in train_parts(cfg, world, task.fspa.num_states,
                                              len(task.fspa.predicates)))
-    assert total < 1 << 30
-    check_train(cfg, world, task.fspa.num_states, len(task.fspa.predicates), "2G")
+    # the default recipe's tables: 5000 observations (25 vertices x 4 own-service masks x
+    # 50 steps) per agent and seed
+    assert total < 3 << 30
+    check_train(cfg, world, task.fspa.num_states, len(task.fspa.predicates), "4G")
 
 
 @pytest.mark.parametrize("spec", sorted(p.relative_to(ROOT).as_posix() for p in
@@ -186,8 +188,109 @@ def test_every_shipped_task_passes_preflight_and_keeps_its_guards(spec):
     path = ROOT / spec
     task = load_task(str(path), str(path.parent / "world.yaml"))
     world = task.need_world()
+    # 64 seeds, as `make suite` trains them (the default recipe's tables grow with the
+    # horizon and the own-service masks: docs/learning.md, "Observations")
     for algo in ("ppo", "gaps", "qlearning"):
         cfg = load_config(None, {"spec": str(path), "world": str(path.parent / "world.yaml"),
-                                 "algo": algo, "seeds": 500})
-        check_train(cfg, world, task.fspa.num_states, len(task.fspa.predicates), "2G")
+                                 "algo": algo, "seeds": 64})
+        # specs/warehouse (8x8, three robots): 30720 observations per agent and the
+        # time-to-go table over 8^6 position tuples
+        limit = "8G" if spec == "specs/warehouse/spec.tltl" else "2G"
+        check_train(cfg, world, task.fspa.num_states, len(task.fspa.predicates), limit)
     assert diagram_paths(task.fspa.diagram) <= GUARDS_UP_TO_PATHS
+
+
+# ----------------------------------------------------------------- plan, check, compile
+
+
+SUITE = ROOT / "specs" / "suite"
+
+
+@pytest.mark.parametrize("args", [
+    ("plan", str(SPEC), "--world", str(WORLD)),
+    ("check", str(SPEC), "--world", str(WORLD)),
+    ("compile", str(SPEC), "-o", "out"),
+])
+def test_a_tiny_max_memory_refuses_plan_check_and_compile(tmp_path, args):
+    proc = tltlc(*args, "--max-memory", "1M", cwd=tmp_path)
+    head = refused(proc, "--max-states:", "needs about", "1.0 MiB available (--max-memory)",
+                   "largest part")
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 2 and lines[1].startswith("hint: lower --max-states"), proc.stderr
+    assert "--max-memory" in lines[1], head
+    assert not (tmp_path / "out").exists()
+    ok = tltlc(*args, "--max-memory", "2G", cwd=tmp_path)
+    assert ok.returncode == 0, ok.stderr
+
+
+def test_a_huge_max_states_is_refused_up_front(tmp_path):
+    proc = tltlc("compile", str(SPEC), "-o", "out", "--max-states", str(10**9), cwd=tmp_path)
+    refused(proc, "--max-states:", "the automaton construction", "953.9 GiB")
+    big = ROOT / "specs" / "warehouse"
+    proc = tltlc("plan", str(big / "spec.tltl"), "--world", str(big / "world.yaml"),
+                 "--max-states", str(10**8), cwd=tmp_path)
+    refused(proc, "--max-states:", "the world search", "GiB", "ulimit -v")
+
+
+def test_the_search_is_checked_as_it_grows(monkeypatch):
+    """With the up-front estimate out of the way, the checks at each level stop the search
+    before it allocates the next level."""
+    from tltlc.product import search
+    from tltlc.product.plan import plan
+    from tltlc.resources import memory_budget
+
+    task = load_task(str(SUITE / "three-shared" / "spec.tltl"),
+                     str(SUITE / "three-shared" / "world.yaml"))
+    monkeypatch.setattr(search.WorldGraph, "memory_parts", lambda self, *a: [])
+    with memory_budget("250M"), pytest.raises(ResourceError) as err:
+        plan(task.need_world(), task.fspa)
+    assert err.value.message.startswith("--max-states: the world search needs about")
+    assert " of level " in err.value.message or "world level" in err.value.message
+    assert plan(task.need_world(), task.fspa).realizable    # no budget: no check
+
+
+def test_the_construction_is_checked_as_it_grows(tmp_path):
+    spec = tmp_path / "many.tltl"
+    spec.write_text("spec " + " & ".join(f"F p{i}" for i in range(13)) + "\n")
+    proc = tltlc("compile", str(spec), "-o", "out", "--max-states", "10000",
+                 "--max-memory", "250M", cwd=tmp_path)
+    refused(proc, "--max-states:", "its decision diagrams after")
+    assert not (tmp_path / "out").exists()
+
+
+PEAK = r"""
+import json, resource, sys
+from tltlc.product.plan import plan
+from tltlc.product.search import WorldGraph
+from tltlc.resources import BASE_BYTES
+from tltlc.task import load_task
+task = load_task(sys.argv[1], sys.argv[2])
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+result = plan(task.need_world(), task.fspa)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+g = WorldGraph(task.need_world(), task.fspa.predicates)
+M = task.fspa.num_states
+parts = g.memory_parts(min(g.max_states, min(g.max_states, g.num_tuples) * M), M)
+print(json.dumps({"before": before, "peak": peak, "base": BASE_BYTES,
+                  "estimate": sum(p.bytes for p in parts), "makespan": result.makespan}))
+"""
+
+
+# Linux keeps a process's ru_maxrss across exec, and a forked child starts with its parent's
+# (here pytest's): the plan runs in a grandchild, forked from a small Python
+SPAWN = ("import subprocess, sys; "
+         "sys.exit(subprocess.run([sys.executable, *sys.argv[1:]]).returncode)")
+
+
+@pytest.mark.parametrize("task", ["three-shared", "four-robots"])
+def test_the_plan_estimate_is_an_upper_bound_of_the_measured_peak(task):
+    proc = subprocess.run([sys.executable, "-c", SPAWN, "-c", PEAK,
+                           str(SUITE / task / "spec.tltl"), str(SUITE / task / "world.yaml")],
+                          capture_output=True, text=True, timeout=SECONDS, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout)
+    assert m["makespan"] is not None
+    grown = m["peak"] - m["before"]
+    assert grown > 20 << 20                      # the search's arrays dominate the peak
+    assert grown <= m["estimate"], m             # the estimate of the arrays bounds them
+    assert m["peak"] <= m["base"] + m["estimate"], m

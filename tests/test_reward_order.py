@@ -1,6 +1,7 @@
 """The order of outcomes (issue 11, item 3; docs/rewards.md, "The order of outcomes").
 
-With ``order: true`` (not yet the default), for the default recipe's reward and every
+For the default recipe's reward (``original+togo``, with ``order`` off: the time-to-go
+potential's dead value keeps the order by itself) and, with ``order: true``, every
 combination a user can select that adds a step cost or a shaping term of ours, on every
 task of specs/suite/: the learner's return (per agent, discounted by its gamma, with its
 step cost on every step played) of any episode that enters the trap is below that of
@@ -83,16 +84,24 @@ def rows_for(game, seed: int) -> np.ndarray:
 # step cost; the paper's rewards with PPO's step cost (a step cost of ours)
 COMBOS = [("ppo", "original+phi"), ("gaps", "original+phi"), ("ppo", "original"),
           ("ppo", "original+rho+J"), ("ppo", "original+Jw"), ("gaps", "original+robustness"),
-          ("ppo", "original+J+phi")]
+          ("ppo", "original+J+phi"), ("ppo", "original+togo"), ("ppo", "original+togo+phi"),
+          ("gaps", "original+togo+rho")]
+# the combinations with togo keep the order without ``order`` too (its dead value,
+# docs/rewards.md): checked with order off as well
+UNORDERED = [("ppo", "original+togo"), ("ppo", "togo"), ("gaps", "original+togo"),
+             ("ppo", "original+togo+J")]
 
 
 @pytest.mark.parametrize("task", [t["name"] for t in SUITE])
 def test_trap_is_worse_than_idling_which_is_worse_than_any_success(task: str) -> None:
     t = next(x for x in SUITE if x["name"] == task)
     seen_trap = False
-    for algo, reward in COMBOS:
+    default = TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]))
+    assert (default.algo, default.reward, default.order) == ("ppo", "original+togo", False)
+    for algo, reward, order in ([(a, r, True) for a, r in COMBOS]
+                                + [(a, r, False) for a, r in UNORDERED]):
         cfg = TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
-                          algo=algo, reward=reward, order=True)
+                          algo=algo, reward=reward, order=order)
         game = load_game(cfg)
         env = game.env(cfg)
         cost = cfg.step_cost if algo == "ppo" else 0.0
@@ -113,7 +122,8 @@ def test_without_the_order_failure_is_the_best_choice_on_a_hazard_task() -> None
     PPO's step cost, walking into the trap returns more than idling on sequence-hazard
     (issue 11's finding, here measured)."""
     t = next(x for x in SUITE if x["name"] == "sequence-hazard")
-    cfg = TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]))
+    cfg = TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
+                      reward="original+phi")   # the former recipe's reward
     assert cfg.order is False
     game = load_game(cfg)
     G, outcome = returns(game.env(cfg), rows_for(game, 3), cfg.discount, cfg.step_cost)

@@ -82,6 +82,11 @@ def _warn(message: str) -> None:
     sys.stderr.write(message + "\n")
 
 
+_SEARCH_MEMORY = ("Refuse a search whose estimated memory exceeds this, e.g. 4G (up front "
+                  "from --max-states, and as it grows; docs/learning.md, Resource preflight). "
+                  "(default: the memory available)")
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"tltlc {__version__}")
@@ -151,12 +156,16 @@ def compile_cmd(
             "energy.world.json (J over the edges the world can take).",
         ),
     ] = None,
+    max_memory: Annotated[
+        Optional[str], typer.Option("--max-memory", help=_SEARCH_MEMORY)
+    ] = None,
 ) -> None:
     """Compile SPEC into fspa.json, energy.json and fspa.dot (or one artifact: --format).
 
     tltlc compile -f 'F a & G b' --format hoa prints the automaton in HOA v1."""
     from .artifacts import read_source
     from .compile import compile_artifact, compile_text
+    from .resources import memory_budget
 
     to_stdout = fmt is not None and out in (None, "-")
     try:
@@ -168,11 +177,12 @@ def compile_cmd(
             text, display = read_source(spec, _stdin() if spec == "-" else None)
         kw: dict[str, Any] = {"max_states": max_states, "weights_path": weights,
                               "world_path": world, "formula": formula is not None}
-        if fmt is not None:
-            result, data = compile_artifact(text, display, fmt,
-                                            None if to_stdout else Path(str(out)), **kw)
-        else:
-            result = compile_text(text, display, Path(out) if out else None, **kw)
+        with memory_budget(max_memory, automaton=True):
+            if fmt is not None:
+                result, data = compile_artifact(text, display, fmt,
+                                                None if to_stdout else Path(str(out)), **kw)
+            else:
+                result = compile_text(text, display, Path(out) if out else None, **kw)
     except TltlcError as err:
         raise _fail(err) from None
     if to_stdout:   # the artifact alone: no summary
@@ -226,15 +236,20 @@ def plan_cmd(
     max_states: Annotated[
         int, typer.Option("--max-states", min=1, help="Bound on the search's product states.")
     ] = 2_000_000,
+    max_memory: Annotated[
+        Optional[str], typer.Option("--max-memory", help=_SEARCH_MEMORY)
+    ] = None,
 ) -> None:
     """The minimum-makespan team plan (breadth-first search over positions x FSPA state)."""
     from .analysis.plan import format_plan
     from .product.plan import plan
+    from .resources import memory_budget
     from .task import load_task
 
     try:
-        task = load_task(spec, world, stdin_text=_stdin() if spec == "-" else None)
-        result = plan(task.need_world(), task.fspa, max_states=max_states)
+        with memory_budget(max_memory):
+            task = load_task(spec, world, stdin_text=_stdin() if spec == "-" else None)
+            result = plan(task.need_world(), task.fspa, max_states=max_states)
     except TltlcError as err:
         raise _fail(err) from None
     if json_out:
@@ -257,19 +272,23 @@ def check_cmd(
     max_states: Annotated[
         int, typer.Option("--max-states", min=1, help="Bound on each world search.")
     ] = 2_000_000,
+    max_memory: Annotated[
+        Optional[str], typer.Option("--max-memory", help=_SEARCH_MEMORY)
+    ] = None,
 ) -> None:
     """Check a spec against a world for CI: exit 0 clean, 1 on findings, 2 on bad input."""
     from .analysis.check import check_files
     from .analysis.report import exit_code, format_github, format_json, format_text
+    from .resources import memory_budget
 
     if json_out:
         fmt = "json"
     if fmt not in ("text", "json", "github"):
         raise _fail(TltlcError(f"unknown --format {fmt!r}", hint="use text, json or github"))
     try:
-        report = check_files(
-            spec, world, max_states=max_states, stdin_text=_stdin() if spec == "-" else None
-        )
+        with memory_budget(max_memory):
+            report = check_files(spec, world, max_states=max_states,
+                                 stdin_text=_stdin() if spec == "-" else None)
     except TltlcError as err:
         raise _fail(err) from None
     findings = report.findings
@@ -287,9 +306,9 @@ def check_cmd(
 # the defaults of the training settings as `train --help` shows them: written out here, as
 # reading them from tltlc.learn.config would load numpy and the learners on every call
 # (tests/test_portable_cli.py checks them against TrainConfig)
-TRAIN_DEFAULTS = {"algo": "ppo", "reward": "original+phi", "episodes": "10000", "seeds": "1",
-                  "seed": "0", "memory": "4", "alpha": "0.01", "gamma": "0.995",
-                  "ppo_lr": "0.01", "step_cost": "0.2"}
+TRAIN_DEFAULTS = {"algo": "ppo", "reward": "original+togo", "episodes": "10000", "seeds": "1",
+                  "seed": "0", "memory": "1", "alpha": "0.01", "gamma": "0.995",
+                  "ppo_lr": "0.02", "step_cost": "0.2", "observation": "vertex+services+clock"}
 
 
 def _default(key: str) -> str:
@@ -340,6 +359,9 @@ def train_cmd(
         "PPO's Adam step size, ppo_lr (ppo only).", _default("ppo_lr")))] = None,
     step_cost: Annotated[Optional[float], typer.Option("--step-cost", help=_shown(
         "PPO's cost per agent and step played (ppo only).", _default("step_cost")))] = None,
+    observation: Annotated[Optional[str], typer.Option("--observation", help=_shown(
+        "What each agent observes: vertex (the paper's), plus +services (its own finished "
+        "services) and/or +clock (the step).", _default("observation")))] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint "
                                                   "(a finished run: nothing changes).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar (no heartbeat "
@@ -353,7 +375,8 @@ def train_cmd(
 ) -> None:
     """Train one finite policy graph per agent, all seeds in one vectorized batch.
 
-    Without --algo and --reward: the default recipe (ppo, original+phi; docs/learning.md)."""
+    Without --algo and --reward: the default recipe (ppo, original+togo, observing
+    vertex+services+clock; docs/learning.md)."""
     from .learn.train import train_main
 
     try:
@@ -377,6 +400,7 @@ def train_cmd(
             gamma=gamma,
             ppo_lr=lr,
             step_cost=step_cost,
+            observation=observation,
         )
     except TltlcError as err:
         raise _fail(err) from None
@@ -412,6 +436,49 @@ def evaluate_cmd(
         sys.stdout.write(json.dumps(reports, indent=2, ensure_ascii=False) + "\n")
     else:
         sys.stdout.write(table + "\n")
+
+
+@app.command("sweep")
+def sweep_cmd(
+    sweep_file: Annotated[str, typer.Argument(
+        metavar="SWEEP.yaml", help="The sweep file: tasks, configurations, seeds "
+        "(docs/scale.md).")],
+    executor: Annotated[str, typer.Option("--executor", help=(
+        "Where the units of work run: local (processes on this machine) or ray (a Ray "
+        "cluster; needs the ray extra of tltlc)."))] = "local",
+    address: Annotated[Optional[str], typer.Option("--address", help=_shown(
+        "With --executor ray: the cluster to join: auto (the head `ray start --head` "
+        "started on this machine), HOST:PORT or ray://HOST:10001.",
+        "a local Ray started for this sweep and stopped after it"))] = None,
+    out: Annotated[Optional[str], typer.Option("--out", "-o", help=_shown(
+        "The sweep's folder: OUT/<task>/<config>/ run folders, summary.md, summary.json.",
+        "build/<sweep file name>"))] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Reuse the finished runs in OUT "
+                                         "and continue the interrupted ones.")] = False,
+    cpus_per_unit: Annotated[Optional[float], typer.Option("--cpus-per-unit", help=_shown(
+        "With --executor ray: CPUs each unit of work (a shard's chunk) reserves.", "1"))
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress display (no heartbeat "
+                                        "lines when stderr is not a terminal).")] = False,
+) -> None:
+    """Train and evaluate every (task, configuration) of a sweep file, then summarize.
+
+    Each run is OUT/<task>/<config>/, exactly as `tltlc train` writes it (the same bytes
+    for any executor and any number of shards); OUT/summary.md and OUT/summary.json put
+    the configurations side by side. Ctrl-C keeps what is done (exit code 130); rerun with
+    --resume to finish."""
+    from .sweep.driver import sweep
+
+    try:
+        result = sweep(sweep_file, out, executor=executor, address=address, resume=resume,
+                       cpus_per_unit=cpus_per_unit, progress=not quiet, warn=_warn)
+    except TltlcError as err:
+        raise _fail(err) from None
+    counts = result.counts()
+    summary = {"out": str(result.out), "runs": len(result.runs), **counts,
+               "seconds": round(result.seconds, 3),
+               "files": {k: str(v) for k, v in result.files.items()}}
+    sys.stdout.write(json.dumps(summary, indent=2, ensure_ascii=False) + "\n")
 
 
 # ----------------------------------------------------------------------------- render

@@ -11,7 +11,8 @@ from typer.testing import CliRunner
 
 from .cli import app
 
-COMMANDS = [[], ["compile"], ["plan"], ["check"], ["train"], ["evaluate"], ["render"],
+COMMANDS = [[], ["compile"], ["plan"], ["check"], ["train"], ["evaluate"], ["sweep"],
+            ["render"],
             ["render", "fspa"], ["render", "world"], ["render", "curves"]]
 
 

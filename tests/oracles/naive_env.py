@@ -7,16 +7,22 @@ predicates: distances are its own breadth-first searches, predicates are evaluat
 their definitions, the automaton is stepped with ``Fspa.step`` (a loop over the guards),
 ``D_q`` is read edge by edge from ``Fspa.outgoing``. Only the formula's robustness for the
 ``robustness`` term comes from ``tltlc.robustness`` (checked against its own oracle elsewhere).
+
+The time-to-go of the ``togo`` term (:func:`naive_time_to_go`) is its own search too: every
+combination of the agents' local choices, stepped as :meth:`NaiveEnv.step` does, the product
+with the automaton built as a plain dict of edges, and a breadth-first search backwards from
+the final states (no Bellman sweeps, no ``tltlc.product``).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from collections.abc import Mapping
 
 import tltlc
-from tltlc.automata.energy import Energy
+from tltlc.automata.energy import Energy, energy
 from tltlc.automata.fspa import Fspa
 from tltlc.game.rewards import DEFAULT_REWARD
 from tltlc.game.rewards import RewardParams as _P  # the defaults only, shared with VecEnv
@@ -25,7 +31,8 @@ from tltlc.logic.robustness import DEFAULT_RHO_MAX
 from tltlc.world.model import World
 
 RHO_MAX = 1.0e6
-TERMS = ("original", "robustness", "rho", "J", "Jw", "phi")
+TERMS = ("original", "robustness", "rho", "J", "Jw", "phi", "togo")
+OBSERVATIONS = ("vertex", "vertex+services", "vertex+clock", "vertex+services+clock")
 
 
 def bfs(world: World, agent: int, source: int) -> dict[int, int]:
@@ -50,12 +57,20 @@ class NaiveEnv:
                  go_range: float | None = None, phi_end: str = _P.phi_end, C: float = _P.C,
                  robustness_scale: float = _P.robustness_scale,
                  robustness_clip: float = _P.robustness_clip,
-                 step_cost: float = _P.step_cost, order: bool = _P.order):
+                 step_cost: float = _P.step_cost, order: bool = _P.order,
+                 observation: str = "vertex", togo: NaiveTimeToGo | None = None):
         self.world, self.fspa = world, fspa
         self.terms = [t.strip() for t in reward.split("+")]
         for t in self.terms:
             if t not in TERMS:
                 raise ValueError(f"unknown term {t}")
+        if observation not in OBSERVATIONS:
+            raise ValueError(f"unknown observation {observation!r}")
+        self.own_obs = "services" in observation
+        self.clock_obs = "clock" in observation
+        self.K = max(len(a.services) for a in world.agents) if self.own_obs else 0
+        self.num_observations = (world.graph.num_vertices * 2 ** self.K
+                                 * (world.horizon if self.clock_obs else 1))
         self.gamma, self.kappa, self.phi_g, self.C = gamma, kappa, phi_g, C
         self.phi_end = phi_end  # "zero": Phi = 0 once the episode ends; "hold": Phi(s_T)
         self.rscale, self.rclip = robustness_scale, robustness_clip
@@ -78,12 +93,23 @@ class NaiveEnv:
             self.Jw = {q: (top if v is None else v) for q, v in energy_world.items()}
         self.formula = tltlc.parse_formula(fspa.formula)
         self.Ks, self.Kt = self.order_values(step_cost) if order else (C, C)
+        self.togo = None
+        if "togo" in self.terms:
+            self.togo = togo if togo is not None else naive_time_to_go(world, fspa, self)
+            # Phi where no final state can be reached
+            self.togo_dead = -(self.togo.finite_max + (1 + step_cost) * world.horizon + 1)
+
+    def togo_Phi(self, pos: list[int], q: int) -> float:
+        """Phi of the ``togo`` term: -D(pos, q), or ``togo_dead`` where D is infinite."""
+        assert self.togo is not None
+        d = self.togo.D[(tuple(pos), q)]
+        return -d if d < math.inf else self.togo_dead
 
     def order_values(self, c: float) -> tuple[float, float]:
         """(K_s, K_t) of docs/rewards.md, "The order of outcomes", written out with loops:
         the least payments, plus C / gamma^(H-1), for which a success at any T <= H beats
         any episode that neither succeeds nor fails, and that one beats a trap at any T."""
-        ours = {"phi", "Jw", "robustness"}
+        ours = {"phi", "Jw", "robustness", "togo"}
         if "original" not in self.terms or not (c > 0 or ours & set(self.terms)):
             return self.C, self.C
         H, g = self.world.horizon, self.gamma
@@ -268,13 +294,29 @@ class NaiveEnv:
         self.trace = [vals]
         self.phi = (0.0 if (self.done or "phi" not in self.terms)
                     else self.Phi(self.q, vals, self.pos))
-        return list(self.pos)
+        self.togo_phi = (0.0 if (self.done or "togo" not in self.terms)
+                         else self.togo_Phi(self.pos, self.q))
+        self.own = [0] * self.n
+        return self.observe()
+
+    def observe(self) -> list[int]:
+        """The agents' observation codes: v + V * (own + 2^K * min(t, H - 1)), the parts
+        left out that the observation does not name (plain vertices for "vertex")."""
+        out = []
+        for i in range(self.n):
+            extra = 0
+            if self.own_obs:
+                extra += self.own[i]
+            if self.clock_obs:
+                extra += 2 ** self.K * min(self.t, self.world.horizon - 1)
+            out.append(self.pos[i] + self.V * extra)
+        return out
 
     def step(self, actions: list[int]):
         n, w = self.n, self.world
         if self.done:
-            return list(self.pos), [0.0] * n, True, {"q": self.q, "t": self.t,
-                                                      "finished": set(self.fin), "terms": {}}
+            return self.observe(), [0.0] * n, True, {"q": self.q, "t": self.t,
+                                                     "finished": set(self.fin), "terms": {}}
         old = list(self.pos)
         new = [self.move(i, old[i], actions[i]) for i in range(n)]
         fin = set()
@@ -314,6 +356,10 @@ class NaiveEnv:
                 nxt = 0.0 if ended and self.phi_end == "zero" else self.Phi(qn, vals, new)
                 terms[term] = [self.gamma * nxt - self.phi] * n
                 self.phi = nxt
+            elif term == "togo":  # held at the end of the episode
+                nxt = self.togo_Phi(new, qn)
+                terms[term] = [self.gamma * nxt - self.togo_phi] * n
+                self.togo_phi = nxt
             elif term == "robustness":
                 r = 0.0
                 if ended:
@@ -323,9 +369,145 @@ class NaiveEnv:
                     r = self.rscale * max(-self.rclip, min(self.rclip, rho))
                 terms[term] = [r] * n
         self.trace.append(vals)
+        for i, a in enumerate(w.agents):  # own services this agent's serve just finished
+            for j, s in enumerate(a.services):
+                if actions[i] == self.base() + 1 + j and s in fin:
+                    self.own[i] |= 1 << j
         self.pos, self.fin, self.q, self.t, self.done = new, fin, qn, t1, ended
         rewards = [sum(terms[k][i] for k in terms) for i in range(n)]
-        return list(new), rewards, ended, {"q": qn, "t": t1, "finished": fin, "terms": terms}
+        return self.observe(), rewards, ended, {"q": qn, "t": t1, "finished": fin,
+                                                "terms": terms}
 
     def random_action(self, rng, i: int) -> int:
         return rng.randrange(self.base() + 1 + len(self.world.agents[i].services))
+
+
+# -------------------------------------------------------------------- the time-to-go
+
+
+class NaiveTimeToGo:
+    """``D[(position tuple, q)]``: the fewest joint steps to a final automaton state, for
+    every position tuple the team can reach from its starts and every automaton state
+    (``math.inf`` where none is reachable), ignoring the horizon."""
+
+    def __init__(self, D: dict[tuple[tuple[int, ...], int], float],
+                 tuples: list[tuple[int, ...]]):
+        self.D, self.tuples = D, tuples
+        finite = [d for d in D.values() if d < math.inf]
+        self.finite_max = float(max(finite)) if finite else 0.0
+
+
+def local_choices(env: NaiveEnv, i: int, v: int) -> set[tuple[int, int | None]]:
+    """Agent i's distinct (next vertex, request it serves) over all its actions at v."""
+    return {(env.move(i, v, a), env.served(i, v, a))
+            for a in range(env.base() + 1 + len(env.world.agents[i].services))}
+
+
+def outcomes(env: NaiveEnv, pos: tuple[int, ...]) -> set[tuple[tuple[int, ...], frozenset]]:
+    """The distinct (next positions, finished requests) of every joint action at ``pos``:
+    a request is finished when every owner serves it from one common vertex."""
+    w = env.world
+    out = set()
+    for combo in itertools.product(*[sorted(local_choices(env, i, v), key=str)
+                                     for i, v in enumerate(pos)]):
+        new = tuple(c[0] for c in combo)
+        fin = frozenset(s for s, req in enumerate(w.requests)
+                        if all(combo[i][1] == s for i in req.owners)
+                        and len({pos[i] for i in req.owners}) == 1)
+        out.add((new, fin))
+    return out
+
+
+class _Stepper:
+    """δ(q, letter of (positions, finished)), with the letters and steps remembered."""
+
+    def __init__(self, env: NaiveEnv):
+        self.env = env
+        self.letters: dict = {}
+        self.steps: dict = {}
+
+    def letter(self, new: tuple[int, ...], fin: frozenset) -> tuple[bool, ...]:
+        key = (new, fin)
+        if key not in self.letters:
+            vals = self.env.values(list(new), set(fin))
+            self.letters[key] = tuple(vals[p] > 0 for p in self.env.fspa.predicates)
+        return self.letters[key]
+
+    def __call__(self, q: int, letter: tuple[bool, ...]) -> int:
+        key = (q, letter)
+        if key not in self.steps:
+            self.steps[key] = self.env.fspa.step(q, dict(zip(self.env.fspa.predicates,
+                                                             letter, strict=True)))
+        return self.steps[key]
+
+
+def naive_time_to_go(world: World, fspa: Fspa, env: NaiveEnv | None = None) -> NaiveTimeToGo:
+    """D over every reachable position tuple x every automaton state: the tuples by a
+    breadth-first search from the starts, then the product's edges (p, q) -> (p', δ(q, l))
+    reversed, then a breadth-first search backwards from every (p, final q)."""
+    env = env if env is not None else NaiveEnv(world, fspa, energy(fspa), "original")
+    start = tuple(a.start for a in world.agents)
+    succ: dict[tuple[int, ...], set] = {start: outcomes(env, start)}
+    todo = deque([start])
+    while todo:
+        p = todo.popleft()
+        for new, _ in succ[p]:
+            if new not in succ:
+                succ[new] = outcomes(env, new)
+                todo.append(new)
+    step = _Stepper(env)
+    states = fspa.states
+    preds: dict[tuple, list] = {}
+    for p, outs in succ.items():
+        letters = {(new, step.letter(new, fin)) for new, fin in outs}
+        for q, st in enumerate(states):
+            if st.final or st.trap:   # success ends a run; the trap never leaves
+                continue
+            for new, letter in letters:
+                preds.setdefault((new, step(q, letter)), []).append((p, q))
+    D: dict[tuple, float] = {(p, q): math.inf for p in succ for q in range(len(states))}
+    todo = deque()
+    for p in succ:
+        for q, st in enumerate(states):
+            if st.final:
+                D[(p, q)] = 0
+                todo.append((p, q))
+    while todo:
+        node = todo.popleft()
+        for prev in preds.get(node, ()):
+            if D[prev] == math.inf:
+                D[prev] = D[node] + 1
+                todo.append(prev)
+    return NaiveTimeToGo(D, list(succ))
+
+
+def naive_togo_at_start(world: World, fspa: Fspa) -> float:
+    """D at the start state (x_0, q_0) alone: a forward breadth-first search over the
+    product states that stops at the first level holding a final state."""
+    env = NaiveEnv(world, fspa, energy(fspa), "original")
+    env.reset()
+    start = (tuple(env.pos), env.q)
+    if fspa.states[env.q].final:
+        return 0
+    if fspa.states[env.q].trap:
+        return math.inf
+    step = _Stepper(env)
+    cache: dict[tuple[int, ...], set] = {}
+    seen = {start}
+    level, depth = [start], 0
+    while level:
+        depth += 1
+        nxt = []
+        for p, q in level:
+            if p not in cache:
+                cache[p] = {(new, step.letter(new, fin)) for new, fin in outcomes(env, p)}
+            for new, letter in cache[p]:
+                q2 = step(q, letter)
+                if fspa.states[q2].final:
+                    return depth
+                if fspa.states[q2].trap or (new, q2) in seen:
+                    continue
+                seen.add((new, q2))
+                nxt.append((new, q2))
+        level = nxt
+    return math.inf

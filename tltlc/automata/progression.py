@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import CompileLimitError
+from ..resources import Part, budget
 from . import nnf as K
 from .bdd import BDD, FALSE, TRUE
 from .diagram import Builder
@@ -286,6 +287,35 @@ class _Progression:
         return s == TRUE
 
 
+# Memory of the construction (docs/learning.md, "Resource preflight"): up front, each state
+# --max-states allows costs at least its records (index, roots, memos: about 1 KiB); as
+# states grow, every node of the BDD and of the successor diagram counts too (Python lists,
+# unique tables, memos and minimization: 250 to 500 bytes a node, measured with ru_maxrss).
+STATE_BYTES = 1024
+NODE_BYTES = 1024
+_TASK = "the automaton construction"
+
+
+def _check_memory(max_states: int, states: int, nodes: int) -> None:
+    b = budget()
+    if b is None:
+        return
+    # `compile` bounds the construction with --max-states; plan and check do not expose it
+    field = "--max-states" if b.automaton else "spec"
+    change = ("--max-states (or split the task into smaller formulas)" if b.automaton
+              else "the spec's size (split the task into smaller formulas)")
+    if nodes == 0:   # up front: only where the user chose the bound
+        if b.automaton:
+            b.check(_TASK, [Part("its states", max_states * STATE_BYTES,
+                                 f"--max-states {max_states} x {STATE_BYTES} bytes", change,
+                                 field)])
+        return
+    b.check(_TASK, [Part(f"its decision diagrams after {states} states", nodes * NODE_BYTES,
+                         f"{nodes} nodes x {NODE_BYTES} bytes", change, field),
+                    Part("its states", states * STATE_BYTES,
+                         f"{states} states x {STATE_BYTES} bytes", change, field)])
+
+
 def _limit(max_states: int) -> CompileLimitError:
     return CompileLimitError(
         f"the construction needs more than {max_states} states "
@@ -302,6 +332,7 @@ def explore(
     Each state's progression (a BDD with the atoms on top and successor states below) is
     copied into one shared diagram whose leaves are state numbers; the copy is memoized per
     BDD node, so a sub-function shared by many states is copied once."""
+    _check_memory(max_states, 0, 0)
     bdd = BDD()
     for _ in range(num_atoms):
         bdd.new_var()
@@ -347,8 +378,11 @@ def explore(
 
     roots = []
     i = 0
+    checked = budget() is not None
     while i < len(order):
         roots.append(copy(p.compose(order[i])))
         i += 1
+        if checked and i % 64 == 0:   # as states grow: what the diagrams hold so far
+            _check_memory(max_states, len(order), len(bdd) + len(dvar))
     accepting = [p.accepts_at_end(s) for s in order]
     return RawDFA(d, num_atoms, 0, accepting, roots)

@@ -38,16 +38,19 @@ from ..logic.parse import parse_formula
 from ..logic.robustness import robustness_of_prefixes
 from ..product.dynamics import Dynamics, GameError, describe_action, num_actions
 from ..product.reach import world_energy
+from ..product.togo import TimeToGo, time_to_go
 from ..task import load_task
 from ..world.graph import distances
 from ..world.model import World
 from ..world.predicates import bind_predicates
 from .rewards import (
     DEFAULT_REWARD,
+    ENV_OBSERVATION,
     NEEDS_ENERGY_WORLD,
     TERMS,
     FspaTables,
     RewardParams,
+    parse_observation,
     parse_reward,
 )
 
@@ -77,8 +80,11 @@ class VecEnv:
                  robustness_scale: float = _P.robustness_scale,
                  robustness_clip: float = _P.robustness_clip,
                  step_cost: float = _P.step_cost, order: bool = _P.order,
-                 auto_reset: bool = False, tables: str = "auto", predicates: Any = None):
+                 auto_reset: bool = False, tables: str = "auto", predicates: Any = None,
+                 observation: str = ENV_OBSERVATION, togo: TimeToGo | None = None):
         self.world, self.fspa, self.energy = world, fspa, energy
+        self.observation = observation
+        self._own, self._clock = parse_observation(observation)
         self.terms = parse_reward(reward)
         self.reward = "+".join(self.terms)
         if energy_world is None and any(t in NEEDS_ENERGY_WORLD for t in self.terms):
@@ -110,6 +116,14 @@ class VecEnv:
         self._agents = np.arange(self.n)
         self._build_go_mean()
         self._build_joint(tables)
+        self._build_observation()
+        self._plain_obs = not (self._own or self._clock)
+        self._want_togo = "togo" in self.terms
+        if self._want_togo:
+            self.togo = togo if togo is not None else time_to_go(world, fspa)
+            # Phi where success cannot be reached: below every episode that ends otherwise
+            # (docs/rewards.md, "togo"), so that the trap returns less than idling
+            self.togo_dead = -(self.togo.finite_max + (1.0 + step_cost) * self.horizon + 1.0)
         # x_0 and q_0 = δ(q_init, x_0), the same for every episode (the starts are fixed)
         start, none = self.dyn.starts[None, :], np.zeros(1, dtype=np.int64)
         v0 = self._values(start, none)
@@ -120,7 +134,48 @@ class VecEnv:
                       if self._want_phi and not self.fs.terminal[self._q0] else 0.0)
         # x_0 as the history stores it: a joint index, or the predicate values
         self._x0 = v0[0] if j0 is None else int(j0[0])
+        if self._want_togo:
+            self._togo0 = (float(self._togo_potential(start, np.array([self._q0]))[0])
+                           if not self.fs.terminal[self._q0] else 0.0)
         self.B = 0
+
+    # ------------------------------------------------------------------ observations
+
+    def _build_observation(self) -> None:
+        """The observation code ``o = v + V * (own + 2^K * t)`` (docs/learning.md,
+        "Observations"): the agent's vertex; with ``services``, the bitmask ``own`` of its
+        own services finished so far (bit j: the j-th request of its ``services``, set
+        when a serve action of the agent finishes that request); with ``clock``, the step
+        ``t`` (every robot counts its own steps)."""
+        w, dyn = self.world, self.dyn
+        V = w.graph.num_vertices
+        self.K = max((len(a.services) for a in w.agents), default=0) if self._own else 0
+        self.num_observations = num_observations(w, self.observation)
+        # with a clock, o = (o without it) + observation_period * t; else 0
+        self.observation_period = V * (1 << self.K) if self._clock else 0
+        if self._own:
+            # for the flat (agent, vertex, action) index of Dynamics: the request the
+            # action serves (-1: none) and the agent's own bit of it
+            req = dyn.serve.copy()
+            bit = np.zeros_like(req)
+            for i, a in enumerate(w.agents):
+                for j, s in enumerate(a.services):
+                    bit[i][dyn.serve[i] == s] = 1 << j
+            self._serve_req, self._own_bit = req.reshape(-1), bit.reshape(-1)
+
+    def _observe(self) -> np.ndarray:
+        """The observation codes ``[B, n]`` of the current state."""
+        if not (self._own or self._clock):
+            return self.pos.copy()
+        V = self.world.graph.num_vertices
+        code = self.own if self._own else 0
+        if self._clock:
+            code = code + (np.minimum(self.t, self.horizon - 1) << self.K)[:, None]
+        return self.pos + V * code
+
+    def _togo_potential(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
+        d = self.togo(pos, q)
+        return np.where(np.isfinite(d), -d, self.togo_dead)
 
     # ------------------------------------------------------------------ tables
 
@@ -256,13 +311,17 @@ class VecEnv:
         self.t = np.zeros(B, dtype=np.int64)
         self.done = np.full(B, bool(self.fs.terminal[self._q0]))
         self.phi = np.full(B, self._phi0)
+        if self._want_togo:
+            self.togo_phi = np.full(B, self._togo0)
+        if self._own:
+            self.own = np.zeros((B, self.n), dtype=np.int64)
         if self.joint:
             self._jpos = np.full(B, self._x0, dtype=np.int64)
         if self._want_rob:
             shape = (B, self.horizon + 1) if self.joint else (B, self.horizon + 1, self.fs.k)
             self._hist = np.zeros(shape, dtype=np.int64 if self.joint else np.float64)
             self._hist[:, 0] = self._x0
-        return self.pos.copy()
+        return self._observe()
 
     @property
     def rng(self) -> np.random.Generator:
@@ -338,8 +397,16 @@ class VecEnv:
             if self.params.phi_end == "zero":
                 phin = np.where(ended, 0.0, phin)
             terms["phi"] = self.params.gamma * phin - self.phi
+        if self._want_togo:
+            togon = self._togo_potential(new, qn)
+            terms["togo"] = self.params.gamma * togon - self.togo_phi
         if self._want_rob:
             terms["robustness"] = np.zeros(B)
+        if self._own:
+            idx = self.dyn._offset + pos * self.dyn._amax + act
+            req = self._serve_req.take(idx)
+            got = (req >= 0) & (((bits[:, None] >> np.maximum(req, 0)) & 1) == 1)
+            own = self.own | np.where(got, self._own_bit.take(idx), 0)
 
         # ---- episodes already done do not move and get nothing
         active = ~self.done
@@ -356,6 +423,10 @@ class VecEnv:
                 jpos = np.where(active, jpos, self._jpos)
             if self._want_phi:
                 phin = np.where(active, phin, self.phi)
+            if self._want_togo:
+                togon = np.where(active, togon, self.togo_phi)
+            if self._own:
+                own = np.where(active[:, None], own, self.own)
         if self._want_rob:
             rows = np.flatnonzero(active)
             now = jn if jn is not None else vals
@@ -374,16 +445,20 @@ class VecEnv:
             self._jpos = jpos
         if self._want_phi:
             self.phi = phin
+        if self._want_togo:
+            self.togo_phi = togon
+        if self._own:
+            self.own = own
         if trusted and not self.auto_reset:
-            return new, rewards, ended, {}
+            return (new if self._plain_obs else self._observe()), rewards, ended, {}
         info = {"q": qn.copy(), "t": t1.copy(), "finished": self.dyn.finished_bool(bits),
                 "terms": terms, "success": fs.final[qn], "trapped": fs.trap[qn]}
-        obs = new.copy()
+        obs = self._observe()
         if self.auto_reset and ended.any():
-            info["final_obs"] = new.copy()
+            info["final_obs"] = obs
             info["reset"] = ended
             self._reset_rows(ended)
-            obs = self.pos.copy()
+            obs = self._observe()
         return obs, rewards, ended, info
 
     def _end_robustness(self, ended: np.ndarray, t1: np.ndarray) -> np.ndarray:
@@ -408,10 +483,23 @@ class VecEnv:
         self.t = np.where(rows, 0, self.t)
         self.done = np.where(rows, bool(self.fs.terminal[self._q0]), self.done)
         self.phi = np.where(rows, self._phi0, self.phi)
+        if self._want_togo:
+            self.togo_phi = np.where(rows, self._togo0, self.togo_phi)
+        if self._own:
+            self.own = np.where(rows[:, None], 0, self.own)
         if self.joint:
             self._jpos = np.where(rows, self._x0, self._jpos)
         if self._want_rob:
             self._hist[rows, 0] = self._x0
+
+
+def num_observations(world: World, observation: str = ENV_OBSERVATION) -> int:
+    """The number of observation codes of ``observation`` (VecEnv's ``num_observations``):
+    ``V * 2^K * T`` with ``K`` the most services of an agent (with ``+services``, else 0)
+    and ``T`` the horizon (with ``+clock``, else 1)."""
+    own, clock = parse_observation(observation)
+    K = max((len(a.services) for a in world.agents), default=0) if own else 0
+    return world.graph.num_vertices * (1 << K) * (int(world.horizon) if clock else 1)
 
 
 def _largest_distance(world: World) -> float:

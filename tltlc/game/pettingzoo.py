@@ -52,7 +52,8 @@ def parallel_env(world: World, fspa: Fspa, reward: str = DEFAULT_REWARD, *,
             self.possible_agents = [a.name for a in world.agents]
             self.agents: list[str] = []
             nv = world.graph.num_vertices
-            self._obs_spaces = {a: spaces.Discrete(nv) for a in self.possible_agents}
+            no = self.vec.num_observations   # the observation codes (VecEnv's observation)
+            self._obs_spaces = {a: spaces.Discrete(no) for a in self.possible_agents}
             self._act_spaces = {a: spaces.Discrete(self.vec.num_actions(i))
                                 for i, a in enumerate(self.possible_agents)}
             n, r = len(world.agents), len(world.requests)
@@ -65,7 +66,8 @@ def parallel_env(world: World, fspa: Fspa, reward: str = DEFAULT_REWARD, *,
             return self._act_spaces[agent]
 
         def _obs(self) -> dict[str, np.int64]:
-            return {a: np.int64(self.vec.pos[0, i]) for i, a in enumerate(self.possible_agents)
+            codes = self.vec._observe()
+            return {a: np.int64(codes[0, i]) for i, a in enumerate(self.possible_agents)
                     if a in self.agents}
 
         def _infos(self) -> dict[str, dict]:

@@ -9,6 +9,9 @@ The terms (``reward="original+rho+J"`` sums them, per agent and per step; docs/r
 ``Jw``          the same with a caller's energy table (over the edges the world can take).
 ``phi``         ``gamma * Phi(s_{t+1}) - Phi(s_t)``, ``Phi = -Jw(q) + kappa * g(x, q)``,
                 ``Phi = 0`` at the end of an episode (Ng, Harada and Russell 1999).
+``togo``        ``gamma * Phi(s_{t+1}) - Phi(s_t)`` with ``Phi = -D(x, q)``, the planner's
+                exact time-to-go (:mod:`tltlc.product.togo`), ``Phi_dead`` where success
+                cannot be reached; held at the end of an episode.
 
 All terms except ``rho`` are the same for every agent. :class:`FspaTables` turns the automaton
 into arrays once: the transition ``δ[q, letter]`` (letter = bitmask of the predicate truths),
@@ -31,7 +34,7 @@ from ..logic import syntax as S
 from ..logic.robustness import DEFAULT_RHO_MAX
 from ..product.dynamics import GameError
 
-TERMS = ("original", "robustness", "rho", "J", "Jw", "phi")
+TERMS = ("original", "robustness", "rho", "J", "Jw", "phi", "togo")
 NEEDS_ENERGY_WORLD = ("Jw", "phi")
 PHI_PROGRESS = ("go", "rho", "go-mean")
 PHI_END = ("zero", "hold")
@@ -39,11 +42,33 @@ PHI_END = ("zero", "hold")
 # TrainConfig (tltlc train) all read their defaults from here (tests/test_defaults.py), so
 # the game a user builds is the game `tltlc train` trains on. They are the default recipe's
 # (docs/learning.md); the paper's reward is "original+rho+J" with kappa 0.3, phi_g "go".
-DEFAULT_REWARD = "original+phi"
+DEFAULT_REWARD = "original+togo"
 DEFAULT_STEP_COST = 0.2   # the default recipe's (PPO's) cost per agent and step
-OURS = ("phi", "Jw", "robustness")   # shaping terms of ours (the paper's: rho, J)
+OURS = ("phi", "Jw", "robustness", "togo")   # shaping terms of ours (the paper's: rho, J)
 MAX_LETTER_BITS = 16  # up to 2^16 letters the transition is one table look-up
 
+
+
+OBSERVATION_PARTS = ("services", "clock")
+# The env's observation is the paper's (Def. 4.1: O_i = V_i); the default recipe's learners
+# observe more of their own history (TrainConfig's observation; docs/learning.md)
+ENV_OBSERVATION = "vertex"
+DEFAULT_OBSERVATION = "vertex+services+clock"
+
+
+def parse_observation(text: str) -> tuple[bool, bool]:
+    """``"vertex"``, ``"vertex+services"``, ``"vertex+clock"`` or
+    ``"vertex+services+clock"`` -> (services, clock): what each agent observes besides its
+    own vertex (docs/learning.md, "Observations")."""
+    if not isinstance(text, str):
+        raise GameError(f"the observation must be a string like 'vertex+services', "
+                        f"got {text!r}")
+    parts = [p.strip() for p in text.split("+")]
+    if parts[0] != "vertex" or any(p not in OBSERVATION_PARTS for p in parts[1:]) \
+            or len(set(parts)) != len(parts):
+        raise GameError(f"unknown observation {text!r}",
+                        hint="write vertex, optionally followed by +services and/or +clock")
+    return "services" in parts, "clock" in parts
 
 
 def parse_reward(text: str) -> tuple[str, ...]:

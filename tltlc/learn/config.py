@@ -24,12 +24,20 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import Location, TltlcError
-from ..game.rewards import DEFAULT_REWARD, PHI_END, PHI_PROGRESS, RewardParams, parse_reward
+from ..game.rewards import (
+    DEFAULT_OBSERVATION,
+    DEFAULT_REWARD,
+    PHI_END,
+    PHI_PROGRESS,
+    RewardParams,
+    parse_observation,
+    parse_reward,
+)
 from ..positioned import Document, Problem, describe
 from ..schema import Mismatch, Record, record_of
 from .gaps import GapsConfig
 from .policy_graph import GraphConfig
-from .ppo import PpoConfig
+from .ppo import ADVANTAGES, PpoConfig
 from .qlearning import QConfig
 
 ALGOS = ("gaps", "qlearning", "ppo")
@@ -64,7 +72,8 @@ class TrainConfig:
     memoryless Q-learning, the paper's baseline)."""
     reward: str = DEFAULT_REWARD
     """Reward terms summed per agent and step (docs/rewards.md), e.g. ``original``,
-    ``original+rho``, ``original+rho+J`` (the paper's), ``original+phi`` (the default)."""
+    ``original+rho``, ``original+rho+J`` (the paper's), ``original+phi`` (the former
+    default), ``original+togo`` (the default)."""
     episodes: int = 10_000
     """Training episodes per seed (the paper: 10 000)."""
     seeds: int = 1
@@ -133,6 +142,20 @@ class TrainConfig:
     """PPO: every this many updates (and after the last), roll out each seed's greedy
     policy, as ``tltlc evaluate`` deploys it, and keep the parameters of its fastest
     success so far; ``policy.npz`` holds those (0: the last parameters)."""
+    ppo_advantage: str = PpoConfig.advantage
+    """PPO: the advantage of a decision: ``mc`` (its discounted return minus the mean of
+    the batch's other copies of the seed, leave-one-out), ``td`` (lambda-returns of the
+    shaped reward, whose potential acts as the critic; docs/learning.md) or ``auto``
+    (``td`` when the reward has the ``togo`` potential, else ``mc``)."""
+    ppo_lambda: float = PpoConfig.lam
+    """PPO: lambda of ``ppo_advantage: td`` (0: each step's own shaped reward)."""
+    ppo_lazy: bool = PpoConfig.lazy
+    """PPO: Adam updates only the table rows the batch visited (lazy Adam), for large
+    observation tables."""
+    observation: str = DEFAULT_OBSERVATION
+    """What each agent observes at deployment and in training: ``vertex`` (the paper's
+    O_i = V_i), plus ``+services`` (its own finished services) and/or ``+clock`` (the step
+    number); docs/learning.md, "Observations"."""
     step_cost: float = PpoConfig.step_cost
     """PPO: a cost subtracted from each agent's reward on every step it plays (a time
     preference on top of the discount)."""
@@ -160,7 +183,8 @@ class TrainConfig:
                          clip=self.ppo_clip, entropy=self.ppo_entropy,
                          entropy_end=self.ppo_entropy_end, tau_end=self.ppo_tau_end,
                          select_every=self.ppo_select_every, step_cost=self.step_cost,
-                         anneal=self.ppo_anneal)
+                         anneal=self.ppo_anneal, advantage=self.ppo_advantage,
+                         lam=self.ppo_lambda, lazy=self.ppo_lazy)
 
     def qlearning(self) -> QConfig:
         return QConfig(epsilon=self.q_epsilon, alpha=self.q_alpha)
@@ -237,6 +261,15 @@ def _check_values(cfg: TrainConfig, where_of) -> None:
     if cfg.phi_g not in PHI_PROGRESS:
         raise bad("phi_g", f"unknown progress term {cfg.phi_g!r}",
                   "phi_g is one of " + ", ".join(PHI_PROGRESS))
+    if cfg.ppo_advantage not in ADVANTAGES:
+        raise bad("ppo_advantage", f"unknown advantage {cfg.ppo_advantage!r}",
+                  "ppo_advantage is one of " + ", ".join(ADVANTAGES))
+    if not 0 <= cfg.ppo_lambda <= 1:
+        raise bad("ppo_lambda", f"must lie in [0, 1], got {cfg.ppo_lambda}")
+    try:
+        parse_observation(cfg.observation)
+    except TltlcError as exc:
+        raise bad("observation", exc.message, exc.hint) from None
     if cfg.phi_end not in PHI_END:
         raise bad("phi_end", f"unknown convention {cfg.phi_end!r}",
                   "phi_end is one of " + ", ".join(PHI_END))
@@ -323,7 +356,38 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
             merged[key] = str((base[key] / merged[key]).resolve())
     cfg = TrainConfig(**merged)
     _check_values(cfg, lambda key: origin.get(key, {}))
+    # (flags the learner would ignore are refused by the CLI, naming the flags it takes)
+    _check_applicable(cfg, [k for k in merged if origin.get(k)], lambda key: origin[key])
     return cfg
+
+
+def applies_to(key: str) -> tuple[str, ...] | None:
+    """The learners a setting applies to (``None``: all of them)."""
+    if key.startswith("ppo_") or key == "step_cost":
+        return ("ppo",)
+    if key.startswith("q_"):
+        return ("qlearning",)
+    return LEARNER_SETTINGS.get(key)
+
+
+LEARNER_SETTINGS: dict[str, tuple[str, ...]] = {
+    "alpha": ("gaps",), "memory": ("ppo", "gaps"), "tau": ("ppo", "gaps"),
+    "gamma": ("ppo", "gaps"),
+}
+
+
+def _check_applicable(cfg: TrainConfig, given: list[str], where_of) -> None:
+    """A setting of the configuration file with a value other than its default for a
+    learner that does not read it is refused: it would be ignored silently."""
+    defaults = TrainConfig(spec="", world="")
+    for key in given:
+        algos = applies_to(key)
+        if algos is None or cfg.algo in algos or getattr(cfg, key) == getattr(defaults, key):
+            continue
+        raise ConfigError(f"applies to {' and '.join(algos)}, not to {cfg.algo}: the "
+                          f"{cfg.algo} learner would ignore it", key=key,
+                          hint=f"remove it, or set algo: {algos[0]} (docs/learning.md lists "
+                          "each learner's settings)", **where_of(key))
 
 
 def resolve(cfg: TrainConfig) -> TrainConfig:
@@ -337,6 +401,12 @@ def resolve(cfg: TrainConfig) -> TrainConfig:
     return out
 
 
+# Settings that runs written before them do not record, with the value those runs used
+# (not today's default): a run folder keeps meaning what it meant when it was trained.
+BEFORE: dict[str, Any] = {"observation": "vertex", "ppo_advantage": "mc", "ppo_lambda": 0.0,
+                          "ppo_lazy": False}
+
+
 def config_from_json(obj: Mapping[str, Any], where: str) -> TrainConfig:
     """A :class:`TrainConfig` from the ``config`` object of a run's ``config.json``
     (``where``): its relative paths are relative to the run folder, the folder of
@@ -346,7 +416,7 @@ def config_from_json(obj: Mapping[str, Any], where: str) -> TrainConfig:
     if unknown:
         raise ConfigError("unknown setting in a run's configuration", key=unknown[0],
                           path=where, hint="the run was written by another tltlc version")
-    values = dict(obj)
+    values = {**{k: v for k, v in BEFORE.items() if k not in obj}, **obj}
     base = Path(where).parent
     for key in PATH_FIELDS:
         if isinstance(values.get(key), str):

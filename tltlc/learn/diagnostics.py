@@ -243,17 +243,23 @@ def stall_message(cfg, e: int, E: int, S: int, w: int, p1: float, p2: float) -> 
     tries = []
     terms = parse_reward(cfg.reward)
     step_cost = cfg.algo == "ppo" and cfg.step_cost > 0
-    if not getattr(cfg, "order", True) and (step_cost or any(t in OURS for t in terms)):
+    togo = "togo" in terms   # its dead value keeps the trap below idling by itself
+    if not togo and not getattr(cfg, "order", True) and (step_cost or
+                                                          any(t in OURS for t in terms)):
         tries.append("order: true in train.yaml (the trap then pays less than idling, "
                      "docs/rewards.md)")
-    if step_cost:
+    if step_cost and not togo:
         tries.append(f"a smaller step_cost in train.yaml (now {cfg.step_cost:g}: ending in "
                      "the trap early saves step costs)")
-    if "phi" not in terms:
-        tries.append("a shaped reward (--reward original+phi)")
+    if not togo:
+        tries.append("the planner's time-to-go as the potential (--reward original+togo)")
     if cfg.algo != "ppo":
         tries.append("our PPO (--algo ppo)")
-    if cfg.algo != "qlearning":
+    observation = getattr(cfg, "observation", "vertex")
+    if observation != "vertex+services+clock":
+        tries.append("each agent observing its own services and the step (--observation "
+                     f"vertex+services+clock, now {observation})")
+    if cfg.algo != "qlearning" and "clock" not in observation:
         tries.append(f"more memory (--memory, now {cfg.memory})")
     tries.append("`tltlc evaluate RUN` and RUN/metrics.csv to see where episodes end")
     seeds = "the seed" if S == 1 else f"any of the {S} seeds"

@@ -114,7 +114,7 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
     makespan = best.makespan if best.realizable else None
 
     env = VecEnv(game.world, game.fspa, game.energy, "original", None,
-                 predicates=game.predicates)
+                 predicates=game.predicates, observation=cfg.observation)
     info = state_info(game)
     tables = {k: v for k, v in (("J", info.J_array()), ("Jw", info.Jw_array()))
               if v is not None}

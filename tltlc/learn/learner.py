@@ -75,8 +75,9 @@ def shared_keys(algo: str) -> tuple[str, ...]:
 
 
 def make_learner(cfg: TrainConfig, num_actions: np.ndarray, num_vertices: int, horizon: int,
-                 final: np.ndarray) -> Learner:
-    """The learner of ``cfg`` for its ``cfg.seeds`` seeds."""
+                 final: np.ndarray, period: int = 0) -> Learner:
+    """The learner of ``cfg`` for its ``cfg.seeds`` seeds (``num_vertices``: the number of
+    observations; ``period``: with a clock in them, the observations per step, else 0)."""
     n = len(num_actions)
     if cfg.algo == "qlearning":
         return LEARNERS[cfg.algo].build(cfg.seeds, n, num_vertices, num_actions, horizon,
@@ -84,4 +85,5 @@ def make_learner(cfg: TrainConfig, num_actions: np.ndarray, num_vertices: int, h
     own = cfg.ppo() if cfg.algo == "ppo" else cfg.gaps()
     return LEARNERS[cfg.algo].build(cfg.seeds, n, num_vertices, num_actions, horizon,
                                     graph=cfg.graph(), config=own, gamma=cfg.gamma,
-                                    episodes=cfg.episodes, final=final)
+                                    episodes=cfg.episodes, final=final, period=period,
+                                    reward=cfg.reward)

@@ -36,14 +36,16 @@ class GraphConfig:
     """The policy graphs of GAPS and PPO (TrainConfig's ``memory`` and ``tau``). The defaults
     here are the only ones (tests/test_defaults.py)."""
 
-    memory: int = 4    # memory nodes M per agent (the paper: 10; the default recipe: 4)
+    memory: int = 1    # memory nodes M per agent (the paper: 10; the default recipe: 1,
+                       # its observation has a clock)
     tau: float = 1.0   # Boltzmann temperature, softmax(theta / tau) (the paper: 1)
 
 BYTE_SUM = np.uint64(0x0101010101010101)  # x * BYTE_SUM >> 56: the sum of the 8 bytes of x
 
 
 def boltzmann(theta: np.ndarray, rows: np.ndarray, tau: float, u: np.ndarray,
-              weights: np.ndarray, choice: np.ndarray | None = None
+              weights: np.ndarray, choice: np.ndarray | None = None,
+              shared: tuple[np.ndarray, np.ndarray] | None = None
               ) -> tuple[np.ndarray, np.ndarray]:
     """Sample ``softmax(theta[rows] / tau)`` by inverse CDF with uniforms ``u [N]``.
 
@@ -51,8 +53,13 @@ def boltzmann(theta: np.ndarray, rows: np.ndarray, tau: float, u: np.ndarray,
     axis, into ``weights [K, N]`` and returns ``(choice int64 [N], total [N])`` (into
     ``choice`` if given); the probabilities are ``weights / total``. The choice is the
     number of cumulative sums ``<= u * total``; as ``u < 1``, ``u * total < total``, so it
-    is never a choice of probability 0 (the actions an agent does not have are ``-inf``)."""
-    x = np.ascontiguousarray(theta.take(rows, axis=0).T)          # [K, N]
+    is never a choice of probability 0 (the actions an agent does not have are ``-inf``).
+    ``shared = (table, rows)`` adds that table's rows to the logits (the clock-free part of
+    :class:`PolicyGraphs`)."""
+    x = theta.take(rows, axis=0)
+    if shared is not None:
+        x += shared[0].take(shared[1], axis=0)
+    x = np.ascontiguousarray(x.T)                                   # [K, N]
     if tau != 1.0:
         x /= tau
     x -= np.maximum.reduce(x, axis=0)
@@ -108,7 +115,8 @@ class CdfTable:
 class PolicyGraphs:
     """The parameters of ``S × n`` policy graphs, as rows (module docstring)."""
 
-    def __init__(self, S: int, n: int, M: int, V: int, num_actions: np.ndarray):
+    def __init__(self, S: int, n: int, M: int, V: int, num_actions: np.ndarray,
+                 period: int = 0):
         self.S, self.n, self.M, self.V = int(S), int(n), int(M), int(V)
         self.num_actions = np.asarray(num_actions, dtype=np.int64)
         self.A = int(self.num_actions.max())
@@ -121,6 +129,29 @@ class PolicyGraphs:
             view[:, i, :, k:] = -np.inf  # actions agent i does not have
         # row of (seed, agent, node 0, observation 0), as a flat [S * n] array
         self.base = np.arange(self.S * self.n, dtype=np.int64) * (self.M * self.V)
+        # observations with a clock (o = ob + period * t): the action logits are
+        # theta_action[row] + theta_shared[row without t], so that what holds at every step
+        # is learned once (docs/learning.md, "Observations")
+        self.period = int(period) if 0 < int(period) < self.V else 0
+        self.theta_shared = (np.zeros((self.S * self.n * self.M * self.period, self.A))
+                             if self.period else None)
+
+    def shared_rows(self, rows: np.ndarray) -> np.ndarray:
+        """The rows of ``theta_shared`` of the rows ``rows`` of ``theta_action``."""
+        return (rows // self.V) * self.period + (rows % self.V) % self.period
+
+    def shared_of(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """``boltzmann``'s ``shared`` argument for action rows ``rows``."""
+        if self.theta_shared is None:
+            return None
+        return self.theta_shared, self.shared_rows(rows)
+
+    def action_logits(self) -> np.ndarray:
+        """The whole action table as deployed: ``theta_action`` plus ``theta_shared``."""
+        if self.theta_shared is None:
+            return self.theta_action
+        rows = np.arange(self.R, dtype=np.int64)
+        return self.theta_action + self.theta_shared.take(self.shared_rows(rows), axis=0)
 
     # ---------------------------------------------------------------- shapes
 
@@ -167,7 +198,7 @@ class EpisodeTraces:
                                              self.node[t])
         ra = np.add(bo, node * V, out=self.rows_a[t])
         act, self.z_act[t] = boltzmann(pg.theta_action, ra, tau, u[1], self.p_act[t],
-                                       self.act[t])
+                                       self.act[t], shared=pg.shared_of(ra))
         return node, act
 
     def _trace_stats(self, T: int, lengths: np.ndarray, n: int, entropy: bool = True

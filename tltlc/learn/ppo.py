@@ -38,6 +38,7 @@ from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs, greedy, run_
 
 ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
 LOG_FLOOR = -1e30   # log 0 as a finite number, so that 0 * log 0 = 0
+ADVANTAGES = ("auto", "mc", "td")
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,7 @@ class PpoConfig:
 
     batch: int = 8              # episodes per seed in one update
     epochs: int = 2             # Adam steps on each batch
-    lr: float = 0.01            # Adam step size
+    lr: float = 0.02            # Adam step size (the former recipe: 0.01)
     clip: float = 0.2           # clipping range eps of the probability ratio
     entropy: float = 0.05       # entropy bonus weight at the start (linear decay)
     entropy_end: float = 0.01   # ... at the last update
@@ -56,6 +57,10 @@ class PpoConfig:
     select_every: int = 25      # greedy selection every this many updates (0: off)
     step_cost: float = DEFAULT_STEP_COST   # cost subtracted from each agent's reward per step
     anneal: int = 10_000        # episodes per seed over which tau and beta anneal
+    advantage: str = "auto"     # "mc": leave-one-out Monte-Carlo; "td": lambda-returns;
+    #                             "auto": "td" when the reward has the togo potential
+    lam: float = 0.0            # lambda of "td" (0: the step's own shaped reward)
+    lazy: bool = True           # Adam on the batch's rows only (lazy Adam)
 
 
 class Ppo(EpisodeTraces):
@@ -74,19 +79,29 @@ class Ppo(EpisodeTraces):
     @classmethod
     def build(cls, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,
               graph: GraphConfig, config: PpoConfig, gamma: float, episodes: int,
-              final: np.ndarray | None = None, **_: object) -> Ppo:
+              final: np.ndarray | None = None, period: int = 0, reward: str = "",
+              **_: object) -> Ppo:
         c = config
+        advantage = c.advantage
+        if advantage == "auto":   # the togo potential's shaped reward is the step's advantage
+            advantage = "td" if "togo" in reward.split("+") else "mc"
         return cls(S, n, graph.memory, V, num_actions, horizon, batch=c.batch,
                    updates=max(1, c.anneal // c.batch), tau=graph.tau, tau_end=c.tau_end, lr=c.lr,
                    gamma=gamma, clip=c.clip, epochs=c.epochs, entropy=c.entropy,
                    entropy_end=c.entropy_end, step_cost=c.step_cost,
-                   select_every=c.select_every, final=final)
+                   select_every=c.select_every, final=final, advantage=advantage,
+                   lam=c.lam, lazy=c.lazy, period=period)
 
     def __init__(self, S: int, n: int, M: int, V: int, num_actions: np.ndarray, horizon: int,
                  *, batch: int, updates: int, tau: float, tau_end: float, lr: float,
                  gamma: float, clip: float, epochs: int, entropy: float, entropy_end: float,
-                 step_cost: float, select_every: int = 0, final: np.ndarray | None = None):
-        self.pg = PolicyGraphs(S, n, M, V, num_actions)
+                 step_cost: float, select_every: int = 0, final: np.ndarray | None = None,
+                 advantage: str = "mc", lam: float = 0.0, lazy: bool = False,
+                 period: int = 0):
+        if advantage not in ADVANTAGES[1:]:
+            raise ValueError(f"unknown advantage {advantage!r} (resolve 'auto' first)")
+        self.advantage, self.lam, self.lazy = advantage, float(lam), bool(lazy)
+        self.pg = PolicyGraphs(S, n, M, V, num_actions, period=period)
         self.S, self.n, self.M, self.V, self.H = S, n, M, V, int(horizon)
         self.B = self.episodes_per_round = int(batch)
         self.updates = max(1, int(updates))
@@ -106,6 +121,9 @@ class Ppo(EpisodeTraces):
         self.count = np.zeros(1, dtype=np.int64)   # updates done (state, for the schedules)
         self.m = {"a": np.zeros_like(self.pg.theta_action), "n": np.zeros_like(self.pg.theta_node)}
         self.v = {"a": np.zeros_like(self.pg.theta_action), "n": np.zeros_like(self.pg.theta_node)}
+        if self.pg.theta_shared is not None:
+            self.m["b"] = np.zeros_like(self.pg.theta_shared)
+            self.v["b"] = np.zeros_like(self.pg.theta_shared)
         self.lengths = np.zeros(S * self.B, dtype=np.int64)
         # greedy selection: the best greedy rollout seen per seed, and its parameters
         self.select_every = int(select_every)
@@ -145,8 +163,10 @@ class Ppo(EpisodeTraces):
         if self.select_every and self._env is not None:
             self.select(self._env)   # the final parameters compete too
         out = {k: v.copy() for k, v in self.pg.shaped().items()}
+        sh = (self.S, self.n, self.M, self.V)
+        if self.pg.theta_shared is not None:   # deployed: the clocked and the shared part
+            out["theta_action"] = self.pg.action_logits().reshape(sh + (-1,))
         if self.select_every:
-            sh = (self.S, self.n, self.M, self.V)
             found = np.isfinite(self.best_steps)
             out["theta_action"][found] = self.best_a.reshape(sh + (-1,))[found]
             out["theta_node"][found] = self.best_n.reshape(sh + (-1,))[found]
@@ -166,6 +186,11 @@ class Ppo(EpisodeTraces):
             K = self.m[k].shape[1]
             out["adam_m_" + k] = self.m[k].reshape(sh + (K,)).copy()
             out["adam_v_" + k] = self.v[k].reshape(sh + (K,)).copy()
+        if self.pg.theta_shared is not None:
+            shb = (self.S, self.n, self.M, self.pg.period, self.pg.A)
+            out["theta_shared"] = self.pg.theta_shared.reshape(shb).copy()
+            out["adam_m_b"] = self.m["b"].reshape(shb).copy()
+            out["adam_v_b"] = self.v["b"].reshape(shb).copy()
         out["updates_done"] = self.count.copy()
         return out
 
@@ -180,6 +205,11 @@ class Ppo(EpisodeTraces):
             for k in ("a", "n"):
                 self.m[k][...] = arrays["adam_m_" + k].reshape(self.m[k].shape)
                 self.v[k][...] = arrays["adam_v_" + k].reshape(self.v[k].shape)
+            if self.pg.theta_shared is not None:
+                self.pg.theta_shared[...] = arrays["theta_shared"].reshape(
+                    self.pg.theta_shared.shape)
+                self.m["b"][...] = arrays["adam_m_b"].reshape(self.m["b"].shape)
+                self.v["b"][...] = arrays["adam_v_b"].reshape(self.v["b"].shape)
 
     def episode_stats(self, env, T: int, entropy: bool = True) -> dict[str, np.ndarray]:
         """The diagnostics of the batch just played (curves.npz): per seed and copy its
@@ -200,7 +230,7 @@ class Ppo(EpisodeTraces):
             return
         self.checked[0] = self.count[0]
         S, B, n, V = self.S, self.B, self.n, self.V
-        th_a, th_n = self.pg.theta_action, self.pg.theta_node
+        th_a, th_n = self.pg.action_logits(), self.pg.theta_node
         q, steps, _ = run_policy_graphs(env, self.col_base.reshape(S * B, n), V,
                                         greedy(th_n.argmax(axis=1)),
                                         greedy(th_a.argmax(axis=1)), trusted=True)
@@ -251,15 +281,21 @@ class Ppo(EpisodeTraces):
         rew = self.rew[:T] - self.step_cost * live
         G = np.empty((T, C))
         acc = np.zeros(C)
+        disc = self.gamma * (self.lam if self.advantage == "td" else 1.0)
         for t in range(T - 1, -1, -1):
-            acc = rew[t] + self.gamma * acc
+            acc = rew[t] + disc * acc
             G[t] = acc
-        G4 = G.reshape(T, S, B, n)
-        if B > 1:
-            base = (G4.sum(axis=2, keepdims=True) - G4) / (B - 1)
+        if self.advantage == "td":
+            # the shaped reward's potential is the critic: r_t + gamma Phi' - Phi is the
+            # step's advantage; lambda-returns of it, no baseline (docs/learning.md)
+            adv = G * live
         else:
-            base = np.zeros_like(G4)
-        adv = ((G4 - base).reshape(T, C)) * live
+            G4 = G.reshape(T, S, B, n)
+            if B > 1:
+                base = (G4.sum(axis=2, keepdims=True) - G4) / (B - 1)
+            else:
+                base = np.zeros_like(G4)
+            adv = ((G4 - base).reshape(T, C)) * live
         # per-seed normalization over the seed's live decisions
         seed_of = self.col_seed
         cnt = np.bincount(np.broadcast_to(seed_of, (T, C))[live], minlength=S).astype(float)
@@ -292,16 +328,32 @@ class Ppo(EpisodeTraces):
                           A_live[nlive], w_seed[nlive], seed_live[nlive]))
         step = int(self.count[0]) * self.epochs
         objective = np.zeros(S)
+        sparse: list[dict] = []
         for epoch in range(self.epochs):
             step += 1
             last = epoch == self.epochs - 1
-            for key, theta, rows, choice, p_old, A, w, seeds in heads:
+            for h, (key, theta, rows, choice, p_old, A, w, seeds) in enumerate(heads):
                 surr = np.empty(len(rows)) if last else None
-                grad = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau, self.clip,
-                                           beta, surrogate=surr)
+                if self.lazy:
+                    if epoch == 0:
+                        sparse.append(_sparse_rows(self.pg, key, rows))
+                    sp = sparse[h]
+                    grads = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau,
+                                                self.clip, beta, surrogate=surr,
+                                                out_rows=sp["out"], shared=sp["shared"])
+                    assert isinstance(grads, tuple)
+                    self._lazy_adam(key, theta, sp["out"][0], grads[0], step)
+                    if sp["shared"] is not None:
+                        assert self.pg.theta_shared is not None and grads[1] is not None
+                        self._lazy_adam("b", self.pg.theta_shared, sp["shared"][2], grads[1],
+                                        step)
+                else:
+                    grad = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau,
+                                               self.clip, beta, surrogate=surr)
+                    assert isinstance(grad, np.ndarray)
+                    self._adam(key, theta, grad, step)
                 if surr is not None:   # the seed's sum over decisions, in their order
                     objective += np.bincount(seeds, weights=w * surr, minlength=S)
-                self._adam(key, theta, grad, step)
         self.loss[:] = -objective
         self.count[0] += 1
 
@@ -322,6 +374,41 @@ class Ppo(EpisodeTraces):
         theta += upd   # the -inf entries (actions an agent lacks) get 0 and stay -inf
 
 
+    def _lazy_adam(self, key: str, theta: np.ndarray, rows: np.ndarray, grad: np.ndarray,
+                   step: int) -> None:
+        """:meth:`_adam` on the rows ``rows`` only (their gradient ``grad [len(rows), K]``):
+        the moments of the other rows stay as they are (lazy Adam); bias correction by the
+        global step count."""
+        m = self.m[key].take(rows, axis=0)
+        v = self.v[key].take(rows, axis=0)
+        m *= ADAM_BETA1
+        m += (1 - ADAM_BETA1) * grad
+        v *= ADAM_BETA2
+        v += (1 - ADAM_BETA2) * grad * grad
+        self.m[key][rows] = m
+        self.v[key][rows] = v
+        c1 = 1 - ADAM_BETA1 ** step
+        c2 = 1 - ADAM_BETA2 ** step
+        upd = np.sqrt(v / c2)
+        upd += ADAM_EPS
+        np.divide(m, upd, out=upd)
+        upd *= self.lr / c1
+        theta[rows] += upd
+
+
+def _sparse_rows(pg: PolicyGraphs, key: str, rows: np.ndarray) -> dict:
+    """For lazy Adam: the distinct rows of a head's decisions and each decision's index
+    among them (``out``), and, for the action head of clocked tables, the same for the
+    rows of ``theta_shared`` (``shared = (table, rows, distinct rows, index)``)."""
+    urows, inv = np.unique(rows, return_inverse=True)
+    out: dict = {"out": (urows, inv.reshape(-1)), "shared": None}
+    if key == "a" and pg.theta_shared is not None:
+        rb = pg.shared_rows(rows)
+        ub, ib = np.unique(rb, return_inverse=True)
+        out["shared"] = (pg.theta_shared, rb, ub, ib.reshape(-1))
+    return out
+
+
 def _chosen_prob(weights: np.ndarray, total: np.ndarray, choice: np.ndarray,
                  idx: np.ndarray) -> np.ndarray:
     """P_old(choice) of the decisions ``idx`` (flat indices into ``[T, C]``)."""
@@ -332,17 +419,27 @@ def _chosen_prob(weights: np.ndarray, total: np.ndarray, choice: np.ndarray,
 
 def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
                         p_old: np.ndarray, A: np.ndarray, w: np.ndarray, tau: float,
-                        clip: float, beta: float, surrogate: np.ndarray | None = None
-                        ) -> np.ndarray:
+                        clip: float, beta: float, surrogate: np.ndarray | None = None,
+                        out_rows: tuple[np.ndarray, np.ndarray] | None = None,
+                        shared: tuple | None = None
+                        ) -> np.ndarray | tuple[np.ndarray, np.ndarray | None]:
     """The gradient, with respect to ``theta``, of ``sum_j w_j (clipped surrogate_j +
     beta * entropy_j)`` over the decisions ``j`` (rows, choices, old probabilities,
     advantages, weights). The choices lie along the leading axis (``[K, N]``), so that
     every reduction is an elementwise operation over whole rows. ``surrogate [N]``, if
     given, receives each decision's clipped surrogate (a diagnostic; the gradient is the
-    same either way)."""
+    same either way).
+
+    With ``out_rows = (distinct rows, index of each decision)`` only those rows' gradient
+    is returned, as ``(grad [len(distinct), K], shared_grad)``; ``shared = (table, rows,
+    distinct rows, index)`` adds ``table[rows]`` to the logits and returns its gradient as
+    ``shared_grad`` (else ``None``)."""
     N = len(rows)
     K = theta.shape[1]
-    x = np.ascontiguousarray(theta.take(rows, axis=0).T)                # [K, N]
+    x = theta.take(rows, axis=0)
+    if shared is not None:
+        x += shared[0].take(shared[1], axis=0)
+    x = np.ascontiguousarray(x.T)                                         # [K, N]
     if tau != 1.0:
         x /= tau
     x -= np.maximum.reduce(x, axis=0)
@@ -370,7 +467,20 @@ def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
         g -= logp                                # beta * w * dH/dx = -beta w p (log p + H)
     if tau != 1.0:
         g /= tau
+    if out_rows is not None:   # the gradient of the rows ``out_rows[0]`` only
+        grad = _row_gradient(g, out_rows[1], len(out_rows[0]))
+        gb = None if shared is None else _row_gradient(g, shared[3], len(shared[2]))
+        return grad, gb
     grad = np.zeros_like(theta)
     idx = rows[None, :] * K + np.arange(K)[:, None]                      # [K, N]
+    np.add.at(grad.reshape(-1), idx.reshape(-1), g.reshape(-1))
+    return grad
+
+
+def _row_gradient(g: np.ndarray, inv: np.ndarray, rows: int) -> np.ndarray:
+    """Per-decision gradients ``g [K, N]`` summed into ``rows`` rows by ``inv [N]``."""
+    K = g.shape[0]
+    grad = np.zeros((rows, K))
+    idx = inv[None, :] * K + np.arange(K)[:, None]
     np.add.at(grad.reshape(-1), idx.reshape(-1), g.reshape(-1))
     return grad

@@ -39,7 +39,7 @@ from ..artifacts import json_bytes, load_json_file, write_atomic
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
 from ..errors import ArtifactError
-from ..game.env import VecEnv
+from ..game.env import VecEnv, num_observations
 from ..game.rewards import NEEDS_ENERGY_WORLD, parse_reward
 from ..limits import (
     MAX_NPZ_MEMBER_BYTES,
@@ -122,7 +122,8 @@ class Game:
         return VecEnv(self.world, self.fspa, self.energy, cfg.reward, self.energy_world,
                       gamma=cfg.discount, C=cfg.C, kappa=cfg.kappa, phi_g=cfg.phi_g,
                       phi_end=cfg.phi_end, predicates=self.predicates,
-                      step_cost=cfg.step_cost if cfg.algo == "ppo" else 0.0, order=cfg.order)
+                      step_cost=cfg.step_cost if cfg.algo == "ppo" else 0.0, order=cfg.order,
+                      observation=cfg.observation)
 
 
 def load_game(cfg: TrainConfig) -> Game:
@@ -133,13 +134,32 @@ def load_game(cfg: TrainConfig) -> Game:
 def load_run_game(run: Path, meta: dict, cfg: TrainConfig) -> Game:
     """:func:`load_game` for a trained run, refusing inputs that changed since it was
     trained (its ``config.json`` keeps their hashes; :func:`tltlc.task.changed_inputs`)."""
+    for what in ("spec", "world", "weights"):
+        path = getattr(cfg, what, None)
+        if path is not None and not Path(path).exists():   # e.g. a project moved without it
+            raise ArtifactError(f"{run}: the run's {what} file {path} is missing (config.json "
+                                "records it relative to the run folder)",
+                                hint=_elsewhere(what, "put it back"))
     game = load_game(cfg)
     changed = changed_inputs(meta["sha256"], game.sha256)
     if changed:
         what = changed[0]
         raise ArtifactError(f"{run}: the {what} file changed since the run was trained",
-                            hint=f"restore {getattr(cfg, what, what)} as it was")
+                            hint=_elsewhere(what, f"restore {getattr(cfg, what, what)} as "
+                                            "it was"))
     return game
+
+
+def _elsewhere(what: str, first: str) -> str:
+    """The hint for a run input that is missing or changed: ``first``, or (spec, world)
+    the flag that points to the file the run was trained on elsewhere."""
+    if what == "spec":
+        return (f"{first}, or pass the run's spec elsewhere with --spec FILE (evaluate, "
+                "render world --run, train --resume; checked by hash)")
+    if what == "world":
+        return (f"{first}, or pass the run's world elsewhere with --world FILE (evaluate, "
+                "train --resume; render world --run takes it as WORLD; checked by hash)")
+    return first
 
 
 def run_metadata(cfg: TrainConfig, game: Game) -> dict:
@@ -158,7 +178,7 @@ def run_metadata(cfg: TrainConfig, game: Game) -> dict:
             "formula": game.fspa.formula,
             "agents": [a.name for a in w.agents],
             "num_actions": [int(k) for k in game.num_actions],
-            "observations": w.graph.num_vertices,
+            "observations": num_observations(w, cfg.observation),
             "horizon": w.horizon,
             "fspa_states": game.fspa.num_states,
         },

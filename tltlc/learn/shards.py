@@ -17,7 +17,17 @@ merged, the same bytes as one batch of all seeds.
   :func:`local_executor`) and keeps the states that come back. The driver persists those
   states as the checkpoint and merges the shards at the end. A lost worker is reported as
   an error, never waited for.
-  A distributed executor (Ray) plugs in as another ``Executor`` that runs :func:`run_unit`.
+  A distributed executor (Ray: :mod:`tltlc.learn.ray_executor`) plugs in as another
+  ``Executor`` that runs :func:`run_unit`.
+
+An executor is *stateful* by default: every chunk of its shard runs in the same process, so
+that process keeps the live shard and only a token travels. An executor that may run each
+call anywhere (a Ray task lands on any worker of any node) declares ``stateless = True``
+(:func:`is_stateless`): :class:`PoolShards` then sends and receives full states (the arrays)
+with every chunk and never relies on a worker's cache, so a chunk that is retried elsewhere
+starts from exactly the state it was given. As the arrays then travel with every chunk, such
+an executor may also ask for longer chunks with ``chunk_episodes = N`` (:func:`chunk_of`):
+the split into chunks never changes a result.
 """
 
 from __future__ import annotations
@@ -38,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import TltlcError
+from ..errors import ArtifactError, TltlcError
 from .config import TrainConfig
 from .curves import ENTROPY_EVERY, Curves
 from .learner import episodes_per_round, make_learner, shared_keys
@@ -82,6 +92,23 @@ def shard_config(cfg: TrainConfig, lo: int, hi: int) -> TrainConfig:
     return dataclasses.replace(cfg, seed=cfg.seed + lo, seeds=hi - lo)
 
 
+def _check_state(want: dict[str, np.ndarray], got: dict[str, np.ndarray]) -> None:
+    """A checkpoint's learner state holds every array the learner of these settings keeps,
+    in its shape (else a one-line :class:`ArtifactError`, not a traceback in ``load``)."""
+    for key, arr in want.items():
+        have = got.get(key)
+        if have is None:
+            raise ArtifactError(f"checkpoint.npz: the learner's {key} is missing",
+                                hint="the file is damaged or from other settings; remove it "
+                                "to train from the start")
+        if have.shape != arr.shape or have.dtype.kind != arr.dtype.kind:
+            raise ArtifactError(f"checkpoint.npz: the learner's {key} has shape "
+                                f"{have.shape} ({have.dtype}) but these settings keep "
+                                f"{arr.shape} ({arr.dtype})",
+                                hint="the file is damaged or from other settings; remove it "
+                                "to train from the start")
+
+
 class Shard:
     """The learner, environment and random streams of the seeds of ``cfg`` (a contiguous
     range of a run's seeds): runs episodes and reports their outcomes."""
@@ -93,11 +120,12 @@ class Shard:
         self.game, self.cfg = game, cfg
         self.env = env if env is not None else game.env(cfg)
         w = game.world
-        self.learner = make_learner(cfg, game.num_actions, w.graph.num_vertices, w.horizon,
-                                    game.final)
+        self.learner = make_learner(cfg, game.num_actions, self.env.num_observations, w.horizon,
+                                    game.final, period=self.env.observation_period)
         self.S, self.n, self.H = cfg.seeds, self.env.n, self.env.horizon
         gens = [generator(seed_sequences(s)[0]) for s in cfg.seed_list]
         if params is not None:
+            _check_state(self.learner.checkpoint_arrays(), params)
             self.learner.load(params)
         attach = getattr(self.learner, "attach", None)
         if attach is not None:   # PPO's final greedy selection, even with no rollout left
@@ -185,7 +213,9 @@ def _settings_key(settings: dict) -> str:
 
 
 # the live shards of this process: (settings, lo, hi) -> (token, shard). An optimization
-# only: the shard a token names is exactly the state that token's chunk ended in.
+# only: the shard a token names is exactly the state that token's chunk ended in. Only a
+# token-only state needs one: calls that return or receive full states (a stateless
+# executor's, whose workers outlive runs) leave nothing here.
 _LIVE: dict[tuple[str, int, int], tuple[str, Shard]] = {}
 
 
@@ -210,15 +240,17 @@ def run_unit(settings: dict, lo: int, hi: int, state: ShardState, episodes: int,
     """Train the run's seeds ``lo .. hi - 1`` (``settings``: ``TrainConfig.to_json()`` of
     the whole run) for ``episodes`` episodes from ``state``: the unit of work.
 
-    With ``full`` the returned state holds the arrays (what a checkpoint keeps); without,
-    only a token for the live shard this process keeps (:func:`state_unit` gets the arrays
-    later). Either way the numbers are the same as from a fresh process given full states."""
+    With ``full`` the returned state holds the arrays (what a checkpoint keeps) and this
+    process keeps nothing; without, only a token for the live shard this process keeps
+    (:func:`state_unit` gets the arrays later). Either way the numbers are the same as from
+    a fresh process given full states."""
     key, shard = _shard_for(settings, lo, hi, state)
     e = state.episode
     curves = Curves.empty(e + episodes, shard.S, shard.H, shard.game.fspa.num_states)
     steps = shard.run(e, episodes, curves)   # an exception leaves no live shard behind
     token = uuid.uuid4().hex
-    _LIVE[key] = (token, shard)
+    if not full:
+        _LIVE[key] = (token, shard)
     rows = {k: v[e:e + episodes] for k, v in curves.arrays(e + episodes).items()}
     return UnitResult(_state_of(shard, e + episodes, token, full), rows, steps)
 
@@ -242,7 +274,8 @@ def state_unit(settings: dict, lo: int, hi: int, state: ShardState) -> ShardStat
 def policy_unit(settings: dict, lo: int, hi: int, state: ShardState) -> dict[str, np.ndarray]:
     """The policy (``policy.npz`` arrays) of the seeds ``lo .. hi - 1`` in ``state``."""
     key, shard = _shard_for(settings, lo, hi, state)
-    _LIVE[key] = (state.token or "", shard)
+    if not state.full:
+        _LIVE[key] = (state.token or "", shard)
     return shard.policy()
 
 
@@ -269,6 +302,20 @@ def _worker_init(parent: int) -> None:  # pragma: no cover - runs in the worker 
     close_inherited_locks()          # the run folder's lock is the driver's alone
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's business
     die_with_parent(parent)          # a driver killed with SIGKILL leaves no worker behind
+
+
+def is_stateless(executor: Executor) -> bool:
+    """Whether ``executor`` may run each call in another process (its class or instance has
+    ``stateless = True``): then its shard's state travels in full with every chunk."""
+    return bool(getattr(executor, "stateless", False))
+
+
+def chunk_of(executors: list[Executor], rounds: int) -> int:
+    """The episodes of a chunk on ``executors``: :data:`WORKER_CHUNK`, or the most any of
+    them asks for (``chunk_episodes``), as a multiple of the learner's ``rounds``."""
+    want = max([WORKER_CHUNK] + [int(getattr(ex, "chunk_episodes", 0) or 0)
+                                 for ex in executors])
+    return rounds * max(1, want // rounds)
 
 
 def local_executor() -> Executor:
@@ -316,7 +363,11 @@ class PoolShards:
     """Every shard's chunks as :func:`run_unit` calls, each shard on its own executor (one
     worker process by default, :func:`local_executor`), so that its live state stays in that
     process between chunks and only curve rows travel. :meth:`state` fetches the arrays
-    (checkpoints, Ctrl-C, the end); a worker that died is reported, never waited for."""
+    (checkpoints, Ctrl-C, the end); a worker that died is reported, never waited for.
+
+    A shard whose executor is stateless (:func:`is_stateless`) runs every chunk with
+    ``full=True``: the arrays go out and come back each time, and the driver always holds
+    the shard's whole state (nothing to fetch for a checkpoint)."""
 
     dirty = False
 
@@ -324,9 +375,10 @@ class PoolShards:
                  params: dict | None, rng_states: list[dict] | None,
                  executors: list[Executor]):
         self.cfg, self.ranges, self.executors = cfg, ranges, executors
+        self.stateless = [is_stateless(ex) for ex in executors]
         self.settings = cfg.to_json()
         self.rounds = episodes_per_round(cfg)
-        self.chunk = self.rounds * max(1, WORKER_CHUNK // self.rounds)
+        self.chunk = chunk_of(executors, self.rounds)
         self.states = [ShardState(start,
                                   None if params is None else
                                   slice_params(params, lo, hi, cfg.algo),
@@ -350,7 +402,13 @@ class PoolShards:
                                                          self.states, strict=True)])
 
     def run(self, e: int, k: int, curves: Curves) -> int:
-        results = self._each(functools.partial(run_unit, full=False), k)
+        if any(self.stateless):
+            results = self._gather([
+                ex.submit(run_unit, self.settings, lo, hi, st, k, full=full)
+                for ex, (lo, hi), st, full in zip(self.executors, self.ranges, self.states,
+                                                   self.stateless, strict=True)])
+        else:
+            results = self._each(functools.partial(run_unit, full=False), k)
         steps = 0
         for (lo, hi), res in zip(self.ranges, results, strict=True):
             for key, v in res.curves.items():
@@ -364,7 +422,8 @@ class PoolShards:
             raise AssertionError(f"shards are not at episode {e}")
         if any(st.params is None and st.token is None for st in self.states):
             return Shard(self.cfg, e, None, None).state(e)  # no chunk has run: fresh
-        self.states = self._each(state_unit)
+        if not all(st.full for st in self.states):     # fetch the live states' arrays
+            self.states = self._each(state_unit)
         return (merge_params([st.params for st in self.states if st.params is not None],
                              self.cfg.algo),
                 [r for st in self.states for r in (st.rng_states or [])])

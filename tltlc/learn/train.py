@@ -29,6 +29,7 @@ from ..errors import ArtifactError, PlanError, TaskError, TltlcError
 from ..filenames import path_under, safe_filename
 from ..product.plan import start_verdict
 from .config import (
+    BEFORE,
     PATH_FIELDS,
     RUN_INPUTS,
     ConfigError,
@@ -254,7 +255,8 @@ def _children_cpu() -> float:
 def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
           progress: bool = True, on_episode: Callable[[int], None] | None = None,
           workers: int | None = None, warn: Callable[[str], None] | None = None,
-          max_memory: str | int | None = None) -> RunResult:
+          max_memory: str | int | None = None,
+          executors: Callable[[int], list[Any]] | None = None) -> RunResult:
     """Train ``config.seeds`` runs of ``config.algo`` for ``config.episodes`` episodes.
 
     ``resume=True`` continues from ``out_dir/checkpoint.npz`` (same configuration, same
@@ -271,7 +273,11 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
 
     ``workers`` processes (default :func:`auto_workers`) train contiguous ranges of the
     seeds side by side; as seeds are independent, the result is the same, bit for bit,
-    for any number of workers.
+    for any number of workers. ``executors(k)``, if given, returns the
+    :class:`concurrent.futures.Executor` of each of the ``k`` seed ranges (``workers``
+    ranges, one or more; default: one local worker process each,
+    :func:`~tltlc.learn.shards.local_executor`), e.g. a distributed one: the ranges then
+    always run through :func:`~tltlc.learn.shards.run_unit`, even a single one.
 
     The stall warning (:class:`~tltlc.learn.diagnostics.StallWatch`: no success after a
     tenth of the episodes and a rising trap share) goes to ``warn`` if given, else above
@@ -302,12 +308,13 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
             elif progress:
                 sys.stderr.write(given[-1] + "\n")
         return _train(cfg, out, game, meta, resume, progress, on_episode, workers, warn,
-                      given)
+                      given, executors)
 
 
 def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
            progress: bool, on_episode: Callable[[int], None] | None, workers: int | None,
-           warn: Callable[[str], None] | None, given: list[str]) -> RunResult:
+           warn: Callable[[str], None] | None, given: list[str],
+           executors: Callable[[int], list[Any]] | None = None) -> RunResult:
     """:func:`train` with the run folder's lock held."""
     E = cfg.episodes
     curves = Curves.empty(E, cfg.seeds, game.world.horizon, game.fspa.num_states)
@@ -315,10 +322,14 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
     start, params, rng_states = _starting_state(out, meta, ck_path, resume, curves)
     if resume and start == E and (out / "policy.npz").exists():
         return _finished(cfg, out, game, meta, curves, given)
+    if resume:   # --spec/--world elsewhere (checked by hash): config.json records them
+        _record_paths(out, meta)
     W = auto_workers(cfg.seeds) if workers is None else max(1, int(workers))
     ranges = split_seeds(cfg.seeds, W)
     engine: InlineShards | PoolShards
-    if len(ranges) == 1:
+    if executors is not None:
+        engine = PoolShards(cfg, ranges, start, params, rng_states, executors(len(ranges)))
+    elif len(ranges) == 1:
         engine = InlineShards(cfg, start, params, rng_states, game)
     else:
         # the pool's processes are forked here, before the progress bar starts its thread
@@ -518,10 +529,24 @@ def _resume_state(out: Path, meta: dict, ck_path: Path) -> Checkpoint:
     return ck
 
 
+def _record_paths(out: Path, meta: dict) -> None:
+    """Rewrite only the input paths of ``out/config.json`` to those of this resume (its
+    hashes are the same: :func:`_resume_state` checked them), so that a later ``evaluate``
+    without --spec/--world finds the inputs where they are now."""
+    stored = read_run(out)
+    paths = {k: meta["config"].get(k) for k in PATH_FIELDS}
+    if all(stored["config"].get(k) == v for k, v in paths.items()):
+        return
+    stored["config"].update(paths)
+    write_atomic(out / "config.json", json_bytes(stored))
+
+
 def _settings(conf: dict) -> dict:
     """A stored configuration as resuming compares it: the input paths only as given or
-    not (their files are compared by hash)."""
-    return {k: (v is not None if k in PATH_FIELDS else v) for k, v in conf.items()}
+    not (their files are compared by hash), and the settings an older run did not record
+    with the values it was trained with (:data:`~tltlc.learn.config.BEFORE`)."""
+    full = {**{k: v for k, v in BEFORE.items() if k not in conf}, **conf}
+    return {k: (v is not None if k in PATH_FIELDS else v) for k, v in full.items()}
 
 
 # ------------------------------------------------------------------------- for the CLI

@@ -76,7 +76,7 @@ def greedy_trajectory(run_dir: str | Path, seed: int | None = None, *,
     game = load_run_game(run, meta, cfg)
     ctrl = controllers_of(policy)
     env = VecEnv(game.world, game.fspa, game.energy, "original", None,
-                 predicates=game.predicates)
+                 predicates=game.predicates, observation=cfg.observation)
     j = seeds.index(seed)
     q, steps, (pos, fin) = rollout(ctrl, env, np.array([j]), record=True)
     T = int(steps[0])

@@ -32,6 +32,7 @@ import numpy as np
 from ..automata.fspa import Fspa
 from ..automata.tables import CubeTable
 from ..errors import PlanError
+from ..resources import Part, budget
 from ..world.model import World
 from ..world.predicates import bind_predicates
 from .dynamics import Dynamics
@@ -41,6 +42,39 @@ MAX_PREDICATES = 62  # letters are int64 bitmasks
 _CHUNK_ROWS = 1 << 21  # rows of (frontier x joint outcome) handled at once
 _DENSE_TUPLES = 1 << 24  # position tuples up to this: a dense code -> id array
 _DENSE_SEEN = 1 << 26   # product codes up to this: a dense visited bitmap
+
+
+# Memory of the searches, in bytes (docs/learning.md, "Resource preflight"); measured peaks
+# (ru_maxrss) stay below these estimates on specs/suite and specs/warehouse.
+NODE_BYTES = 64        # + 8 per agent: a position tuple's row, its CSR pointer, its code
+STATE_BYTES = 48       # a product state: the visited set, the plan's level arrays
+TRANSITION_BYTES = 96  # a frontier's transition: rep, eidx, nid, letter, q', code, dedup
+LEVEL_SHARE = 40       # up front, per state and joint choice: 96 bytes x the ~0.4 of the
+#                        states a level holds at most (specs/warehouse: 36 M transitions in
+#                        its largest level for 1.6 M states, 62 joint choices a tuple)
+_SEARCH = "the world search"
+_CHANGE = "--max-states (or use a smaller world or a shorter horizon)"
+
+
+def _row_bytes(n: int, k: int, requests: int) -> int:
+    """An outcome row of a level's expansion: source, positions, bits, truth, letter, code,
+    target (8 bytes each, positions and truth per agent and predicate) and its edge."""
+    return 8 * (2 * n + k) + requests + 96
+
+
+def _chunk_bytes(n: int) -> int:
+    """A row of one chunk of joint actions before deduplication (:meth:`WorldGraph._outcomes`)."""
+    return 8 * (5 * n + 6)
+
+
+def _check_memory(what: str, need: int, factors: str, held: int) -> None:
+    b = budget()
+    if b is not None:
+        parts = [Part(what, need, factors, _CHANGE, "--max-states")]
+        if held:
+            parts.append(Part("the arrays the search holds", held, "so far", _CHANGE,
+                              "--max-states"))
+        b.check(_SEARCH, parts)
 
 
 def _limit_error(what: str, max_states: int) -> PlanError:
@@ -76,6 +110,9 @@ class WorldGraph:
         self._init_codes(world, V)
         self._init_choices(V)
         total = self.num_tuples
+        b = budget()
+        if b is not None:  # before the first allocation that grows with the world
+            b.check(_SEARCH, self.memory_parts())
 
         # letters
         self._bitw = (np.int64(1) << np.arange(self.k, dtype=np.int64)) if self.k else \
@@ -149,6 +186,52 @@ class WorldGraph:
         self.num_joint = int(np.prod(self._lmax))  # an upper bound of outcomes per tuple
 
 
+    # -- memory
+    def mean_degree(self) -> float:
+        """The mean number of joint choices of a position tuple (over every tuple of the
+        agents' reaches): about the search's outcomes per tuple."""
+        d = 1.0
+        for i in range(self.n):
+            d *= float(self._cnt[i][self._reach[i]].mean())
+        return d
+
+    def memory_parts(self, states: int = 0, M: int = 1) -> list[Part]:
+        """The estimated memory of a search over this world bounded by ``max_states``, and
+        of a product search over ``M`` automaton states with ``states`` (at most
+        ``max_states``) states, before anything is allocated."""
+        ms, n, T = self.max_states, self.n, self.num_tuples
+        N = min(ms, T)
+        D = self.mean_degree()
+        R = len(self.world.requests)
+        rows = int(N * D)
+        per = max(1, _CHUNK_ROWS // max(self.num_joint, 1))   # tuples a chunk expands
+        chunk = int(min(N, per) * D) + 1
+        parts = [
+            Part("the world graph's position tuples", N * (NODE_BYTES + 8 * n)
+                 + (8 * T if T <= _DENSE_TUPLES else 0),
+                 f"min(--max-states {ms}, {T} position tuples) x {NODE_BYTES + 8 * n} bytes",
+                 _CHANGE, "--max-states"),
+            Part("the world graph's edges", rows * _row_bytes(n, self.k, R),
+                 f"{N} tuples x {D:.1f} joint choices x {_row_bytes(n, self.k, R)} bytes",
+                 _CHANGE, "--max-states"),
+            Part("a chunk of joint actions", chunk * _chunk_bytes(n),
+                 f"{chunk} rows x {_chunk_bytes(n)} bytes", _CHANGE, "--max-states"),
+        ]
+        if states:
+            per = STATE_BYTES + int(LEVEL_SHARE * D)
+            seen = 2 * min(N * M, _DENSE_SEEN)
+            parts.append(Part("the product states and their transitions", states * per + seen,
+                              f"min(--max-states {ms}, {N} tuples x {M} automaton states) "
+                              f"x ({STATE_BYTES} + {LEVEL_SHARE} x {D:.1f} joint "
+                              "choices) bytes", _CHANGE, "--max-states"))
+        return parts
+
+    def held_bytes(self) -> int:
+        """The bytes of the arrays the graph holds now."""
+        arrays = (self.pos, self._dense_ids, self._codes_sorted, self._ids_sorted,
+                  self.indptr, self.e_next, self.e_letter, self.e_bits, self.letter_truth)
+        return sum(a.nbytes for a in arrays if a is not None)
+
     # -- encoding
     @property
     def num_nodes(self) -> int:
@@ -216,6 +299,8 @@ class WorldGraph:
         pos = self.pos[lo:hi]
         J = self.num_joint
         per = max(1, _CHUNK_ROWS // max(J, 1))
+        if budget() is not None:
+            self._check_level(t, pos, per)
         srcs, nps, bits_l = [], [], []
         for c0 in range(0, pos.shape[0], per):
             s, p, b = self._outcomes(pos[c0:c0 + per])
@@ -268,6 +353,20 @@ class WorldGraph:
         self.e_letter = np.concatenate([self.e_letter, letters])
         self.e_bits = np.concatenate([self.e_bits, bits])
         self.expanded_levels = t + 1
+
+    def _check_level(self, t: int, pos: np.ndarray, per: int) -> None:
+        """Before expanding level ``t``: what the graph holds plus what the expansion will
+        allocate (its joint actions, counted exactly) must fit the budget."""
+        raw = np.ones(pos.shape[0], dtype=np.float64)
+        for i in range(self.n):
+            raw *= self._cnt[i][pos[:, i]]
+        rows = int(raw.sum())
+        chunk = min(rows, per * self.num_joint)
+        row = _row_bytes(self.n, self.k, len(self.world.requests))
+        need = rows * row + chunk * _chunk_bytes(self.n) + 24 * len(self.e_next)
+        _check_memory(f"the expansion of world level {t}", need,
+                      f"{rows} joint actions x {row} bytes + a chunk of {chunk} x "
+                      f"{_chunk_bytes(self.n)} + a copy of the edges", self.held_bytes())
 
     def _outcomes(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Distinct (source, next positions, finished bitmask) for a batch of tuples: the
@@ -353,6 +452,10 @@ class ProductSearch:
         if (graph.max_states + 1) * self.M >= 1 << 62:
             raise PlanError("the product of the world and the automata is too large to index",
                             hint="lower --max-states")
+        b = budget()
+        if b is not None:
+            states = min(self.max_states, min(graph.max_states, graph.num_tuples) * self.M)
+            b.check(_SEARCH, graph.memory_parts(states, self.M))
         self.count = 0  # states seen
         self._seen: np.ndarray | None = np.zeros(0, dtype=bool)  # dense bitmap, or None
         self._visited = np.zeros(0, dtype=np.int64)             # else sorted codes
@@ -388,6 +491,11 @@ class ProductSearch:
         start = g.indptr[pid]
         deg = g.indptr[pid + 1] - start
         total = int(deg.sum())
+        if budget() is not None:
+            held = g.held_bytes() + self._visited.nbytes + STATE_BYTES * self.count + (
+                0 if self._seen is None else self._seen.nbytes)
+            _check_memory(f"the transitions of level {level}", total * TRANSITION_BYTES,
+                          f"{total} transitions x {TRANSITION_BYTES} bytes", held)
         rep = np.repeat(np.arange(len(pid), dtype=np.int64), deg)
         eidx = np.repeat(start - np.cumsum(deg) + deg, deg) + np.arange(total, dtype=np.int64)
         nid = g.e_next[eidx]

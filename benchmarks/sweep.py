@@ -1,0 +1,119 @@
+"""Sweep overhead: the Ray executor against the local executor on the same small sweep.
+
+Run from the repository root (needs the Ray extra: ``pip install -e '.[ray]'``)::
+
+    .venv/bin/python benchmarks/sweep.py [--tasks paper,detour] [--seeds 16]
+        [--episodes 2000] [--shards 2] [--reps 1] [--cpus 2] [--address ADDR]
+        [--chunk-episodes 500]
+
+It trains every task of ``--tasks`` (names from specs/suite/suite.json; tltlc's default
+recipe) with ``--seeds`` seeds x ``--episodes`` episodes, the seeds in ``--shards`` ranges,
+once through the local executor (one forked process per range,
+:func:`tltlc.learn.shards.local_executor`) and once through Ray
+(:func:`tltlc.learn.ray_executor.ray_executors`: a local cluster of ``--cpus`` CPUs that
+this script starts and stops, or the cluster at ``--address``), alternating which goes
+first, ``--reps`` times. The clock sees each whole ``train`` call (workers' start, chunks,
+the run folder's writes), as a sweep would; the Ray cluster's start-up is reported apart
+(a sweep pays it once). It prints both totals, the ratio, and whether every run folder's
+files are byte-identical. No timing assertion: the machine is noisy, compare the ratio of
+one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import filecmp
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+import numpy as np  # noqa: E402
+from machine import cpu_name  # noqa: E402
+
+from tltlc.learn.config import TrainConfig  # noqa: E402
+from tltlc.learn.shards import local_executor  # noqa: E402
+from tltlc.learn.train import train  # noqa: E402
+
+FILES = ("policy.npz", "curves.npz", "checkpoint.npz", "config.json", "metrics.csv")
+
+
+def suite_tasks(names: list[str]) -> list[dict]:
+    tasks = {t["name"]: t for t in json.loads((REPO / "specs/suite/suite.json").read_text())}
+    missing = [n for n in names if n not in tasks]
+    if missing:
+        raise SystemExit(f"unknown task {missing[0]!r}; the suite has {', '.join(tasks)}")
+    return [tasks[n] for n in names]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--tasks", default="paper,detour", help="suite task names, comma-separated")
+    ap.add_argument("--seeds", type=int, default=16)
+    ap.add_argument("--episodes", type=int, default=2000)
+    ap.add_argument("--shards", type=int, default=2, help="seed ranges of each run")
+    ap.add_argument("--reps", type=int, default=1)
+    ap.add_argument("--cpus", type=int, default=2, help="CPUs of the local Ray cluster")
+    ap.add_argument("--address", default=None, help="an existing Ray cluster instead")
+    ap.add_argument("--chunk-episodes", type=int, default=None,
+                    help="episodes per Ray task (default: the Ray executor's)")
+    args = ap.parse_args(argv)
+    try:
+        from tltlc.learn.ray_executor import ray_executors
+    except ImportError:
+        raise SystemExit("needs Ray: pip install -e '.[ray]'") from None
+
+    tasks = suite_tasks(args.tasks.split(","))
+    cfgs = [TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
+                        seeds=args.seeds, episodes=args.episodes, checkpoint_every=0)
+            for t in tasks]
+    extra = {} if args.chunk_episodes is None else {"chunk_episodes": args.chunk_episodes}
+    t0 = time.perf_counter()
+    cluster = ray_executors(args.address, num_cpus=None if args.address else args.cpus,
+                            **extra)
+    start = time.perf_counter() - t0
+    walls = {"local": 0.0, "ray": 0.0}
+    same = True
+    try:
+        with tempfile.TemporaryDirectory(prefix="tltlc-bench-sweep-") as tmp:
+            for rep in range(args.reps):
+                order = ["local", "ray"] if rep % 2 == 0 else ["ray", "local"]
+                for name in order:
+                    for t, cfg in zip(tasks, cfgs, strict=True):
+                        out = Path(tmp) / f"{rep}-{name}-{t['name']}"
+                        factory = cluster if name == "ray" else \
+                            (lambda k: [local_executor() for _ in range(k)])
+                        t1 = time.perf_counter()
+                        train(cfg, out, progress=False, workers=args.shards, executors=factory)
+                        walls[name] += time.perf_counter() - t1
+                for t in tasks:
+                    a, b = (Path(tmp) / f"{rep}-{n}-{t['name']}" for n in ("local", "ray"))
+                    same &= all(filecmp.cmp(a / f, b / f, shallow=False) for f in FILES)
+    finally:
+        cluster.close()
+    import ray
+
+    chunk = args.chunk_episodes or cluster.chunk_episodes
+    print(f"- machine: {cpu_name()} ({os.cpu_count()} CPUs), Python "
+          f"{platform.python_version()}, numpy {np.__version__}, Ray {ray.__version__}")
+    print(f"- sweep: {len(tasks)} tasks ({args.tasks}) x {args.seeds} seeds x "
+          f"{args.episodes} episodes, {args.shards} shards, {args.reps} rep(s); Ray: "
+          f"{'cluster at ' + args.address if args.address else f'local head, {args.cpus} CPUs'}"
+          f", {chunk} episodes per task")
+    print(f"- Ray cluster start-up (once per sweep): {start:.1f} s")
+    print(f"| executor | wall time (s) |\n| --- | --- |\n| local | {walls['local']:.1f} |\n"
+          f"| Ray | {walls['ray']:.1f} |")
+    print(f"- Ray / local: {walls['ray'] / walls['local']:.3f}; run folders byte-identical: "
+          f"{'yes' if same else 'NO'}")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,112 @@
+"""The planner's exact time-to-go: the fewest joint steps from every product state to success.
+
+``D(p, q)`` is the minimum number of steps in which the team, from position tuple ``p`` with
+the automaton in state ``q``, reaches a final FSPA state, over every joint action sequence,
+ignoring the horizon (``inf`` where no sequence does: the trap, and the states the world
+cannot lead out of). It is the value function of the fully observable team problem with
+one unit of cost per step, and the optimal makespan of :func:`tltlc.product.plan.plan` is
+``D`` at the start.
+
+It is computed on the world graph of :class:`~tltlc.product.search.WorldGraph` (every
+position tuple reachable from the starts, with the distinct outcomes of the joint actions
+and their letters) and δ as a table over those letters, by Bellman iterations
+
+    D_0(p, q) = 0 if q is final, else inf
+    D_{k+1}(p, q) = min(D_k(p, q), 1 + min_{outcomes p -> p' with letter l} D_k(p', δ(q, l)))
+
+over the whole ``[tuples, Q]`` array at once, until nothing changes (at most ``max D + 1``
+sweeps). Used by the ``togo`` reward term (docs/rewards.md): the time-to-go as a potential
+(the full state is known during training; the paper, Sec. 1 and 4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..automata.fspa import Fspa
+from ..errors import PlanError
+from ..world.model import World
+from .limits import DEFAULT_MAX_STATES
+from .search import DeltaTable, WorldGraph
+
+MAX_TOGO_ENTRIES = 1 << 25   # position tuples x FSPA states of the table (256 MiB as float64)
+_CHUNK = 1 << 22             # (edge, q) pairs gathered at a time
+
+
+@dataclass
+class TimeToGo:
+    """``table [tuples, Q]`` (float64, ``inf`` where success cannot be reached) and the
+    world graph whose tuple ids index it."""
+
+    table: np.ndarray
+    graph: WorldGraph
+
+    def ids(self, pos: np.ndarray) -> np.ndarray:
+        """Tuple ids of positions ``[N, n]`` (every reachable tuple has one)."""
+        g = self.graph
+        codes = g.encode(pos)
+        dense = g._dense_ids
+        if dense is not None:
+            return dense[codes]
+        i = np.searchsorted(g._codes_sorted, codes)
+        return g._ids_sorted[np.minimum(i, len(g._codes_sorted) - 1)]
+
+    def __call__(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """``D`` of the states ``(pos [N, n], q [N])``."""
+        return self.table[self.ids(pos), q]
+
+    @property
+    def finite_max(self) -> float:
+        fin = self.table[np.isfinite(self.table)]
+        return float(fin.max()) if fin.size else 0.0
+
+
+def time_to_go(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES,
+               max_entries: int = MAX_TOGO_ENTRIES) -> TimeToGo:
+    """The table ``D`` of the module docstring; a :class:`PlanError` when the world has more
+    than ``max_states`` position tuples or the table more than ``max_entries`` entries."""
+    g = WorldGraph(world, fspa.predicates, max_states=max_states)
+    level = 0
+    while True:                                   # every reachable tuple, with its edges
+        g.ensure_level(level)
+        if g.level_start[level + 1] == g.level_start[level]:
+            break
+        level += 1
+    dt = DeltaTable(fspa, list(fspa.predicates))
+    dt.extend(g.letter_truth)
+    P, Q = g.num_nodes, dt.Q
+    if P * Q > max_entries:
+        raise PlanError(f"the time-to-go table would have {P} position tuples x {Q} "
+                        f"automaton states = {P * Q} entries (at most {max_entries})",
+                        hint="use a reward without 'togo' (the default recipe's fallback is "
+                        "original+phi), or a smaller world")
+    final = np.asarray(dt.final, dtype=bool)
+    terminal = final | np.asarray(dt.trap, dtype=bool)
+    D = np.full((P, Q), np.inf)
+    D[:, final] = 0.0
+    live = np.flatnonzero(~terminal)
+    indptr, nxt, let = g.indptr[:P + 1], g.e_next, g.e_letter
+    starts = indptr[:-1]
+    E = len(nxt)
+    if E and (np.diff(indptr) == 0).any():  # pragma: no cover - idling is always an outcome
+        raise PlanError("a position tuple of the world graph has no successor")
+    delta_live = dt.table[live]                                  # [Ql, letters]
+    per = max(1, _CHUNK // max(1, len(live)))
+    while True:
+        best = np.full((P, len(live)), np.inf)
+        for lo in range(0, E, per):
+            hi = min(E, lo + per)
+            # the chunk's edges all belong to sources [s0, s1]
+            s0 = int(np.searchsorted(starts, lo, side="right") - 1)
+            s1 = int(np.searchsorted(starts, hi - 1, side="right") - 1)
+            cand = D[nxt[lo:hi, None], delta_live[:, let[lo:hi]].T]   # [e, Ql]
+            bounds = np.clip(starts[s0:s1 + 1], lo, hi) - lo
+            red = np.minimum.reduceat(cand, bounds, axis=0)
+            np.minimum(best[s0:s1 + 1], red, out=best[s0:s1 + 1])
+        new = np.minimum(D[:, live], best + 1.0)
+        if np.array_equal(new, D[:, live]):
+            break
+        D[:, live] = new
+    return TimeToGo(D, g)

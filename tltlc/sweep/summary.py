@@ -1,0 +1,166 @@
+"""A sweep's summary: per task, the configurations side by side with the figures of
+``tltlc evaluate`` and the settings in which they differ.
+
+``OUT/summary.json`` (``tltlc.sweep.summary``, version 1) holds the figures only: its bytes
+depend on the sweep file, the inputs and the seeds, never on the executor, the shards, the
+machine or the time. ``OUT/summary.md`` is the same as tables, and ends with the timing of
+the runs (read from ``OUT/timing.json``, written when each run trained), the one part that
+differs between machines.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ..learn.reports import differing_settings
+from .progress import clock
+from .spec import Sweep
+
+SUMMARY_FORMAT = "tltlc.sweep.summary"
+TIMING_FORMAT = "tltlc.sweep.timing"
+VERSION = 1
+# the figures of a report that the summary keeps (report.json, docs/learning.md)
+FIGURES = ("optimal_rate", "greedy_success_rate", "greedy_trap_rate", "greedy_mean_steps",
+           "greedy_mean_steps_success", "stochastic_success_rate", "robustness")
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One evaluated run: its task and configuration, its report and its settings
+    (:func:`~tltlc.learn.reports.run_settings`)."""
+
+    task: str
+    config: str
+    report: dict
+    settings: dict[str, str]
+
+    @property
+    def run(self) -> str:
+        return f"{self.task}/{self.config}"
+
+
+def summary_json(sweep: Sweep, entries: Sequence[Entry]) -> dict[str, Any]:
+    """The summary as a JSON object (deterministic: no paths outside OUT, no times)."""
+    tasks = []
+    for task in sweep.tasks:
+        mine = [e for e in entries if e.task == task.name]
+        differ = differing_settings([e.settings for e in mine]) if len(mine) > 1 else []
+        first = mine[0] if mine else None
+        tasks.append({
+            "name": task.name,
+            "spec": first.settings.get("spec") if first else None,
+            "world": first.settings.get("world") if first else None,
+            "optimal_makespan": first.report.get("optimal_makespan") if first else None,
+            "horizon": first.report.get("horizon") if first else None,
+            "settings_that_differ": differ,
+            "configs": [{
+                "name": e.config,
+                "run": e.run,
+                "algo": e.report.get("algo"),
+                "reward": e.report.get("reward"),
+                "seeds": e.report.get("seeds"),
+                **{k: e.report.get(k) for k in FIGURES},
+                "training_trap_share": (e.report.get("trap_share") or {}).get("training"),
+                "settings": {k: e.settings.get(k) for k in differ},
+            } for e in mine],
+        })
+    return {"format": SUMMARY_FORMAT, "version": VERSION, "sweep": sweep.path.name,
+            "seeds": {"count": sweep.seeds, "first": sweep.first_seed},
+            "episodes": sweep.episodes, "evaluation_episodes": sweep.eval_episodes,
+            "tasks": tasks}
+
+
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:.1f} %"
+
+
+def _num(x: float | None, digits: int = 2) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def _time(seconds: float) -> str:
+    return f"{seconds:.1f} s" if seconds < 600 else clock(seconds)
+
+
+def _cell(text: Any) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _rows(configs: list[dict]) -> list[tuple[str, list[str]]]:
+    def rate(c: dict, key: str) -> str:
+        r = c.get(key) or {}
+        return f"{r.get('count')}/{c.get('seeds')} = {_pct(r.get('value'))}"
+
+    def wilson(c: dict) -> str:
+        lo, hi = (c.get("optimal_rate") or {}).get("wilson95", (None, None))
+        return f"{_pct(lo)} – {_pct(hi)}"
+
+    return [
+        ("optimal", [rate(c, "optimal_rate") for c in configs]),
+        ("Wilson 95 %", [wilson(c) for c in configs]),
+        ("greedy success", [rate(c, "greedy_success_rate") for c in configs]),
+        ("greedy trap share", [_pct(c.get("greedy_trap_rate")) for c in configs]),
+        ("greedy steps (mean)", [_num(c.get("greedy_mean_steps")) for c in configs]),
+        ("greedy steps (success)", [_num(c.get("greedy_mean_steps_success"))
+                                    for c in configs]),
+        ("stochastic success", [_pct(c.get("stochastic_success_rate")) for c in configs]),
+        ("training trap share (last tenth)", [_pct(c.get("training_trap_share"))
+                                              for c in configs]),
+    ]
+
+
+def summary_markdown(summary: dict[str, Any], timing: dict[str, Any] | None = None) -> str:
+    """The summary as Markdown: a table per task, then the timing (``timing.json``)."""
+    s = summary
+    seeds = s["seeds"]
+    last = seeds["first"] + seeds["count"] - 1
+    k = s["evaluation_episodes"]
+    lines = [f"# Sweep `{s['sweep']}`", "",
+             f"{seeds['count']} seeds ({seeds['first']}-{last}) × {s['episodes']} episodes "
+             f"per run; each run is `<task>/<configuration>/`, a run folder as `tltlc train` "
+             f"writes it, evaluated as `tltlc evaluate --episodes {k}` does (its "
+             "`report.json`). Optimal: the greedy deployment rollout reaches the goal within "
+             "the planner's optimal makespan; intervals are Wilson 95 %; stochastic success: "
+             f"{k} rollouts per seed. `summary.json` holds the same figures as numbers.", ""]
+    for task in s["tasks"]:
+        configs = task["configs"]
+        lines += [f"## {task['name']}", "",
+                  f"Spec {task['spec']}, world {task['world']}; optimal makespan "
+                  f"{task['optimal_makespan'] if task['optimal_makespan'] is not None else '–'}"
+                  f", horizon {task['horizon']}.", ""]
+        if not configs:
+            continue
+        rows = _rows(configs)
+        rows += [(f"{key} (differs)", [_cell(c["settings"].get(key, "–")) for c in configs])
+                 for key in task["settings_that_differ"]]
+        lines.append("| | " + " | ".join(_cell(c["name"]) for c in configs) + " |")
+        lines.append("|---|" + "---:|" * len(configs))
+        lines += ["| " + name + " | " + " | ".join(cells) + " |" for name, cells in rows]
+        differ = task["settings_that_differ"]
+        lines += ["", "Settings that differ: " + (", ".join(f"`{d}`" for d in differ)
+                                                   if differ else "none") + ".", ""]
+    lines += timing_markdown(timing)
+    return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def timing_markdown(timing: dict[str, Any] | None) -> list[str]:
+    runs = (timing or {}).get("runs") or {}
+    lines = ["## Timing", "",
+             "Measured when each run trained (`timing.json`; a run resumed in several calls "
+             "adds them up; reused runs add nothing). Not part of the figures: it depends on "
+             "the machine, the executor and the shards.", ""]
+    if not runs:
+        return lines + ["No run was trained by this tool's sweeps.", ""]
+    lines += ["| run | wall time | training loop | CPU time | calls | executor | shards |",
+              "|---|---:|---:|---:|---:|---|---:|"]
+    total = 0.0
+    for name, t in runs.items():
+        total += float(t.get("wall_seconds", 0.0))
+        lines.append(f"| {_cell(name)} | {_time(t.get('wall_seconds', 0.0))} "
+                     f"| {_time(t.get('train_seconds', 0.0))} "
+                     f"| {_time(t.get('cpu_seconds', 0.0))} | {t.get('calls', 0)} "
+                     f"| {_cell(t.get('executor', '–'))} | {_cell(t.get('shards', '–'))} |")
+    lines += ["", f"All runs: {_time(total)} of wall time (training and evaluation).", ""]
+    return lines
