@@ -146,6 +146,13 @@ class PolicyGraphs:
             return None
         return self.theta_shared, self.shared_rows(rows)
 
+    def action_rows(self, rows: np.ndarray) -> np.ndarray:
+        """The deployed action logits (``theta_action`` plus ``theta_shared``) of ``rows``."""
+        x = self.theta_action.take(rows, axis=0)
+        if self.theta_shared is not None:
+            x += self.theta_shared.take(self.shared_rows(rows), axis=0)
+        return x
+
     def action_logits(self) -> np.ndarray:
         """The whole action table as deployed: ``theta_action`` plus ``theta_shared``."""
         if self.theta_shared is None:
@@ -192,7 +199,12 @@ class EpisodeTraces:
         ``a_t ~ P(. | n_t, o_t)``, recorded; ``bo`` = each column's base row + ``o_t``,
         ``u [2, C]``. Returns ``(node, action)`` (views of the traces)."""
         V = pg.V
-        if t > 0:
+        if t > 0 and pg.M == 1:   # one node: what boltzmann would give, without the work
+            self.rows_n[t] = bo
+            self.p_node[t] = 1.0
+            self.z_node[t] = 1.0
+            self.node[t] = 0
+        elif t > 0:
             rn = np.add(bo, node * V, out=self.rows_n[t])
             node, self.z_node[t] = boltzmann(pg.theta_node, rn, tau, u[0], self.p_node[t],
                                              self.node[t])

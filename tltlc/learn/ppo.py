@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..game.rewards import DEFAULT_STEP_COST
-from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs, greedy, run_policy_graphs
+from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs, run_policy_graphs
 
 ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
 LOG_FLOOR = -1e30   # log 0 as a finite number, so that 0 * log 0 = 0
@@ -230,20 +230,25 @@ class Ppo(EpisodeTraces):
             return
         self.checked[0] = self.count[0]
         S, B, n, V = self.S, self.B, self.n, self.V
-        th_a, th_n = self.pg.action_logits(), self.pg.theta_node
-        q, steps, _ = run_policy_graphs(env, self.col_base.reshape(S * B, n), V,
-                                        greedy(th_n.argmax(axis=1)),
-                                        greedy(th_a.argmax(axis=1)), trusted=True)
+        pg = self.pg
+        # one greedy episode per seed (a greedy rollout is the same for every copy), the
+        # argmax of only the rows it visits (the clocked tables are large)
+        q, steps, _ = run_policy_graphs(
+            env, self.col_base.reshape(S, B, n)[:, 0], V,
+            lambda _t, rows: pg.theta_node.take(rows, axis=0).argmax(axis=1),
+            lambda _t, rows: pg.action_rows(rows).argmax(axis=1), trusted=True)
         assert self.final is not None
-        q, steps = q.reshape(S, B)[:, 0], steps.reshape(S, B)[:, 0]
         got = np.where(self.final[q], steps.astype(np.float64), np.inf)
         better = got <= self.best_steps
         better &= np.isfinite(got)
         if better.any():
             self.best_steps[better] = got[better]
-            rows = self.pg.theta_action.shape[0] // S
-            self.best_a.reshape(S, rows, -1)[better] = th_a.reshape(S, rows, -1)[better]
-            self.best_n.reshape(S, rows, -1)[better] = th_n.reshape(S, rows, -1)[better]
+            rows = pg.theta_action.shape[0] // S
+            block = np.arange(S * rows, dtype=np.int64).reshape(S, rows)[better].reshape(-1)
+            self.best_a.reshape(S, rows, -1)[better] = pg.action_rows(block).reshape(
+                -1, rows, pg.A)
+            self.best_n.reshape(S, rows, -1)[better] = \
+                pg.theta_node.reshape(S, rows, -1)[better]
 
     # ------------------------------------------------------------------ one batch
 
@@ -320,7 +325,7 @@ class Ppo(EpisodeTraces):
                   _chosen_prob(self.p_act[:T], self.z_act[:T], self.act[:T], idx), A_live,
                   w_seed, seed_live)]
         nlive = idx >= C                                           # node choices: t >= 1
-        if nlive.any():
+        if nlive.any() and self.M > 1:   # (one node: its gradient is 0, nothing to learn)
             jdx = idx[nlive]
             heads.append(("n", self.pg.theta_node, self.rows_n[:T].reshape(-1)[jdx],
                           self.node[:T].reshape(-1)[jdx],
@@ -478,7 +483,9 @@ def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
 
 
 def _row_gradient(g: np.ndarray, inv: np.ndarray, rows: int) -> np.ndarray:
-    """Per-decision gradients ``g [K, N]`` summed into ``rows`` rows by ``inv [N]``."""
+    """Per-decision gradients ``g [K, N]`` summed into ``rows`` rows by ``inv [N]``, in the
+    decisions' order (``np.add.at``; a sorted ``reduceat`` sums in another order, other
+    bits)."""
     K = g.shape[0]
     grad = np.zeros((rows, K))
     idx = inv[None, :] * K + np.arange(K)[:, None]
