@@ -5,6 +5,7 @@ mid-chunk (retried, same bytes), errors, and no Ray process left behind."""
 from __future__ import annotations
 
 import filecmp
+import json
 import os
 import signal
 import sys
@@ -296,3 +297,33 @@ def test_an_unreachable_address_is_refused_at_once():
         _check_reachable(f"127.0.0.1:{port}")   # what ray_executors checks before ray.init
     assert time.monotonic() - t0 < 30
     _check_reachable("auto")                    # left to Ray
+
+
+def test_a_sweep_on_ray_writes_the_local_sweeps_bytes(cluster: RayCluster, tmp_path: Path):
+    """Issue 14's acceptance 2 at the sweep level: one small sweep (2 tasks x 2
+    configurations) run with the local executor in one shard, and on Ray in 1 and in 4
+    shards: the same run folders and the same summary.json, byte for byte."""
+    from tests.test_sweep import files, sweep_text, write
+    from tltlc.sweep.driver import sweep
+
+    outs = {}
+    for name, shards, factory in (("local", 1, None), ("ray1", 1, cluster),
+                                  ("ray4", 4, cluster)):
+        path = write(tmp_path, sweep_text(shards=shards, seeds=4, episodes=96),
+                     "s.sweep.yaml" if name == "local" else f"{name}.sweep.yaml")
+        out = tmp_path / name
+        sweep(path, out, executors=factory, progress=False)
+        outs[name] = files(out)
+    for name in ("ray1", "ray4"):
+        a, b = outs["local"], outs[name]
+        assert sorted(a) == sorted(b)
+        for f in a:
+            if f.endswith("report.json"):    # it names its run folder
+                ra, rb = json.loads(a[f]), json.loads(b[f])
+                assert ra.pop("run") != rb.pop("run") and ra == rb, f
+            elif f == "summary.json":
+                sa, sb = json.loads(a[f]), json.loads(b[f])
+                sa.pop("sweep"), sb.pop("sweep")
+                assert sa == sb
+            elif f not in ("summary.md", "timing.json"):
+                assert a[f] == b[f], (name, f)
