@@ -726,3 +726,34 @@ def test_ppo_leave_one_out_baseline_and_normalization():
     assert th[0, 0] > 0 > th[0, 1]                 # seed 0, row 0: action 0 up, 1 down
     np.testing.assert_allclose(th[M * V], before[M * V], atol=1e-12)  # seed 1: no difference
     assert th[0, 0] - before[0, 0] > 0.05 and C == S * B * n
+
+
+def test_the_configuration_table_of_the_docs_gives_every_default():
+    """docs/learning.md's "Configuration" table names every TrainConfig field once, with
+    the default the dataclass has (a changed default must change the docs too)."""
+    text = (Path(__file__).resolve().parent.parent / "docs" / "learning.md").read_text()
+    section = text.split("## Configuration", 1)[1].split("\n## ", 1)[0]
+    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    seen: dict[str, str] = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) < 3 or not cells[0].startswith("`"):
+            continue
+        names = [n.strip().strip("`") for n in cells[0].split(",")]
+        values = [v.strip().strip("`") for v in cells[1].split(",")]
+        if len(values) != len(names):
+            values = [cells[1].strip("`")] * len(names)
+        seen.update(zip(names, values, strict=True))
+    assert sorted(seen) == sorted(defaults)
+    for name, shown in seen.items():
+        want = defaults[name]
+        if want is dataclasses.MISSING:
+            assert shown == "(required)", name
+        elif want is None:
+            assert shown == "none", name
+        elif isinstance(want, bool):
+            assert shown == str(want).lower(), name
+        elif isinstance(want, (int, float)):
+            assert float(shown) == float(want), name
+        else:
+            assert shown == want, name
