@@ -164,22 +164,19 @@ def write_table(reports: dict, timings: dict, args, out: Path, total_wall: float
               f"{100 * (a['value'] - b['value']):+.1f} points, Newcombe 95 % interval "
               f"[{100 * lo:+.1f}, {100 * hi:+.1f}] (the paper: +12.8 points).", ""]
     p = reports["ppo-default"]["optimal_rate"]
-    lo, hi = newcombe(p["count"], n, a["count"], n)
-    lines += [f"Our default recipe against the paper's best column: "
-              f"{100 * (p['value'] - a['value']):+.1f} points, Newcombe 95 % interval "
-              f"[{100 * lo:+.1f}, {100 * hi:+.1f}].", ""]
-    f = reports["ppo-former"]["optimal_rate"]
-    lo, hi = newcombe(p["count"], n, f["count"], n)
-    lines += [f"The default recipe against the former one (`ppo-former`: `original+phi`, "
-              f"the vertex alone observed, M = 4, Monte-Carlo advantages): "
-              f"{100 * (p['value'] - f['value']):+.1f} points, Newcombe 95 % interval "
-              f"[{100 * lo:+.1f}, {100 * hi:+.1f}].", ""]
-    g = reports["gaps-default-reward"]["optimal_rate"]
-    lo, hi = newcombe(p["count"], n, g["count"], n)
-    lines += [f"PPO against GAPS with the same reward (`gaps-default-reward`: the default "
-              f"recipe's reward, potential and memory, GAPS with the paper's alpha, gamma "
-              f"and tau): {100 * (p['value'] - g['value']):+.1f} points, Newcombe 95 % "
-              f"interval [{100 * lo:+.1f}, {100 * hi:+.1f}].", ""]
+
+    def against(what: str, q: dict) -> list[str]:
+        lo, hi = newcombe(p["count"], n, q["count"], n)
+        return [f"{what}: {100 * (p['value'] - q['value']):+.1f} points, Newcombe 95 % "
+                f"interval [{100 * lo:+.1f}, {100 * hi:+.1f}].", ""]
+
+    lines += against("Our default recipe against the paper's best column", a)
+    lines += against("The default recipe against the former one (`ppo-former`: "
+                     "`original+phi`, the vertex alone observed, M = 4, Monte-Carlo "
+                     "advantages)", reports["ppo-former"]["optimal_rate"])
+    lines += against("PPO against GAPS with the same reward (`gaps-default-reward`: the "
+                     "default recipe's reward, potential and memory, GAPS with the paper's "
+                     "alpha, gamma and tau)", reports["gaps-default-reward"]["optimal_rate"])
     lines += ["What the training episodes did (all seeds): successes over all episodes, "
               "and where the episodes ended (FSPA state: share) in the first and the last "
               "1000 episodes; on this world the optimal route is 0 → 2 (r2 on s2) → 9 "

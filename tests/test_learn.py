@@ -757,3 +757,22 @@ def test_the_configuration_table_of_the_docs_gives_every_default():
             assert float(shown) == float(want), name
         else:
             assert shown == want, name
+
+
+@pytest.mark.parametrize("damage", ["missing", "shape"])
+def test_a_checkpoint_state_that_does_not_fit_is_a_one_line_error(damage: str):
+    """Shard refuses learner state that lacks an array or has another shape (resume of a
+    damaged or foreign checkpoint.npz) with an ArtifactError, not a traceback in load."""
+    from tltlc.errors import ArtifactError
+    from tltlc.learn.shards import Shard
+
+    cfg = paper(algo="ppo", seeds=2, episodes=16)
+    state = Shard(cfg, 0).learner.checkpoint_arrays()
+    if damage == "missing":
+        del state["adam_m_a"]
+    else:
+        state["theta_action"] = state["theta_action"][..., :-1]
+    with pytest.raises(ArtifactError) as info:
+        Shard(cfg, 0, state)
+    assert "checkpoint.npz: the learner's" in info.value.message
+    assert ("adam_m_a is missing" in info.value.message) == (damage == "missing")

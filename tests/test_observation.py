@@ -11,6 +11,7 @@ import pytest
 import tltlc
 from tests.oracles.naive_env import NaiveEnv
 from tests.test_togo import Policy, task
+from tests.worlds import LINE
 from tltlc.automata.energy import energy
 from tltlc.game import GameError as GameErrorOfGame
 from tltlc.game.env import VecEnv, num_observations
@@ -95,20 +96,6 @@ def test_bad_observations_are_rejected(bad) -> None:
 
 # ------------------------------------------------------------------ worlds by hand
 
-LINE = """
-format: tltlc.world
-version: 1
-name: line
-graph:
-  grid: {rows: 1, cols: 5}
-requests:
-  s: {at: [4]}
-agents:
-  r1: {start: 1, services: [s]}
-horizon: 10
-actions: neighbors
-constants: {go: 0.5, do: 1.0}
-"""
 E, W, STAY, SERVE = 1, 3, 4, 5
 
 

@@ -14,6 +14,7 @@ import pytest
 
 import tltlc
 from tests.oracles.naive_env import NaiveEnv, naive_time_to_go, naive_togo_at_start
+from tests.worlds import LINE
 from tltlc.automata.energy import energy
 from tltlc.game.env import VecEnv
 from tltlc.product import dynamics
@@ -232,20 +233,6 @@ def test_togo_with_auto_reset_and_a_given_table() -> None:
 
 # ------------------------------------------------------------------ a world by hand
 
-LINE = """
-format: tltlc.world
-version: 1
-name: line
-graph:
-  grid: {rows: 1, cols: 5}
-requests:
-  s: {at: [4]}
-agents:
-  r1: {start: 1, services: [s]}
-horizon: 10
-actions: neighbors
-constants: {go: 0.5, do: 1.0}
-"""
 #  0   1   2   3   4        one robot r1 at 1; the request s at 4; never enter 0
 #  X   r1          s
 LINE_SPEC = "spec F do(s) & G !at(r1, 0)"

@@ -163,7 +163,7 @@ class VecEnv:
                     bit[i][dyn.serve[i] == s] = 1 << j
             self._serve_req, self._own_bit = req.reshape(-1), bit.reshape(-1)
 
-    def _observe(self) -> np.ndarray:
+    def observe(self) -> np.ndarray:
         """The observation codes ``[B, n]`` of the current state."""
         if not (self._own or self._clock):
             return self.pos.copy()
@@ -321,7 +321,7 @@ class VecEnv:
             shape = (B, self.horizon + 1) if self.joint else (B, self.horizon + 1, self.fs.k)
             self._hist = np.zeros(shape, dtype=np.int64 if self.joint else np.float64)
             self._hist[:, 0] = self._x0
-        return self._observe()
+        return self.observe()
 
     @property
     def rng(self) -> np.random.Generator:
@@ -450,15 +450,15 @@ class VecEnv:
         if self._own:
             self.own = own
         if trusted and not self.auto_reset:
-            return (new if self._plain_obs else self._observe()), rewards, ended, {}
+            return (new if self._plain_obs else self.observe()), rewards, ended, {}
         info = {"q": qn.copy(), "t": t1.copy(), "finished": self.dyn.finished_bool(bits),
                 "terms": terms, "success": fs.final[qn], "trapped": fs.trap[qn]}
-        obs = self._observe()
+        obs = self.observe()
         if self.auto_reset and ended.any():
             info["final_obs"] = obs
             info["reset"] = ended
             self._reset_rows(ended)
-            obs = self._observe()
+            obs = self.observe()
         return obs, rewards, ended, info
 
     def _end_robustness(self, ended: np.ndarray, t1: np.ndarray) -> np.ndarray:

@@ -66,7 +66,7 @@ def parallel_env(world: World, fspa: Fspa, reward: str = DEFAULT_REWARD, *,
             return self._act_spaces[agent]
 
         def _obs(self) -> dict[str, np.int64]:
-            codes = self.vec._observe()
+            codes = self.vec.observe()
             return {a: np.int64(codes[0, i]) for i, a in enumerate(self.possible_agents)
                     if a in self.agents}
 

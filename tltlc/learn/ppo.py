@@ -364,19 +364,8 @@ class Ppo(EpisodeTraces):
 
     def _adam(self, key: str, theta: np.ndarray, grad: np.ndarray, step: int) -> None:
         """One Adam ascent step (bias-corrected) on the whole table."""
-        m, v = self.m[key], self.v[key]
-        m *= ADAM_BETA1
-        m += (1 - ADAM_BETA1) * grad
-        v *= ADAM_BETA2
-        v += (1 - ADAM_BETA2) * grad * grad
-        # the step counter counts epochs of all updates so far
-        c1 = 1 - ADAM_BETA1 ** step
-        c2 = 1 - ADAM_BETA2 ** step
-        upd = np.sqrt(v / c2)
-        upd += ADAM_EPS
-        np.divide(m, upd, out=upd)
-        upd *= self.lr / c1
-        theta += upd   # the -inf entries (actions an agent lacks) get 0 and stay -inf
+        # the -inf entries (actions an agent lacks) get 0 and stay -inf
+        theta += _adam_step(self.m[key], self.v[key], grad, step, self.lr)
 
 
     def _lazy_adam(self, key: str, theta: np.ndarray, rows: np.ndarray, grad: np.ndarray,
@@ -386,19 +375,27 @@ class Ppo(EpisodeTraces):
         global step count."""
         m = self.m[key].take(rows, axis=0)
         v = self.v[key].take(rows, axis=0)
-        m *= ADAM_BETA1
-        m += (1 - ADAM_BETA1) * grad
-        v *= ADAM_BETA2
-        v += (1 - ADAM_BETA2) * grad * grad
+        upd = _adam_step(m, v, grad, step, self.lr)
         self.m[key][rows] = m
         self.v[key][rows] = v
-        c1 = 1 - ADAM_BETA1 ** step
-        c2 = 1 - ADAM_BETA2 ** step
-        upd = np.sqrt(v / c2)
-        upd += ADAM_EPS
-        np.divide(m, upd, out=upd)
-        upd *= self.lr / c1
         theta[rows] += upd
+
+
+def _adam_step(m: np.ndarray, v: np.ndarray, grad: np.ndarray, step: int, lr: float
+               ) -> np.ndarray:
+    """Adam's moments ``m``, ``v`` moved in place by ``grad``, and the ascent step they
+    give (bias-corrected; ``step`` counts the epochs of all updates so far)."""
+    m *= ADAM_BETA1
+    m += (1 - ADAM_BETA1) * grad
+    v *= ADAM_BETA2
+    v += (1 - ADAM_BETA2) * grad * grad
+    c1 = 1 - ADAM_BETA1 ** step
+    c2 = 1 - ADAM_BETA2 ** step
+    upd = np.sqrt(v / c2)
+    upd += ADAM_EPS
+    np.divide(m, upd, out=upd)
+    upd *= lr / c1
+    return upd
 
 
 def _sparse_rows(pg: PolicyGraphs, key: str, rows: np.ndarray) -> dict:

@@ -92,21 +92,7 @@ def shard_config(cfg: TrainConfig, lo: int, hi: int) -> TrainConfig:
     return dataclasses.replace(cfg, seed=cfg.seed + lo, seeds=hi - lo)
 
 
-def _check_state(want: dict[str, np.ndarray], got: dict[str, np.ndarray]) -> None:
-    """A checkpoint's learner state holds every array the learner of these settings keeps,
-    in its shape (else a one-line :class:`ArtifactError`, not a traceback in ``load``)."""
-    for key, arr in want.items():
-        have = got.get(key)
-        if have is None:
-            raise ArtifactError(f"checkpoint.npz: the learner's {key} is missing",
-                                hint="the file is damaged or from other settings; remove it "
-                                "to train from the start")
-        if have.shape != arr.shape or have.dtype.kind != arr.dtype.kind:
-            raise ArtifactError(f"checkpoint.npz: the learner's {key} has shape "
-                                f"{have.shape} ({have.dtype}) but these settings keep "
-                                f"{arr.shape} ({arr.dtype})",
-                                hint="the file is damaged or from other settings; remove it "
-                                "to train from the start")
+_STATE_HINT = "the file is damaged or from other settings; remove it to train from the start"
 
 
 class Shard:
@@ -125,8 +111,14 @@ class Shard:
         self.S, self.n, self.H = cfg.seeds, self.env.n, self.env.horizon
         gens = [generator(seed_sequences(s)[0]) for s in cfg.seed_list]
         if params is not None:
-            _check_state(self.learner.checkpoint_arrays(), params)
-            self.learner.load(params)
+            try:    # a checkpoint's learner state that does not fit these settings
+                self.learner.load(params)
+            except KeyError as exc:
+                raise ArtifactError(f"checkpoint.npz: the learner's {exc.args[0]} is missing",
+                                    hint=_STATE_HINT) from None
+            except ValueError as exc:
+                raise ArtifactError("checkpoint.npz: the learner's state does not fit these "
+                                    f"settings ({exc})", hint=_STATE_HINT) from None
         attach = getattr(self.learner, "attach", None)
         if attach is not None:   # PPO's final greedy selection, even with no rollout left
             attach(self.env)

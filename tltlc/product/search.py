@@ -233,6 +233,16 @@ class WorldGraph:
         return sum(a.nbytes for a in arrays if a is not None)
 
     # -- encoding
+    def lookup(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The ids of position codes (:meth:`encode`) and whether each is known (-1 if
+        not)."""
+        if self._dense_ids is not None:
+            ids = self._dense_ids[codes]
+            return ids, ids >= 0
+        at = np.minimum(np.searchsorted(self._codes_sorted, codes), len(self._codes_sorted) - 1)
+        known = self._codes_sorted[at] == codes
+        return np.where(known, self._ids_sorted[at], -1), known
+
     @property
     def num_nodes(self) -> int:
         return self.pos.shape[0]
@@ -316,14 +326,7 @@ class WorldGraph:
             np.zeros(0, dtype=np.int64)
         # ids of the targets; new position tuples become level t + 1
         codes = self.encode(npos)
-        if self._dense_ids is not None:
-            target = self._dense_ids[codes]
-            known = target >= 0
-        else:
-            pos_in = np.searchsorted(self._codes_sorted, codes)
-            pos_in = np.minimum(pos_in, len(self._codes_sorted) - 1)
-            known = self._codes_sorted[pos_in] == codes
-            target = np.where(known, self._ids_sorted[pos_in], -1)
+        target, known = self.lookup(codes)
         fresh_codes, first_idx, inv = np.unique(codes[~known], return_index=True,
                                                 return_inverse=True)
         base = self.num_nodes

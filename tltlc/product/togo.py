@@ -45,13 +45,7 @@ class TimeToGo:
 
     def ids(self, pos: np.ndarray) -> np.ndarray:
         """Tuple ids of positions ``[N, n]`` (every reachable tuple has one)."""
-        g = self.graph
-        codes = g.encode(pos)
-        dense = g._dense_ids
-        if dense is not None:
-            return dense[codes]
-        i = np.searchsorted(g._codes_sorted, codes)
-        return g._ids_sorted[np.minimum(i, len(g._codes_sorted) - 1)]
+        return self.graph.lookup(self.graph.encode(pos))[0]
 
     def __call__(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
         """``D`` of the states ``(pos [N, n], q [N])``."""
