@@ -58,16 +58,27 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/train.py
 	$(BIN)/python benchmarks/startup.py
 
-# the paper's Table 1 (6 configurations x 500 seeds x 10 000 episodes, 12-14 minutes on
-# 2 cores): results/table1.md, results/table1.json, results/curves.png; reuses finished
-# runs in build/table1 and resumes interrupted ones
+# the paper's Table 1 (experiments/table1.sweep.yaml: 7 configurations x 500 seeds x 10 000
+# episodes, 25-30 minutes on 2 cores) through `tltlc sweep`: results/table1.md and
+# results/table1.json (the sweep's summary), results/curves.png; reuses finished runs in
+# build/table1 and resumes interrupted ones
+TABLE1_RUNS := $(addprefix build/table1/paper/,gaps-original+rho gaps-original+rho+J \
+  gaps-original qlearning-original+rho+J ppo-default ppo-former gaps-default-reward)
 reproduce: $(BASE)
-	$(BIN)/python experiments/table1.py
+	$(BIN)/tltlc sweep experiments/table1.sweep.yaml --out build/table1 --resume --quiet
+	mkdir -p results
+	cp build/table1/summary.md results/table1.md
+	cp build/table1/summary.json results/table1.json
+	$(BIN)/tltlc render curves $(TABLE1_RUNS) -o results/curves.png
 
-# the task suite (specs/suite/: 10 tasks x 3 configurations x 64 seeds x 10 000 episodes):
-# results/suite.md and results/suite.json; reuses finished runs in build/suite
+# the task suite (experiments/suite.sweep.yaml: the 10 tasks of specs/suite/ x 3
+# configurations x 64 seeds x 10 000 episodes, about 45 minutes on 2 cores) through
+# `tltlc sweep`: results/suite.md and results/suite.json; reuses finished runs in build/suite
 suite: $(BASE)
-	$(BIN)/python experiments/suite.py
+	$(BIN)/tltlc sweep experiments/suite.sweep.yaml --out build/suite --resume --quiet
+	mkdir -p results
+	cp build/suite/summary.md results/suite.md
+	cp build/suite/summary.json results/suite.json
 
 lint: $(STAMP)
 	$(BIN)/ruff check tltlc tests benchmarks experiments

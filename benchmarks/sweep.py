@@ -17,6 +17,13 @@ the run folder's writes), as a sweep would; the Ray cluster's start-up is report
 (a sweep pays it once). It prints both totals, the ratio, and whether every run folder's
 files are byte-identical. No timing assertion: the machine is noisy, compare the ratio of
 one run.
+
+With ``--sweep FILE`` (e.g. ``experiments/suite.sweep.yaml``) it runs that whole sweep file
+instead, through ``tltlc.sweep.driver.sweep`` (training, evaluation and summary, as
+``tltlc sweep`` does) once with ``--executor local`` and once with ``--executor ray`` on
+the same Ray cluster, ``--reps`` times alternating; ``--seeds`` and ``--episodes``, where
+given, replace the file's (the same tasks and configurations, smaller). The clock sees each
+whole sweep call.
 """
 
 from __future__ import annotations
@@ -56,20 +63,28 @@ def suite_tasks(names: list[str]) -> list[dict]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tasks", default="paper,detour", help="suite task names, comma-separated")
-    ap.add_argument("--seeds", type=int, default=16)
-    ap.add_argument("--episodes", type=int, default=2000)
+    ap.add_argument("--seeds", type=int, default=None,
+                    help="seeds per run (default 16; with --sweep: the file's)")
+    ap.add_argument("--episodes", type=int, default=None,
+                    help="episodes per seed (default 2000; with --sweep: the file's)")
     ap.add_argument("--shards", type=int, default=2, help="seed ranges of each run")
     ap.add_argument("--reps", type=int, default=1)
     ap.add_argument("--cpus", type=int, default=2, help="CPUs of the local Ray cluster")
     ap.add_argument("--address", default=None, help="an existing Ray cluster instead")
     ap.add_argument("--chunk-episodes", type=int, default=None,
                     help="episodes per Ray task (default: the Ray executor's)")
+    ap.add_argument("--sweep", type=Path, default=None,
+                    help="run this sweep file through both executors instead")
     args = ap.parse_args(argv)
+    if args.sweep is not None:
+        return whole_sweep(args, argv)
     try:
         from tltlc.learn.ray_executor import ray_executors
     except ImportError:
         raise SystemExit("needs Ray: pip install -e '.[ray]'") from None
 
+    args.seeds = 16 if args.seeds is None else args.seeds
+    args.episodes = 2000 if args.episodes is None else args.episodes
     tasks = suite_tasks(args.tasks.split(","))
     cfgs = [TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
                         seeds=args.seeds, episodes=args.episodes, checkpoint_every=0)
@@ -111,6 +126,76 @@ def main(argv: list[str] | None = None) -> int:
     print(f"| executor | wall time (s) |\n| --- | --- |\n| local | {walls['local']:.1f} |\n"
           f"| Ray | {walls['ray']:.1f} |")
     print(f"- Ray / local: {walls['ray'] / walls['local']:.3f}; run folders byte-identical: "
+          f"{'yes' if same else 'NO'}")
+    return 0 if same else 1
+
+
+def whole_sweep(args: argparse.Namespace, argv: list[str] | None) -> int:
+    """``--sweep FILE``: the whole sweep through the local executor and through Ray."""
+    import re
+    import shlex
+
+    from tltlc.learn.ray_executor import ray_executors
+    from tltlc.sweep.driver import sweep
+    from tltlc.sweep.executors import local_executors
+
+    text = args.sweep.read_text(encoding="utf-8")
+    if args.seeds is not None:
+        text, k = re.subn(r"(?m)^seeds: .*$", f"seeds: {{count: {args.seeds}, first: 0}}", text)
+        assert k == 1, "the sweep file has no top-level `seeds:` line"
+    if args.episodes is not None:
+        text, k = re.subn(r"(?m)^episodes: .*$", f"episodes: {args.episodes}", text)
+        assert k == 1, "the sweep file has no top-level `episodes:` line"
+    extra = {} if args.chunk_episodes is None else {"chunk_episodes": args.chunk_episodes}
+    t0 = time.perf_counter()
+    cluster = ray_executors(args.address, num_cpus=None if args.address else args.cpus,
+                            **extra)
+    start = time.perf_counter() - t0
+    walls: dict[str, list[float]] = {"local": [], "ray": []}
+    same = True
+    try:
+        with tempfile.TemporaryDirectory(prefix="tltlc-bench-sweep-") as tmp:
+            # beside the original, so that its relative paths hold
+            path = args.sweep.resolve().parent / f".bench-{os.getpid()}.sweep.yaml"
+            path.write_text(text, encoding="utf-8")
+            try:
+                for rep in range(args.reps):
+                    order = ["local", "ray"] if rep % 2 == 0 else ["ray", "local"]
+                    for name in order:
+                        factory = cluster if name == "ray" else local_executors
+                        t1 = time.perf_counter()
+                        sweep(path, Path(tmp) / f"{rep}-{name}", progress=False,
+                              executors=factory, warn=lambda _m: None)
+                        walls[name].append(time.perf_counter() - t1)
+                        print(f"{name} run {rep + 1}: {walls[name][-1]:.1f} s", flush=True)
+                    a, b = (Path(tmp) / f"{rep}-{n}" for n in ("local", "ray"))
+                    for f in sorted(a.rglob("*")):
+                        rel = f.relative_to(a)
+                        if f.is_file() and rel.name not in ("timing.json", "summary.md",
+                                                            "report.json"):
+                            same &= filecmp.cmp(f, b / rel, shallow=False)
+            finally:
+                path.unlink()
+    finally:
+        cluster.close()
+    import ray
+
+    lw, rw = sum(walls["local"]), sum(walls["ray"])
+    cmd = " ".join(shlex.quote(a) for a in [sys.executable, *(sys.argv if argv is None
+                                                               else ["benchmarks/sweep.py",
+                                                                     *argv])])
+    print(f"- command: `{cmd}`")
+    print(f"- machine: {cpu_name()} ({os.cpu_count()} CPUs), Python "
+          f"{platform.python_version()}, numpy {np.__version__}, Ray {ray.__version__}")
+    print(f"- sweep: {args.sweep} (seeds {args.seeds or 'as in the file'}, episodes "
+          f"{args.episodes or 'as in the file'}), {args.reps} rep(s), alternating; Ray: "
+          f"{'cluster at ' + args.address if args.address else f'local head, {args.cpus} CPUs'}")
+    print(f"- Ray cluster start-up (once per sweep): {start:.1f} s")
+    print("| executor | wall time per sweep (s) |\n| --- | --- |\n"
+          f"| local | {', '.join(f'{w:.1f}' for w in walls['local'])} |\n"
+          f"| Ray | {', '.join(f'{w:.1f}' for w in walls['ray'])} |")
+    print(f"- Ray / local (sums): {rw / lw:.3f}; run folders and summary.json byte-identical "
+          f"(report.json names its folder, summary.md and timing.json hold times): "
           f"{'yes' if same else 'NO'}")
     return 0 if same else 1
 

@@ -25,7 +25,10 @@ With ``--baseline REV`` it instead trains the same configuration with ``tltlc tr
 subprocess each, ``--reps`` times, alternating) from this tree and from revision ``REV``
 (checked out in a temporary git worktree, on the same interpreter and packages), and reports
 the episode loops' wall times side by side, their ratio, and whether the two trees wrote
-the same ``policy.npz`` and ``curves.npz``, byte for byte.
+the same ``policy.npz`` and ``curves.npz``, byte for byte. With ``--own-defaults`` as well,
+each tree trains its own default recipe (``tltlc train`` given only the spec, the world, the
+seeds and the episodes) and the agent-steps per second of the two are compared: the
+throughput of today's default against that of an earlier one.
 """
 
 from __future__ import annotations
@@ -80,6 +83,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline", default=None,
                     help="compare `tltlc train` of this tree with this git revision instead")
     ap.add_argument("--reps", type=int, default=2, help="with --baseline: runs per tree")
+    ap.add_argument("--own-defaults", action="store_true",
+                    help="with --baseline: each tree trains its own default recipe (`tltlc "
+                         "train` with only spec, world, seeds and episodes) instead of the "
+                         "paper's GAPS settings, and the throughputs are compared")
     ap.add_argument("--recipes", action="store_true",
                     help="compare the default recipe with the former one (this tree, "
                          "in process, --reps times each, alternating)")
@@ -164,12 +171,14 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def recipes(args: argparse.Namespace) -> int:
-    """The default recipe against the former one (experiments/table1.py's
-    ``FORMER_RECIPE``), on the paper task, ``--seeds`` x ``--episodes``, in this tree:
+    """The default recipe against the former one (``FORMER_RECIPE`` of
+    experiments/recipes.py: the ``ppo-former`` configuration of
+    experiments/table1.sweep.yaml), on the paper task, ``--seeds`` x ``--episodes``, in
+    this tree:
     training throughput in agent-steps per second (the episode loops' clocks) and seed-
     episodes per second, side by side in one run."""
     sys.path.insert(0, str(REPO / "experiments"))
-    from table1 import FORMER_RECIPE
+    from recipes import FORMER_RECIPE
 
     base = {"spec": str(SPEC), "world": str(WORLD), "seeds": args.seeds,
             "episodes": args.episodes, "checkpoint_every": 0}
@@ -236,12 +245,15 @@ def side_by_side(args: argparse.Namespace) -> int:
         scratch = Path(tmp)
         with baseline_worktree(REPO, args.baseline, scratch) as base:
             cfg_file = scratch / "train.yaml"
-            cfg_file.write_text(yaml.safe_dump({
-                "spec": str(SPEC), "world": str(WORLD), "algo": args.algo,
-                "reward": args.reward, "seeds": args.seeds, "episodes": args.episodes,
-                "memory": 10, "alpha": 0.01, "gamma": 0.995, "tau": 1.0,
-                "checkpoint_every": 0}), encoding="utf-8")
+            settings = {"spec": str(SPEC), "world": str(WORLD), "seeds": args.seeds,
+                        "episodes": args.episodes}
+            if not args.own_defaults:
+                settings.update({"algo": args.algo, "reward": args.reward, "memory": 10,
+                                 "alpha": 0.01, "gamma": 0.995, "tau": 1.0,
+                                 "checkpoint_every": 0})
+            cfg_file.write_text(yaml.safe_dump(settings), encoding="utf-8")
             times: dict[str, list[float]] = {"baseline": [], "tree": []}
+            rates: dict[str, list[float]] = {"baseline": [], "tree": []}
             workers: dict[str, int] = {}
             digests: dict[str, set[tuple[str, str]]] = {"baseline": set(), "tree": set()}
             for rep in range(args.reps):
@@ -249,30 +261,42 @@ def side_by_side(args: argparse.Namespace) -> int:
                     out = scratch / f"{name}-{rep}"
                     summary = _train_cli(tree, scratch, cfg_file, out, args.workers)
                     times[name].append(summary["seconds"])
+                    rates[name].append(summary["agent_steps_per_second"])
                     workers[name] = summary["workers"]
                     digests[name].add(tuple(
                         hashlib.sha256((out / f).read_bytes()).hexdigest()
                         for f in ("policy.npz", "curves.npz")))
-                    print(f"{name} run {rep + 1}: {summary['seconds']:.2f} s", flush=True)
+                    print(f"{name} run {rep + 1}: {summary['seconds']:.2f} s, "
+                          f"{summary['agent_steps_per_second']:,} agent-steps/s", flush=True)
     bm, tm = statistics.median(times["baseline"]), statistics.median(times["tree"])
+    br, tr = statistics.median(rates["baseline"]), statistics.median(rates["tree"])
     same = digests["baseline"] == digests["tree"] and len(digests["tree"]) == 1
-    print("\n".join([
+    what = ("each tree's own default recipe (`tltlc train` with spec, world, seeds and "
+            "episodes only)" if args.own_defaults else
+            f"{args.algo}, {args.reward}, M = 10, no checkpoints")
+    lines = [
         "",
         f"- machine: {cpu_name()} ({os.cpu_count()} CPUs), Python {platform.python_version()}, "
         f"numpy {np.__version__}",
-        f"- `tltlc train`: {args.algo}, {args.reward}, {args.seeds} seeds x {args.episodes} "
-        f"episodes, M = 10, no checkpoints; {args.reps} runs per tree, alternating",
+        f"- `tltlc train` on specs/paper: {what}; {args.seeds} seeds x {args.episodes} "
+        f"episodes; {args.reps} runs per tree, alternating",
         "",
-        "| tree | workers | episode loop s (each run) | median s |",
-        "|---|---:|---|---:|",
+        "| tree | workers | episode loop s (each run) | median s | agent-steps/s (median) |",
+        "|---|---:|---|---:|---:|",
         f"| baseline {args.baseline} | {workers['baseline']} | "
-        f"{', '.join(f'{t:.2f}' for t in times['baseline'])} | {bm:.2f} |",
+        f"{', '.join(f'{t:.2f}' for t in times['baseline'])} | {bm:.2f} | {br:,.0f} |",
         f"| this tree | {workers['tree']} | {', '.join(f'{t:.2f}' for t in times['tree'])} "
-        f"| {tm:.2f} |",
+        f"| {tm:.2f} | {tr:,.0f} |",
         "",
-        f"- ratio this tree / baseline (median): **{tm / bm:.3f}**",
-        f"- policy.npz and curves.npz byte-identical across trees and runs: **{same}**",
-    ]), flush=True)
+        f"- wall time, this tree / baseline (median): **{tm / bm:.3f}**",
+        f"- agent-steps/s, this tree / baseline (median): **{tr / br:.3f}**",
+    ]
+    if not args.own_defaults:
+        lines.append(f"- policy.npz and curves.npz byte-identical across trees and runs: "
+                     f"**{same}**")
+    print("\n".join(lines), flush=True)
+    if args.markdown:
+        args.markdown.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return 0
 
 

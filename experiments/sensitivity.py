@@ -31,7 +31,7 @@ WORLD = REPO / "specs" / "paper" / "world.yaml"
 FIRST_SEED = 1000
 
 sys.path.insert(0, str(REPO / "experiments"))
-from table1 import FORMER_RECIPE  # noqa: E402  (the recipe these rows vary)
+from recipes import FORMER_RECIPE  # noqa: E402  (the recipe these rows vary)
 
 # (row label, training settings, world edits); kappa and the batch: docs/learning.md
 VARIANTS: list[tuple[str, dict, dict]] = [

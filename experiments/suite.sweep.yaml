@@ -5,9 +5,9 @@
 #   tltlc sweep experiments/suite.sweep.yaml            # -> build/suite/
 #   tltlc sweep experiments/suite.sweep.yaml --resume   # after a Ctrl-C
 #
-# The configurations are those of experiments/suite.py (PAPER_GAPS and FORMER_RECIPE of
-# experiments/table1.py), and so are the run folders: `--resume` reuses the finished runs
-# that `experiments/suite.py` left in build/suite/.
+# `make suite` runs it and copies its summary to results/suite.md and results/suite.json.
+# gaps-paper and ppo-former are the gaps-original+rho+J and ppo-former configurations of
+# experiments/table1.sweep.yaml.
 format: tltlc.sweep
 version: 1
 tasks:
@@ -42,3 +42,13 @@ configs:
 seeds: {count: 64, first: 0}
 episodes: 10000
 evaluate: {episodes: 100}
+report:
+  title: "The task suite: the default recipe, the former one and the paper's GAPS"
+  text: >-
+    Ten tasks of the kinds users write (specs/suite/, each with its planner optimum in
+    specs/suite/suite.json), the same seeds and episode budget for every task, no per-task
+    tuning: the default recipe (`ppo-default`, `tltlc train` without learner settings), the
+    paper's GAPS setting (`gaps-paper`) and the former default recipe (`ppo-former`). The
+    target of the default recipe is a Wilson 95 % lower bound of 90 % optimal on every task
+    (docs/learning.md, "The task suite").
+  target: {config: ppo-default, lower_bound: 0.9}

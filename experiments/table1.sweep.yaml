@@ -1,11 +1,15 @@
 # The paper's Table 1 on specs/paper/ (`make reproduce`, docs/learning.md "Table 1"): the
 # four columns with the paper's settings (GAPS: M = 10, alpha = 0.01, gamma = 0.995, tau = 1;
 # Q-learning: epsilon = 0.1, alpha = 0.1), our default recipe, the former one, and GAPS with
-# the default recipe's reward and memory. The configurations of experiments/table1.py
-# (CONFIGS), 500 seeds x 10 000 episodes each. Run from the repository root:
+# the default recipe's reward and memory, 500 seeds x 10 000 episodes each. Run from the
+# repository root:
 #
 #   tltlc sweep experiments/table1.sweep.yaml            # -> build/table1/paper/<config>/
 #   tltlc sweep experiments/table1.sweep.yaml --resume   # after a Ctrl-C
+#
+# `make reproduce` runs it and copies its summary to results/table1.md and results/table1.json
+# (and draws results/curves.png). experiments/recipes.py reads FORMER_RECIPE and PAPER_GAPS
+# from here.
 format: tltlc.sweep
 version: 1
 tasks:
@@ -30,3 +34,25 @@ configs:
 seeds: {count: 500, first: 0}
 episodes: 10000
 evaluate: {episodes: 100}
+report:
+  title: "Table 1 of Zhang, Liu and Belta (L4DC 2022), reproduced with tltlc"
+  text: >-
+    The four columns of the paper's Table 1 with the paper's settings (GAPS with M = 10
+    memory nodes, alpha = 0.01, gamma = 0.995, tau = 1, C = 1, horizon 50; Q-learning with
+    epsilon = 0.1, alpha = 0.1, gamma = 0.995), beside our default recipe (`ppo-default`:
+    `tltlc train` without learner settings, docs/learning.md "The default recipe"), the
+    former default (`ppo-former`) and GAPS with the default recipe's reward and observation
+    (`gaps-default-reward`: does the learner matter, or only its reward?). The paper's
+    figure is its rate of convergence to the optimal policy; ours is the optimal rate below.
+    The paper reports +12.8 points for `original+rho+J` against `original`. Why the paper's
+    columns differ from the paper: docs/learning.md, "Table 1". Learning curves:
+    results/curves.png.
+  reference:
+    name: "the paper (Table 1)"
+    values: {gaps-original+rho: 0.684, gaps-original+rho+J: 0.830, gaps-original: 0.702,
+             qlearning-original+rho+J: 0.0}
+  compare:
+    - [gaps-original+rho+J, gaps-original]   # the effect of shaping (the paper: +12.8)
+    - [ppo-default, gaps-original+rho+J]     # our recipe against the paper's best column
+    - [ppo-default, ppo-former]              # against the former default
+    - [ppo-default, gaps-default-reward]     # PPO against GAPS with the same reward

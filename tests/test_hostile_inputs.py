@@ -118,7 +118,7 @@ def _limited(args: list[str], limit: int = 3 << 30) -> tuple[subprocess.Complete
     def cap() -> None:
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
-    # the child reports its own peak (RUSAGE_SELF at exit): RUSAGE_CHILDREN here would be
+    # the child reports its own peak (VmHWM at exit, _PEAK_WRAPPER): RUSAGE_CHILDREN would be
     # the largest of every child this test process ever waited for
     with tempfile.NamedTemporaryFile("r", suffix=".peak") as peak_file:
         proc = subprocess.run([sys.executable, "-c", _PEAK_WRAPPER, *args],
@@ -129,11 +129,20 @@ def _limited(args: list[str], limit: int = 3 << 30) -> tuple[subprocess.Complete
     return proc, peak * 1024
 
 
+# the child's own peak: VmHWM, the high-water mark of the memory map exec gave it. Its
+# ru_maxrss would also count the pages it was forked with (Linux keeps them across exec):
+# pytest's resident memory, which the training tests' allocator settings keep large
 _PEAK_WRAPPER = """\
 import atexit, os, resource, runpy, sys
 def _peak():
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    try:
+        with open("/proc/self/status") as status:
+            peak = next(int(x.split()[1]) for x in status if x.startswith("VmHWM:"))
+    except (OSError, StopIteration):
+        pass
     with open(os.environ["TLTLC_TEST_PEAK"], "w") as f:
-        f.write(str(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
+        f.write(str(peak))
 atexit.register(_peak)
 sys.argv = ["tltlc", *sys.argv[1:]]
 runpy.run_module("tltlc", run_name="__main__")

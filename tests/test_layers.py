@@ -5,7 +5,7 @@ Every ``import`` in every module of ``tltlc/`` (at the top, inside functions, un
 be at or above the imported one's. Layers, lowest first::
 
     base      errors, artifacts, filenames, positioned (YAML), schema, limits, resources,
-              the root's __version__
+              allocator, the root's __version__
     logic     the TLTL language: syntax, parser, printer, robustness
     automata  the FSPA: construction, minimization, energy, serialization
     world     world files and the predicates bound to them
@@ -32,7 +32,8 @@ PKG = ROOT / "tltlc"
 
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("base", ("tltlc.errors", "tltlc.artifacts", "tltlc.filenames", "tltlc.positioned",
-              "tltlc.schema", "tltlc.limits", "tltlc.resources", "tltlc.__version__")),
+              "tltlc.schema", "tltlc.limits", "tltlc.resources", "tltlc.allocator",
+              "tltlc.__version__")),
     ("logic", ("tltlc.logic",)),
     ("automata", ("tltlc.automata",)),
     ("world", ("tltlc.world",)),

@@ -675,7 +675,8 @@ def test_ppo_gradient_equals_finite_differences(tau: float):
     A = rng.normal(size=N)
     w = rng.uniform(0.5, 1.5, N) / N
     clip, beta = 0.2, 0.05
-    got = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau, clip, beta)
+    got, shared = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau, clip, beta)
+    assert shared is None
     assert got[5, 3] == 0.0
     h = 1e-6
     for r in range(R):

@@ -8,6 +8,7 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -367,3 +368,90 @@ def test_sigint_to_the_driver_exits_130_and_resume_finishes(tmp_path):
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)["resumed"] == 1
     assert (run / "policy.npz").exists() and (out / "summary.md").exists()
+
+
+# ------------------------------------------------------------------- the report section
+
+REPORT = """report:
+  title: "A table"
+  text: "What it shows."
+  reference: {name: "the paper", values: {gaps-paper: 0.25}}
+  target: {config: ppo-default, lower_bound: 0.5}
+  compare:
+    - [ppo-default, gaps-paper]
+"""
+
+
+def test_newcombe_is_the_published_interval():
+    from tltlc.learn.reports import newcombe
+
+    # Newcombe (1998), Statistics in Medicine 17, Table II, example (a): 56/70 - 48/80,
+    # method 10 (hybrid score): 0.0524 to 0.3339
+    lo, hi = newcombe(56, 70, 48, 80)
+    assert round(lo, 4) == 0.0524 and round(hi, 4) == 0.3339
+
+
+def test_training_outcomes_of_hand_made_curves(tmp_path):
+    from tltlc.sweep.summary import training_outcomes
+
+    # 20 episodes x 2 seeds: 20 of the 40 succeed, 4 enter the trap; the last tenth (2
+    # episodes x 2 seeds) ends in states 3, 3, 3 and 7
+    outcome = np.zeros((20, 2), dtype=np.int8)
+    outcome[10:] = 1
+    outcome[:2] = -1
+    last_q = np.zeros((20, 2), dtype=np.int16)
+    last_q[18:] = [[3, 3], [3, 7]]
+    np.savez(tmp_path / "curves.npz", outcome=outcome, last_q=last_q)
+    t = training_outcomes(tmp_path / "curves.npz")
+    assert t == {"episodes": 40, "success": 0.5, "trap": 0.1,
+                 "last_tenth_ends": [[3, 0.75], [7, 0.25]]}
+
+
+@pytest.mark.parametrize(("report", "says"), [
+    ("report: {compare: [[ppo-default, nope]]}", "no configuration 'nope'"),
+    ("report: {compare: [[ppo-default, gaps-paper, ppo-default]]}", "names 2 configurations"),
+    ("report: {target: {config: ppo-default}}", "missing key 'lower_bound'"),
+    ("report: {reference: {name: x, values: {nope: 0.5}}}", "no configuration 'nope'"),
+    ("report: {titel: x}", "did you mean 'title'"),
+])
+def test_report_errors_name_the_line(tmp_path, report, says):
+    err = error_of(tmp_path, sweep_text(extra=report + "\n"))
+    head = err.render().splitlines()[0]
+    assert head.startswith(f"{tmp_path / 's.sweep.yaml'}:13:"), head
+    assert says in err.render()
+
+
+def test_the_report_section_in_the_summary(swept, tmp_path):
+    import shutil
+
+    from tltlc.learn.reports import newcombe, wilson
+
+    tmp, _, _ = swept
+    out = tmp_path / "c"
+    shutil.copytree(tmp / "a", out)
+    path = write(tmp, sweep_text(shards=2, extra=REPORT), "r.sweep.yaml")
+    result = sweep(path, out, resume=True, progress=False)
+    assert result.counts()["reused"] == 4           # a report changes no run
+    s = json.loads((out / "summary.json").read_text())
+    assert s["report"] == {"title": "A table", "text": "What it shows.",
+                           "reference": "the paper"}
+    paper = s["tasks"][1]
+    cols = {c["name"]: c for c in paper["configs"]}
+    assert cols["gaps-paper"]["reference"] == 0.25 and cols["ppo-default"]["reference"] is None
+    a, b = cols["ppo-default"]["optimal_rate"], cols["gaps-paper"]["optimal_rate"]
+    (cmp,) = paper["comparisons"]
+    assert (cmp["a"], cmp["b"]) == ("ppo-default", "gaps-paper")
+    assert cmp["difference"] == pytest.approx((a["count"] - b["count"]) / 4)
+    assert cmp["newcombe95"] == list(newcombe(a["count"], 4, b["count"], 4))
+    low = wilson(a["count"], 4)[0]
+    assert paper["target"] == {"config": "ppo-default", "lower_bound": 0.5,
+                               "wilson_low": low, "met": low >= 0.5}
+    runs = tmp / "a" / "paper" / "gaps-paper"
+    from tltlc.sweep.summary import training_outcomes
+    assert cols["gaps-paper"]["training"] == training_outcomes(runs / "curves.npz")
+    md = (out / "summary.md").read_text()
+    assert md.startswith("# A table\n\nWhat it shows.\n")
+    assert "| the paper | – | 25.0 % |" in md
+    assert "- optimal rate, `ppo-default` − `gaps-paper`: " in md
+    assert "- target: `ppo-default`'s Wilson 95 % lower bound" in md
+    assert "| training: success / trap (all episodes) |" in md

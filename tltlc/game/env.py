@@ -304,6 +304,7 @@ class VecEnv:
             if self.seeds.ndim != 1 or len(self.seeds) == 0:
                 raise GameError("reset takes B or a non-empty sequence of integer seeds")
         B = self.B = len(self.seeds)
+        self._wide: dict[str, np.ndarray] | None = None   # see narrow
         self._rng: np.random.Generator | None = None   # built on first use (see rng)
         self.pos = np.tile(self.dyn.starts, (B, 1))
         self.bits = np.zeros(B, dtype=np.int64)
@@ -337,6 +338,45 @@ class VecEnv:
     def finished(self) -> np.ndarray:
         """The requests finished in the last step, ``bool [B, R]``."""
         return self.dyn.finished_bool(self.bits)
+
+    # the per-episode state: what narrow() and widen() move
+    _ROW_STATE = ("seeds", "pos", "bits", "q", "t", "done", "phi", "togo_phi", "own",
+                  "_jpos", "_hist")
+
+    def narrow(self, keep: np.ndarray) -> None:
+        """Step only the episodes ``keep`` (a mask over the current rows) from now on; the
+        others must be done (they would not change any more). Rows keep their order, and
+        each row's numbers are those it would have had among all: every operation of
+        :meth:`step` is row-wise. :meth:`widen` brings back all the rows of the reset
+        (trainers narrow to the episodes still playing, so that a batch does not step its
+        finished episodes until its longest one ends)."""
+        keep = np.asarray(keep, dtype=bool)
+        if keep.shape != (self.B,):
+            raise GameError(f"narrow takes a mask of the {self.B} rows, got {keep.shape}")
+        if not self.done[~keep].all():
+            raise GameError("narrow may drop only episodes that are done")
+        names = [k for k in self._ROW_STATE if hasattr(self, k)]
+        if self._wide is None:
+            self._wide = {k: getattr(self, k) for k in names}
+            self._wide_rows = np.arange(self.B)
+        else:   # the dropped rows' final state, into the full arrays
+            gone = self._wide_rows[~keep]
+            for k in names:
+                self._wide[k][gone] = getattr(self, k)[~keep]
+        self._wide_rows = self._wide_rows[keep]
+        for k in names:
+            setattr(self, k, getattr(self, k)[keep])
+        self.B = len(self._wide_rows)
+
+    def widen(self) -> None:
+        """All the rows of the last reset again (undoes :meth:`narrow`)."""
+        if self._wide is None:
+            return
+        for k, full in self._wide.items():
+            full[self._wide_rows] = getattr(self, k)
+            setattr(self, k, full)
+        self.B = len(self.seeds)
+        self._wide = None
 
     def step(self, actions: np.ndarray, *, trusted: bool = False
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -468,7 +508,7 @@ class VecEnv:
         p = self.params
 
         def trace(r: np.ndarray, T: int) -> np.ndarray:
-            hist = self._hist[rows[r], :T + 1]
+            hist: Any = self._hist[rows[r], :T + 1]   # int64 with joint tables
             return self._jvals[hist] if self.joint else hist
 
         rho = robustness_of_prefixes(self._formula, trace, t1[rows],

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..allocator import keep_freed_memory
 from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError
 from ..game.env import VecEnv
@@ -99,6 +100,7 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
     ``spec`` and ``world``, where given, replace the files the run records (moved
     elsewhere: checked by hash, :func:`~tltlc.learn.config.run_config`)."""
 
+    keep_freed_memory()   # the rollouts' temporaries stay in the heap (tltlc/allocator.py)
     run = Path(run_dir)
     if episodes < 0:
         raise ArtifactError(f"the number of evaluation episodes must be >= 0, got {episodes}")

@@ -213,6 +213,35 @@ class EpisodeTraces:
                                        self.act[t], shared=pg.shared_of(ra))
         return node, act
 
+    def _sample_cols(self, t: int, pg: PolicyGraphs, bo: np.ndarray, node: np.ndarray,
+                     tau: float, u: np.ndarray, cols: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_sample_step` for the columns ``cols`` only (``bo``, ``node`` and ``u
+        [2, len(cols)]`` are theirs): the same numbers in their trace entries, the other
+        entries untouched. Returns ``(node, action)`` of those columns."""
+        V = pg.V
+        N = len(cols)
+        if t > 0 and pg.M == 1:
+            self.rows_n[t, cols] = bo
+            self.p_node[t][:, cols] = 1.0
+            self.z_node[t, cols] = 1.0
+            self.node[t, cols] = 0
+        elif t > 0:
+            rn = bo + node * V
+            w = np.empty((pg.M, N))
+            node, self.z_node[t, cols] = boltzmann(pg.theta_node, rn, tau, u[0], w)
+            self.p_node[t][:, cols] = w
+            self.rows_n[t, cols] = rn
+            self.node[t, cols] = node
+        ra = bo + node * V
+        w = np.empty((pg.A, N))
+        act, self.z_act[t, cols] = boltzmann(pg.theta_action, ra, tau, u[1], w,
+                                             shared=pg.shared_of(ra))
+        self.p_act[t][:, cols] = w
+        self.rows_a[t, cols] = ra
+        self.act[t, cols] = act
+        return node, act
+
     def _trace_stats(self, T: int, lengths: np.ndarray, n: int, entropy: bool = True
                      ) -> dict[str, np.ndarray]:
         """The diagnostics of the episodes just played (after the update, which does not

@@ -254,7 +254,12 @@ class Ppo(EpisodeTraces):
 
     def rollout(self, env, u: np.ndarray) -> int:
         """``batch`` episodes of every seed (``u [H, 2, S*B*n]``, columns (seed, copy,
-        agent)); returns the step count of the longest."""
+        agent)); returns the step count of the longest.
+
+        Once a quarter of the episodes still stepped have ended, the environment is
+        narrowed to the others (:meth:`VecEnv.narrow`) and only their columns are sampled:
+        the ended ones' trace entries are left as they are (the update and the diagnostics
+        read a column only up to its episode's length, and its rewards after that are 0)."""
         S, B, n = self.S, self.B, self.n
         self._env = env
         if self.select_every and self.count[0] and self.count[0] % self.select_every == 0:
@@ -263,15 +268,37 @@ class Ppo(EpisodeTraces):
         obs = env.reset(S * B).reshape(-1)
         node = np.zeros(S * B * n, dtype=np.int64)
         self.rew[:] = 0.0
+        base = self.col_base
+        cols: np.ndarray | None = None          # the columns still stepped (None: all)
+        rows = np.arange(S * B)                 # their episodes
         T = 0
         for t in range(self.H):
-            if env.done.all():
+            done = env.done
+            ended = int(np.count_nonzero(done))
+            if ended == len(done):
                 break
-            node, act = self._sample_step(t, self.pg, self.col_base + obs, node, tau, u[t])
-            obs, r, _, _ = env.step(act.reshape(S * B, n), trusted=True)
+            if ended and 4 * ended >= len(done) and hasattr(env, "narrow"):
+                keep = ~done
+                env.narrow(keep)
+                rows = rows[keep]
+                cols = (rows[:, None] * n + np.arange(n)).reshape(-1)
+                base = self.col_base[cols]
+                obs = obs.reshape(-1, n)[keep].reshape(-1)
+                node = node.reshape(-1, n)[keep].reshape(-1)
+            if cols is None:
+                node, act = self._sample_step(t, self.pg, base + obs, node, tau, u[t])
+            else:
+                node, act = self._sample_cols(t, self.pg, base + obs, node, tau,
+                                              u[t][:, cols], cols)
+            obs, r, _, _ = env.step(act.reshape(-1, n), trusted=True)
             obs = obs.reshape(-1)
-            self.rew[t] = r.reshape(-1)
+            if cols is None:
+                self.rew[t] = r.reshape(-1)
+            else:
+                self.rew[t, cols] = r.reshape(-1)
             T = t + 1
+        if cols is not None:
+            env.widen()
         self.lengths[:] = env.t
         return T
 
@@ -333,52 +360,53 @@ class Ppo(EpisodeTraces):
                           A_live[nlive], w_seed[nlive], seed_live[nlive]))
         step = int(self.count[0]) * self.epochs
         objective = np.zeros(S)
-        sparse: list[dict] = []
+        # the tables each head's gradient and Adam step work on: with lazy Adam, the
+        # distinct rows of the batch's decisions (parameters and moments gathered once,
+        # updated for every epoch, written back once: the same numbers as updating the
+        # full tables in place, with a fraction of their memory traffic)
+        work = [self._working_set(key, theta, rows) for key, theta, rows, *_ in heads]
         for epoch in range(self.epochs):
             step += 1
             last = epoch == self.epochs - 1
-            for h, (key, theta, rows, choice, p_old, A, w, seeds) in enumerate(heads):
-                surr = np.empty(len(rows)) if last else None
-                if self.lazy:
-                    if epoch == 0:
-                        sparse.append(_sparse_rows(self.pg, key, rows))
-                    sp = sparse[h]
-                    grads = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau,
-                                                self.clip, beta, surrogate=surr,
-                                                out_rows=sp["out"], shared=sp["shared"])
-                    assert isinstance(grads, tuple)
-                    self._lazy_adam(key, theta, sp["out"][0], grads[0], step)
-                    if sp["shared"] is not None:
-                        assert self.pg.theta_shared is not None and grads[1] is not None
-                        self._lazy_adam("b", self.pg.theta_shared, sp["shared"][2], grads[1],
-                                        step)
-                else:
-                    grad = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau,
-                                               self.clip, beta, surrogate=surr)
-                    assert isinstance(grad, np.ndarray)
-                    self._adam(key, theta, grad, step)
+            for (_, _, _, choice, p_old, A, w, seeds), ws in zip(heads, work, strict=True):
+                surr = np.empty(len(choice)) if last else None
+                grad, grad_b = _surrogate_gradient(ws.theta, ws.rows, choice, p_old, A, w, tau,
+                                                   self.clip, beta, surrogate=surr,
+                                                   shared=ws.shared)
+                ws.theta += _adam_step(ws.m, ws.v, grad, step, self.lr)
+                if ws.shared is not None:
+                    assert grad_b is not None and ws.m_b is not None and ws.v_b is not None
+                    ws.shared[0][...] += _adam_step(ws.m_b, ws.v_b, grad_b, step, self.lr)
                 if surr is not None:   # the seed's sum over decisions, in their order
                     objective += np.bincount(seeds, weights=w * surr, minlength=S)
+        for ws in work:
+            ws.write_back()
         self.loss[:] = -objective
         self.count[0] += 1
 
-    def _adam(self, key: str, theta: np.ndarray, grad: np.ndarray, step: int) -> None:
-        """One Adam ascent step (bias-corrected) on the whole table."""
-        # the -inf entries (actions an agent lacks) get 0 and stay -inf
-        theta += _adam_step(self.m[key], self.v[key], grad, step, self.lr)
-
-
-    def _lazy_adam(self, key: str, theta: np.ndarray, rows: np.ndarray, grad: np.ndarray,
-                   step: int) -> None:
-        """:meth:`_adam` on the rows ``rows`` only (their gradient ``grad [len(rows), K]``):
-        the moments of the other rows stay as they are (lazy Adam); bias correction by the
-        global step count."""
-        m = self.m[key].take(rows, axis=0)
-        v = self.v[key].take(rows, axis=0)
-        upd = _adam_step(m, v, grad, step, self.lr)
-        self.m[key][rows] = m
-        self.v[key][rows] = v
-        theta[rows] += upd
+    def _working_set(self, key: str, theta: np.ndarray, rows: np.ndarray) -> _WorkingSet:
+        """What head ``key``'s epochs update: the whole tables (dense Adam) or, with lazy
+        Adam, copies of the rows ``rows`` touches (and, for clocked action tables, of the
+        shared rows), with each decision's index into them."""
+        shared = self.pg.theta_shared if key == "a" else None
+        if not self.lazy:
+            return _WorkingSet(theta, self.m[key], self.v[key], rows,
+                               None if shared is None else (shared, self.pg.shared_rows(rows)),
+                               self.m.get("b"), self.v.get("b"), None)
+        urows, inv = np.unique(rows, return_inverse=True)
+        inv = inv.reshape(-1)
+        sh = mb = vb = None
+        ub = None
+        if shared is not None:
+            ub, ib = np.unique(self.pg.shared_rows(rows), return_inverse=True)
+            sh = (shared.take(ub, axis=0), ib.reshape(-1))
+            mb, vb = self.m["b"].take(ub, axis=0), self.v["b"].take(ub, axis=0)
+        out: list[tuple[np.ndarray, ...]] = [(theta, self.m[key], self.v[key], urows)]
+        if shared is not None:
+            assert ub is not None
+            out.append((shared, self.m["b"], self.v["b"], ub))
+        return _WorkingSet(theta.take(urows, axis=0), self.m[key].take(urows, axis=0),
+                           self.v[key].take(urows, axis=0), inv, sh, mb, vb, out)
 
 
 def _adam_step(m: np.ndarray, v: np.ndarray, grad: np.ndarray, step: int, lr: float
@@ -398,17 +426,32 @@ def _adam_step(m: np.ndarray, v: np.ndarray, grad: np.ndarray, step: int, lr: fl
     return upd
 
 
-def _sparse_rows(pg: PolicyGraphs, key: str, rows: np.ndarray) -> dict:
-    """For lazy Adam: the distinct rows of a head's decisions and each decision's index
-    among them (``out``), and, for the action head of clocked tables, the same for the
-    rows of ``theta_shared`` (``shared = (table, rows, distinct rows, index)``)."""
-    urows, inv = np.unique(rows, return_inverse=True)
-    out: dict = {"out": (urows, inv.reshape(-1)), "shared": None}
-    if key == "a" and pg.theta_shared is not None:
-        rb = pg.shared_rows(rows)
-        ub, ib = np.unique(rb, return_inverse=True)
-        out["shared"] = (pg.theta_shared, rb, ub, ib.reshape(-1))
-    return out
+class _WorkingSet:
+    """The tables one head's epochs read and update (:meth:`Ppo._working_set`): the
+    parameters ``theta`` and Adam moments ``m``, ``v`` (the full tables, or copies of some
+    of their rows), each decision's row in them (``rows``), for clocked action tables the
+    shared table and each decision's row of it (``shared = (table, rows)``) with its
+    moments, and where the copies go back to (``home``: (table, m, v, rows), or ``None``
+    for the full tables)."""
+
+    def __init__(self, theta: np.ndarray, m: np.ndarray, v: np.ndarray, rows: np.ndarray,
+                 shared: tuple[np.ndarray, np.ndarray] | None, m_b: np.ndarray | None,
+                 v_b: np.ndarray | None, home: list | None):
+        self.theta, self.m, self.v, self.rows = theta, m, v, rows
+        self.shared, self.m_b, self.v_b, self.home = shared, m_b, v_b, home
+
+    def write_back(self) -> None:
+        """The copies' new values into the full tables (nothing for the full tables)."""
+        if self.home is None:
+            return
+        copies: list[tuple[Any, ...]] = [(self.theta, self.m, self.v)]
+        if self.shared is not None:
+            copies.append((self.shared[0], self.m_b, self.v_b))
+        for (table, m, v, rows), (t_new, m_new, v_new) in zip(self.home, copies,
+                                                              strict=True):
+            table[rows] = t_new
+            m[rows] = m_new
+            v[rows] = v_new
 
 
 def _chosen_prob(weights: np.ndarray, total: np.ndarray, choice: np.ndarray,
@@ -422,9 +465,8 @@ def _chosen_prob(weights: np.ndarray, total: np.ndarray, choice: np.ndarray,
 def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
                         p_old: np.ndarray, A: np.ndarray, w: np.ndarray, tau: float,
                         clip: float, beta: float, surrogate: np.ndarray | None = None,
-                        out_rows: tuple[np.ndarray, np.ndarray] | None = None,
-                        shared: tuple | None = None
-                        ) -> np.ndarray | tuple[np.ndarray, np.ndarray | None]:
+                        shared: tuple[np.ndarray, np.ndarray] | None = None
+                        ) -> tuple[np.ndarray, np.ndarray | None]:
     """The gradient, with respect to ``theta``, of ``sum_j w_j (clipped surrogate_j +
     beta * entropy_j)`` over the decisions ``j`` (rows, choices, old probabilities,
     advantages, weights). The choices lie along the leading axis (``[K, N]``), so that
@@ -432,12 +474,9 @@ def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
     given, receives each decision's clipped surrogate (a diagnostic; the gradient is the
     same either way).
 
-    With ``out_rows = (distinct rows, index of each decision)`` only those rows' gradient
-    is returned, as ``(grad [len(distinct), K], shared_grad)``; ``shared = (table, rows,
-    distinct rows, index)`` adds ``table[rows]`` to the logits and returns its gradient as
-    ``shared_grad`` (else ``None``)."""
+    ``shared = (table, rows)`` adds ``table[rows]`` to the logits. Returns ``(grad,
+    shared_grad)``, shaped like ``theta`` and the shared table (``None`` without one)."""
     N = len(rows)
-    K = theta.shape[1]
     x = theta.take(rows, axis=0)
     if shared is not None:
         x += shared[0].take(shared[1], axis=0)
@@ -469,22 +508,17 @@ def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
         g -= logp                                # beta * w * dH/dx = -beta w p (log p + H)
     if tau != 1.0:
         g /= tau
-    if out_rows is not None:   # the gradient of the rows ``out_rows[0]`` only
-        grad = _row_gradient(g, out_rows[1], len(out_rows[0]))
-        gb = None if shared is None else _row_gradient(g, shared[3], len(shared[2]))
-        return grad, gb
-    grad = np.zeros_like(theta)
-    idx = rows[None, :] * K + np.arange(K)[:, None]                      # [K, N]
-    np.add.at(grad.reshape(-1), idx.reshape(-1), g.reshape(-1))
-    return grad
+    grad = _row_gradient(g, rows, len(theta))
+    gb = None if shared is None else _row_gradient(g, shared[1], len(shared[0]))
+    return grad, gb
 
 
-def _row_gradient(g: np.ndarray, inv: np.ndarray, rows: int) -> np.ndarray:
-    """Per-decision gradients ``g [K, N]`` summed into ``rows`` rows by ``inv [N]``, in the
-    decisions' order (``np.add.at``; a sorted ``reduceat`` sums in another order, other
-    bits)."""
+def _row_gradient(g: np.ndarray, rows: np.ndarray, R: int) -> np.ndarray:
+    """Per-decision gradients ``g [K, N]`` summed into the ``R`` rows of a table by
+    ``rows [N]``. Each entry is the sum of its decisions in their order, starting from 0
+    (``np.bincount`` adds its weights one by one in input order, as ``np.add.at`` does;
+    a sorted ``reduceat`` sums in another order, other bits)."""
     K = g.shape[0]
-    grad = np.zeros((rows, K))
-    idx = inv[None, :] * K + np.arange(K)[:, None]
-    np.add.at(grad.reshape(-1), idx.reshape(-1), g.reshape(-1))
-    return grad
+    idx = rows[None, :] * K + np.arange(K)[:, None]                      # [K, N]
+    return np.bincount(idx.reshape(-1), weights=g.reshape(-1), minlength=R * K
+                       ).reshape(R, K)

@@ -43,17 +43,16 @@ at each checkpoint): with 50-episode tasks the same workload took 1.9x the local
 executor's time, from 500 on it is level (``benchmarks/sweep.py --chunk-episodes``). A
 worker killed mid-chunk then costs at most one such chunk.
 
-**Where things must exist.** Only the function, the run settings (``TrainConfig`` as JSON),
-the seed range, the state and the episode count travel; results come back the same way. On a
-local cluster (``ray_executors(None)`` or a ``ray start --head`` on this machine) everything is
-there. On a remote cluster every node that runs tasks needs, at the same paths as the
-driver's: the same Python with ``tltlc`` (the same version) and numpy installed (a different
-numpy or tltlc could change the bytes), and the settings' ``spec`` and ``world`` files, which
-the settings name by absolute path (a worker compiles the task from them; a shared or
-identically laid-out filesystem, or copy them first). ``tltlc`` must be importable by the
-workers' own interpreter: a ``sys.path`` entry made in the driver does not reach them (an
-installed package, or ``PYTHONPATH``, which the workers of a local cluster inherit). The run
-folder is written only by the driver: workers need no access to it.
+**Where things must exist.** Only the function, the run settings (``TrainConfig`` as JSON,
+with the bytes of its ``spec``, ``world`` and ``weights`` files: :mod:`tltlc.learn.inputs`),
+the seed range, the state and the episode count travel; results come back the same way. A
+worker writes the input files it receives once into its temporary folder and compiles the
+task from those copies, so no node needs the driver's files or a shared filesystem. Every
+node that runs tasks needs the same Python with ``tltlc`` (the same version) and numpy
+installed (a different numpy or tltlc could change the bytes). ``tltlc`` must be importable
+by the workers' own interpreter: a ``sys.path`` entry made in the driver does not reach them
+(an installed package, or ``PYTHONPATH``, which the workers of a local cluster inherit). The
+run folder is written only by the driver: workers need no access to it.
 
 Ray's processes never outlive their user: :meth:`RayCluster.close` (also a context manager,
 and registered with :mod:`atexit`) shuts Ray down and removes the local cluster's temporary

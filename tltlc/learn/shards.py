@@ -48,9 +48,11 @@ from typing import Any
 
 import numpy as np
 
+from ..allocator import keep_freed_memory
 from ..errors import ArtifactError, TltlcError
 from .config import TrainConfig
 from .curves import ENTROPY_EVERY, Curves
+from .inputs import resolved, with_inputs
 from .learner import episodes_per_round, make_learner, shared_keys
 from .rng import UniformStream, generator, seed_sequences
 from .runs import Game, close_inherited_locks, load_game
@@ -102,6 +104,7 @@ class Shard:
     def __init__(self, cfg: TrainConfig, start: int, params: dict | None = None,
                  rng_states: list[dict] | None = None, game: Game | None = None,
                  env: Any = None):
+        keep_freed_memory()   # the loops' temporaries stay in the heap (tltlc/allocator.py)
         game = game if game is not None else load_game(cfg)
         self.game, self.cfg = game, cfg
         self.env = env if env is not None else game.env(cfg)
@@ -216,6 +219,7 @@ class StateLost(TltlcError):
 
 
 def _shard_for(settings: dict, lo: int, hi: int, state: ShardState) -> tuple[tuple, Shard]:
+    settings = resolved(settings)   # input files sent by value: local copies (inputs.py)
     key = (_settings_key(settings), lo, hi)
     live = _LIVE.pop(key, None)
     if state.token is not None and live is not None and live[0] == state.token:
@@ -369,6 +373,8 @@ class PoolShards:
         self.cfg, self.ranges, self.executors = cfg, ranges, executors
         self.stateless = [is_stateless(ex) for ex in executors]
         self.settings = cfg.to_json()
+        if any(self.stateless):   # its workers may lack the driver's files: send their bytes
+            self.settings = with_inputs(self.settings)
         self.rounds = episodes_per_round(cfg)
         self.chunk = chunk_of(executors, self.rounds)
         self.states = [ShardState(start,

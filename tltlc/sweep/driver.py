@@ -37,7 +37,14 @@ from ..task import load_task
 from .executors import Factory, executors_for
 from .progress import SweepProgress, clock
 from .spec import Config, Sweep, Task, load_sweep
-from .summary import TIMING_FORMAT, VERSION, Entry, summary_json, summary_markdown
+from .summary import (
+    TIMING_FORMAT,
+    VERSION,
+    Entry,
+    summary_json,
+    summary_markdown,
+    training_outcomes,
+)
 
 SUMMARY_JSON, SUMMARY_MD, TIMING_JSON = "summary.json", "summary.md", "timing.json"
 RUN_FILES = ("config.json", "checkpoint.npz", "policy.npz")   # a folder holding a run
@@ -277,7 +284,8 @@ class _Driver:
 
     # -- the summary
     def _write_summary(self) -> dict[str, Path]:
-        entries = [Entry(o.task, o.config, o.report, run_settings(read_run(o.run)))
+        entries = [Entry(o.task, o.config, o.report, run_settings(read_run(o.run)),
+                         training_outcomes(Path(o.run) / "curves.npz"))
                    for o in self.outcomes]
         obj = summary_json(self.sw, entries)
         runs = self.timing.get("runs", {})

@@ -41,7 +41,7 @@ from ..errors import TltlcError
 from ..learn.config import SCHEMA as SETTINGS
 from ..learn.config import ConfigError, TrainConfig, applies_to, load_config
 from ..positioned import Document, Node, Problem, child, describe
-from ..schema import Const, Field, Integer, Record, String, check_keys
+from ..schema import Const, Field, Integer, Number, Record, String, check_keys
 
 FORMAT = "tltlc.sweep"
 VERSION = 1
@@ -98,7 +98,11 @@ SWEEP = Record({
                     hint="seed ranges per run, trained side by side: a whole number of at "
                          "least 1 (default: one per CPU, at most the seeds)"),
     "evaluate": Field(EVALUATE),
+    "report": Field(Record({})),                    # what the summary adds (checked below)
 })
+REPORT_KEYS = ("title", "text", "reference", "target", "compare")
+_TEXT = Field(String(min_length=1), what="a text", hint='write it in quotes, e.g. "Table 1"')
+_RATE = Field(Number(), what="a rate", hint="a share between 0 and 1, e.g. 0.684")
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,22 @@ class Config:
 
 
 @dataclass(frozen=True)
+class Report:
+    """What the summary shows beyond the figures (the sweep file's ``report``): a title and
+    a paragraph; a reference column (``reference: {name, values: {config: rate}}``, e.g.
+    a paper's figures); a target (``target: {config, lower_bound}``: that configuration's
+    Wilson 95 % lower bound of the optimal rate, checked on every task); and differences of
+    optimal rates between configurations (``compare: [[a, b], ...]``, Newcombe 95 %)."""
+
+    title: str | None = None
+    text: str | None = None
+    reference_name: str | None = None
+    reference: tuple[tuple[str, float], ...] = ()
+    target: tuple[str, float] | None = None
+    compare: tuple[tuple[str, str], ...] = ()
+
+
+@dataclass(frozen=True)
 class Sweep:
     """A checked sweep file. :meth:`train_config` is the resolved configuration of a run."""
 
@@ -136,6 +156,7 @@ class Sweep:
     shards: int | None
     eval_episodes: int
     lines: dict[str, int] = field(default_factory=dict, compare=False)
+    report: Report = field(default_factory=Report)
 
     @property
     def name(self) -> str:
@@ -234,13 +255,64 @@ class _Reader:
             if "episodes" in ev:
                 evaluate = EVALUATE.fields["episodes"].check(doc, ev["episodes"])
                 lines["evaluate.episodes"] = ev["episodes"].line
+        report = (self.report(top["report"], {c.name for c in configs})
+                  if "report" in top and not top["report"].is_null else Report())
         sweep = Sweep(self.path, tuple(tasks), tuple(configs), count, first, episodes,
-                      shards, evaluate, lines)
+                      shards, evaluate, lines, report)
         for task in sweep.tasks:          # every run's settings, as `tltlc train` checks them
             for conf in sweep.configs:
                 cfg = sweep.train_config(task, conf)
                 _check_applicable(sweep, cfg, conf)
         return sweep
+
+    # -- the report
+    def report(self, y: Node, names: set[str]) -> Report:
+        doc = self.doc
+        keys = check_keys(doc, y, (), REPORT_KEYS, "the report",
+                          "report: {title: \"Table 1\", compare: [[ppo-default, gaps]]}")
+
+        def config(node: Node) -> str:
+            name = Field(String(min_length=1), what="a configuration").check(doc, node)
+            if name not in names:
+                raise self.fail(node, f"no configuration {name!r}",
+                                f"the configurations are {', '.join(sorted(names))}")
+            return name
+
+        title = _TEXT.check(doc, keys["title"]) if "title" in keys else None
+        text = _TEXT.check(doc, keys["text"]) if "text" in keys else None
+        ref_name: str | None = None
+        ref: tuple[tuple[str, float], ...] = ()
+        if "reference" in keys:
+            r = check_keys(doc, keys["reference"], ("name", "values"), ("name", "values"),
+                           "the reference column", "reference: {name: paper, values: "
+                           "{gaps: 0.684}}")
+            ref_name = _TEXT.check(doc, r["name"])
+            doc.expect(r["values"], "map", "a mapping (configuration: rate)",
+                       "write it as values: {gaps: 0.684}")
+            vals = []
+            for name, node in r["values"].value.items():
+                config(Node("scalar", name, r["values"].key_lines[name],
+                            child(r["values"].path, name)))
+                vals.append((name, _RATE.check(doc, node)))
+            ref = tuple(vals)
+        target = None
+        if "target" in keys:
+            t = check_keys(doc, keys["target"], ("config", "lower_bound"),
+                           ("config", "lower_bound"), "the target",
+                           "target: {config: ppo-default, lower_bound: 0.9}")
+            target = (config(t["config"]), _RATE.check(doc, t["lower_bound"]))
+        pairs = []
+        if "compare" in keys:
+            y = keys["compare"]
+            example = "compare: [[ppo-default, gaps-paper]]"
+            doc.expect(y, "seq", "a list of pairs of configurations", f"write it as {example}")
+            for item in y.value:
+                doc.expect(item, "seq", "a pair of configurations", f"write it as {example}")
+                if len(item.value) != 2:
+                    raise self.fail(item, f"a comparison names 2 configurations, not "
+                                    f"{len(item.value)}", f"write it as {example}")
+                pairs.append((config(item.value[0]), config(item.value[1])))
+        return Report(title, text, ref_name, ref, target, tuple(pairs))
 
     # -- tasks
     def tasks(self, y: Node) -> list[Task]:

@@ -12,9 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
-from ..learn.reports import differing_settings
+import numpy as np
+
+from ..learn.reports import differing_settings, newcombe
 from .progress import clock
 from .spec import Sweep
 
@@ -35,10 +38,56 @@ class Entry:
     config: str
     report: dict
     settings: dict[str, str]
+    training: dict[str, Any] | None = None   # training_outcomes of the run's curves
 
     @property
     def run(self) -> str:
         return f"{self.task}/{self.config}"
+
+
+LAST_SHARE = 0.1       # the "last tenth" of the training episodes
+MIN_END_SHARE = 0.01   # end states shown: those of at least this share
+
+
+def training_outcomes(curves: Path) -> dict[str, Any]:
+    """What the training episodes did (``curves.npz``): the share of all episodes that
+    succeeded and that entered the trap, and where the last tenth ended (FSPA state and
+    share, the largest first, those of at least 1 %; rounded to 4 digits)."""
+    with np.load(curves, allow_pickle=False) as c:
+        oc, lq = c["outcome"], c["last_q"]
+    tail = lq[-max(1, int(len(lq) * LAST_SHARE)):].ravel().astype(np.int64)
+    h = np.bincount(tail, minlength=int(tail.max()) + 1) / tail.size
+    ends = sorted(((q, float(v)) for q, v in enumerate(h) if v >= MIN_END_SHARE),
+                  key=lambda x: (-x[1], x[0]))
+    return {"episodes": int(oc.size), "success": round(float((oc == 1).mean()), 4),
+            "trap": round(float((oc == -1).mean()), 4),
+            "last_tenth_ends": [[q, round(v, 4)] for q, v in ends]}
+
+
+def _comparisons(sweep: Sweep, mine: Sequence[Entry]) -> list[dict[str, Any]]:
+    by = {e.config: e.report.get("optimal_rate") or {} for e in mine}
+    out = []
+    for a, b in sweep.report.compare:
+        ra, rb = by.get(a), by.get(b)
+        if not ra or not rb:
+            continue
+        na, nb = int(ra.get("count", 0)), int(rb.get("count", 0))
+        sa = next(e.report["seeds"] for e in mine if e.config == a)
+        sb = next(e.report["seeds"] for e in mine if e.config == b)
+        lo, hi = newcombe(na, sa, nb, sb)
+        out.append({"a": a, "b": b, "difference": na / sa - nb / sb, "newcombe95": [lo, hi]})
+    return out
+
+
+def _target(sweep: Sweep, mine: Sequence[Entry]) -> dict[str, Any] | None:
+    if sweep.report.target is None:
+        return None
+    conf, bound = sweep.report.target
+    e = next((e for e in mine if e.config == conf), None)
+    if e is None:
+        return None
+    lo = (e.report.get("optimal_rate") or {}).get("wilson95", [0.0])[0]
+    return {"config": conf, "lower_bound": bound, "wilson_low": lo, "met": lo >= bound}
 
 
 def summary_json(sweep: Sweep, entries: Sequence[Entry]) -> dict[str, Any]:
@@ -63,12 +112,18 @@ def summary_json(sweep: Sweep, entries: Sequence[Entry]) -> dict[str, Any]:
                 "seeds": e.report.get("seeds"),
                 **{k: e.report.get(k) for k in FIGURES},
                 "training_trap_share": (e.report.get("trap_share") or {}).get("training"),
+                "reference": dict(sweep.report.reference).get(e.config),
+                "training": e.training,
                 "settings": {k: e.settings.get(k) for k in differ},
             } for e in mine],
+            "comparisons": _comparisons(sweep, mine),
+            "target": _target(sweep, mine),
         })
     return {"format": SUMMARY_FORMAT, "version": VERSION, "sweep": sweep.path.name,
             "seeds": {"count": sweep.seeds, "first": sweep.first_seed},
             "episodes": sweep.episodes, "evaluation_episodes": sweep.eval_episodes,
+            "report": {"title": sweep.report.title, "text": sweep.report.text,
+                       "reference": sweep.report.reference_name},
             "tasks": tasks}
 
 
@@ -88,7 +143,13 @@ def _cell(text: Any) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def _rows(configs: list[dict]) -> list[tuple[str, list[str]]]:
+def _ends(t: dict | None) -> str:
+    if not t:
+        return "–"
+    return ", ".join(f"{q}: {v:.2f}" for q, v in t["last_tenth_ends"])
+
+
+def _rows(configs: list[dict], reference: str | None = None) -> list[tuple[str, list[str]]]:
     def rate(c: dict, key: str) -> str:
         r = c.get(key) or {}
         return f"{r.get('count')}/{c.get('seeds')} = {_pct(r.get('value'))}"
@@ -97,7 +158,8 @@ def _rows(configs: list[dict]) -> list[tuple[str, list[str]]]:
         lo, hi = (c.get("optimal_rate") or {}).get("wilson95", (None, None))
         return f"{_pct(lo)} – {_pct(hi)}"
 
-    return [
+    ref = [(reference, [_pct(c.get("reference")) for c in configs])] if reference else []
+    return ref + [
         ("optimal", [rate(c, "optimal_rate") for c in configs]),
         ("Wilson 95 %", [wilson(c) for c in configs]),
         ("greedy success", [rate(c, "greedy_success_rate") for c in configs]),
@@ -108,6 +170,11 @@ def _rows(configs: list[dict]) -> list[tuple[str, list[str]]]:
         ("stochastic success", [_pct(c.get("stochastic_success_rate")) for c in configs]),
         ("training trap share (last tenth)", [_pct(c.get("training_trap_share"))
                                               for c in configs]),
+        ("training: success / trap (all episodes)",
+         [f"{_pct((c.get('training') or {}).get('success'))} / "
+          f"{_pct((c.get('training') or {}).get('trap'))}" for c in configs]),
+        ("training: last tenth ended in (FSPA state: share)",
+         [_ends(c.get("training")) for c in configs]),
     ]
 
 
@@ -117,13 +184,19 @@ def summary_markdown(summary: dict[str, Any], timing: dict[str, Any] | None = No
     seeds = s["seeds"]
     last = seeds["first"] + seeds["count"] - 1
     k = s["evaluation_episodes"]
-    lines = [f"# Sweep `{s['sweep']}`", "",
-             f"{seeds['count']} seeds ({seeds['first']}-{last}) × {s['episodes']} episodes "
-             f"per run; each run is `<task>/<configuration>/`, a run folder as `tltlc train` "
-             f"writes it, evaluated as `tltlc evaluate --episodes {k}` does (its "
-             "`report.json`). Optimal: the greedy deployment rollout reaches the goal within "
-             "the planner's optimal makespan; intervals are Wilson 95 %; stochastic success: "
-             f"{k} rollouts per seed. `summary.json` holds the same figures as numbers.", ""]
+    rep = s.get("report") or {}
+    lines = [f"# {rep['title']}" if rep.get("title") else f"# Sweep `{s['sweep']}`", ""]
+    if rep.get("text"):
+        lines += [rep["text"].strip(), ""]
+    lines += [f"Sweep `{s['sweep']}`: {seeds['count']} seeds ({seeds['first']}-{last}) × "
+              f"{s['episodes']} episodes per run; each run is `<task>/<configuration>/`, a "
+              "run folder as `tltlc train` writes it, evaluated as `tltlc evaluate "
+              f"--episodes {k}` does (its `report.json`). Optimal: the greedy deployment "
+              "rollout reaches the goal within the planner's optimal makespan; intervals are "
+              f"Wilson 95 %; stochastic success: {k} rollouts per seed. Training: the share "
+              "of all training episodes that succeeded and that entered the trap, and where "
+              "the last tenth of them ended (FSPA state: share, the states of the task's "
+              "`fspa.json`). `summary.json` holds the same figures as numbers.", ""]
     for task in s["tasks"]:
         configs = task["configs"]
         lines += [f"## {task['name']}", "",
@@ -132,7 +205,7 @@ def summary_markdown(summary: dict[str, Any], timing: dict[str, Any] | None = No
                   f", horizon {task['horizon']}.", ""]
         if not configs:
             continue
-        rows = _rows(configs)
+        rows = _rows(configs, rep.get("reference"))
         rows += [(f"{key} (differs)", [_cell(c["settings"].get(key, "–")) for c in configs])
                  for key in task["settings_that_differ"]]
         lines.append("| | " + " | ".join(_cell(c["name"]) for c in configs) + " |")
@@ -141,6 +214,18 @@ def summary_markdown(summary: dict[str, Any], timing: dict[str, Any] | None = No
         differ = task["settings_that_differ"]
         lines += ["", "Settings that differ: " + (", ".join(f"`{d}`" for d in differ)
                                                    if differ else "none") + ".", ""]
+        for c in task.get("comparisons") or []:
+            lo, hi = c["newcombe95"]
+            lines += [f"- optimal rate, `{_cell(c['a'])}` − `{_cell(c['b'])}`: "
+                      f"{100 * c['difference']:+.1f} points, Newcombe 95 % interval "
+                      f"[{100 * lo:+.1f}, {100 * hi:+.1f}]"]
+        tg = task.get("target")
+        if tg:
+            lines += [f"- target: `{_cell(tg['config'])}`'s Wilson 95 % lower bound "
+                      f"{_pct(tg['wilson_low'])} against {_pct(tg['lower_bound'])}: "
+                      + ("met" if tg["met"] else "**NOT MET**")]
+        if task.get("comparisons") or tg:
+            lines.append("")
     lines += timing_markdown(timing)
     return "\n".join(lines).rstrip("\n") + "\n"
 
