@@ -59,9 +59,9 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/startup.py
 
 # the paper's Table 1 (experiments/table1.sweep.yaml: 7 configurations x 500 seeds x 10 000
-# episodes: 25 minutes on a 2-core Xeon, about an hour on a 2-core EPYC) through `tltlc sweep`: results/table1.md and
-# results/table1.json (the sweep's summary), results/curves.png; reuses finished runs in
-# build/table1 and resumes interrupted ones
+# episodes: 25 minutes on a 2-core Xeon, about an hour on a 2-core EPYC) through
+# `tltlc sweep`: results/table1.md and results/table1.json (the sweep's summary),
+# results/curves.png; reuses finished runs in build/table1 and resumes interrupted ones
 TABLE1_RUNS := $(addprefix build/table1/paper/,gaps-original+rho gaps-original+rho+J \
   gaps-original qlearning-original+rho+J ppo-default ppo-former gaps-default-reward)
 reproduce: $(BASE)
