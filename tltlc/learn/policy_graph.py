@@ -194,52 +194,45 @@ class EpisodeTraces:
         self.rew = np.zeros((H, C))
 
     def _sample_step(self, t: int, pg: PolicyGraphs, bo: np.ndarray, node: np.ndarray,
-                     tau: float, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step ``t`` of every column: ``n_t ~ P(. | n_{t-1}, o_t)`` (``t >= 1``), then
-        ``a_t ~ P(. | n_t, o_t)``, recorded; ``bo`` = each column's base row + ``o_t``,
-        ``u [2, C]``. Returns ``(node, action)`` (views of the traces)."""
-        V = pg.V
-        if t > 0 and pg.M == 1:   # one node: what boltzmann would give, without the work
-            self.rows_n[t] = bo
-            self.p_node[t] = 1.0
-            self.z_node[t] = 1.0
-            self.node[t] = 0
-        elif t > 0:
-            rn = np.add(bo, node * V, out=self.rows_n[t])
-            node, self.z_node[t] = boltzmann(pg.theta_node, rn, tau, u[0], self.p_node[t],
-                                             self.node[t])
-        ra = np.add(bo, node * V, out=self.rows_a[t])
-        act, self.z_act[t] = boltzmann(pg.theta_action, ra, tau, u[1], self.p_act[t],
-                                       self.act[t], shared=pg.shared_of(ra))
-        return node, act
-
-    def _sample_cols(self, t: int, pg: PolicyGraphs, bo: np.ndarray, node: np.ndarray,
-                     tau: float, u: np.ndarray, cols: np.ndarray
+                     tau: float, u: np.ndarray, cols: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`_sample_step` for the columns ``cols`` only (``bo``, ``node`` and ``u
-        [2, len(cols)]`` are theirs): the same numbers in their trace entries, the other
-        entries untouched. Returns ``(node, action)`` of those columns."""
+        """Step ``t`` of every column (or of the columns ``cols`` only, the other entries
+        untouched): ``n_t ~ P(. | n_{t-1}, o_t)`` (``t >= 1``), then ``a_t ~ P(. | n_t,
+        o_t)``, recorded; ``bo`` = each column's base row + ``o_t``, ``u [2, N]`` (``bo``,
+        ``node`` and ``u`` are those of the columns stepped). Returns ``(node, action)``
+        (views of the traces when every column is stepped)."""
         V = pg.V
-        N = len(cols)
-        if t > 0 and pg.M == 1:
-            self.rows_n[t, cols] = bo
-            self.p_node[t][:, cols] = 1.0
-            self.z_node[t, cols] = 1.0
-            self.node[t, cols] = 0
+        at = slice(None) if cols is None else cols
+
+        def into(trace: np.ndarray) -> np.ndarray:
+            """Where step t's entries are computed: the trace itself, or a buffer that
+            :func:`keep` scatters into it."""
+            return trace[t] if cols is None else np.empty(trace[t][..., cols].shape,
+                                                          trace.dtype)
+
+        def keep(trace: np.ndarray, value: np.ndarray) -> None:
+            if cols is not None:
+                trace[t][..., cols] = value
+
+        if t > 0 and pg.M == 1:   # one node: what boltzmann would give, without the work
+            self.rows_n[t][at] = bo
+            self.p_node[t][..., at] = 1.0
+            self.z_node[t][at] = 1.0
+            self.node[t][at] = 0
         elif t > 0:
-            rn = bo + node * V
-            w = np.empty((pg.M, N))
-            node, self.z_node[t, cols] = boltzmann(pg.theta_node, rn, tau, u[0], w)
-            self.p_node[t][:, cols] = w
-            self.rows_n[t, cols] = rn
-            self.node[t, cols] = node
-        ra = bo + node * V
-        w = np.empty((pg.A, N))
-        act, self.z_act[t, cols] = boltzmann(pg.theta_action, ra, tau, u[1], w,
-                                             shared=pg.shared_of(ra))
-        self.p_act[t][:, cols] = w
-        self.rows_a[t, cols] = ra
-        self.act[t, cols] = act
+            rn = np.add(bo, node * V, out=into(self.rows_n))
+            w, choice = into(self.p_node), into(self.node)
+            node, self.z_node[t][at] = boltzmann(pg.theta_node, rn, tau, u[0], w, choice)
+            keep(self.rows_n, rn)
+            keep(self.p_node, w)
+            keep(self.node, node)
+        ra = np.add(bo, node * V, out=into(self.rows_a))
+        w, choice = into(self.p_act), into(self.act)
+        act, self.z_act[t][at] = boltzmann(pg.theta_action, ra, tau, u[1], w, choice,
+                                           shared=pg.shared_of(ra))
+        keep(self.rows_a, ra)
+        keep(self.p_act, w)
+        keep(self.act, act)
         return node, act
 
     def _trace_stats(self, T: int, lengths: np.ndarray, n: int, entropy: bool = True

@@ -285,11 +285,8 @@ class Ppo(EpisodeTraces):
                 base = self.col_base[cols]
                 obs = obs.reshape(-1, n)[keep].reshape(-1)
                 node = node.reshape(-1, n)[keep].reshape(-1)
-            if cols is None:
-                node, act = self._sample_step(t, self.pg, base + obs, node, tau, u[t])
-            else:
-                node, act = self._sample_cols(t, self.pg, base + obs, node, tau,
-                                              u[t][:, cols], cols)
+            node, act = self._sample_step(t, self.pg, base + obs, node, tau,
+                                          u[t] if cols is None else u[t][:, cols], cols)
             obs, r, _, _ = env.step(act.reshape(-1, n), trusted=True)
             obs = obs.reshape(-1)
             if cols is None:
