@@ -23,7 +23,14 @@ instead, through ``tltlc.sweep.driver.sweep`` (training, evaluation and summary,
 ``tltlc sweep`` does) once with ``--executor local`` and once with ``--executor ray`` on
 the same Ray cluster, ``--reps`` times alternating; ``--seeds`` and ``--episodes``, where
 given, replace the file's (the same tasks and configurations, smaller). The clock sees each
-whole sweep call.
+whole sweep call. With ``--interleave`` each task of the file is a sweep of its own, run
+through both executors one after the other (which goes first alternates from task to task),
+and the times are added up per executor: a machine whose load changes over the hour then
+weighs on both executors alike; each executor pays the sweep's own start (reading the file,
+compiling, the summary) once per task. A last, untimed ``--resume`` pass of the whole file
+over each executor's runs writes its summary. ``--keep DIR`` keeps the local
+executor's output (run folders, ``summary.md``, ``summary.json``, ``timing.json``) in DIR,
+e.g. ``build/suite``, which ``make suite`` then reuses.
 """
 
 from __future__ import annotations
@@ -43,6 +50,7 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
 import numpy as np  # noqa: E402
+import yaml  # noqa: E402
 from machine import cpu_name  # noqa: E402
 
 from tltlc.learn.config import TrainConfig  # noqa: E402
@@ -75,6 +83,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="episodes per Ray task (default: the Ray executor's)")
     ap.add_argument("--sweep", type=Path, default=None,
                     help="run this sweep file through both executors instead")
+    ap.add_argument("--interleave", action="store_true",
+                    help="with --sweep: task by task, alternating the executors")
+    ap.add_argument("--keep", type=Path, default=None,
+                    help="with --sweep: keep the local executor's output in this folder")
     args = ap.parse_args(argv)
     if args.sweep is not None:
         return whole_sweep(args, argv)
@@ -153,29 +165,60 @@ def whole_sweep(args: argparse.Namespace, argv: list[str] | None) -> int:
     start = time.perf_counter() - t0
     walls: dict[str, list[float]] = {"local": [], "ray": []}
     same = True
+    written: list[Path] = []
+
+    def write(name: str, body: str) -> Path:
+        # beside the original, so that its relative paths hold
+        path = args.sweep.resolve().parent / f".bench-{os.getpid()}{name}.sweep.yaml"
+        path.write_text(body, encoding="utf-8")
+        written.append(path)
+        return path
+
+    def compare(a: Path, b: Path) -> bool:
+        ok = True
+        for f in sorted(a.rglob("*")):
+            rel = f.relative_to(a)
+            if f.is_file() and rel.name not in ("timing.json", "summary.md", "report.json"):
+                ok &= (b / rel).is_file() and filecmp.cmp(f, b / rel, shallow=False)
+        return ok
+
     try:
         with tempfile.TemporaryDirectory(prefix="tltlc-bench-sweep-") as tmp:
-            # beside the original, so that its relative paths hold
-            path = args.sweep.resolve().parent / f".bench-{os.getpid()}.sweep.yaml"
-            path.write_text(text, encoding="utf-8")
+            whole = args.sweep if text == args.sweep.read_text(encoding="utf-8") \
+                else write("", text)
+            if args.interleave:
+                obj = yaml.safe_load(text)
+                parts = [write(f"-{t['name']}", yaml.safe_dump({**obj, "tasks": [t]},
+                                                               sort_keys=False))
+                         for t in obj["tasks"]]
+            else:
+                parts = [whole]
             try:
                 for rep in range(args.reps):
-                    order = ["local", "ray"] if rep % 2 == 0 else ["ray", "local"]
-                    for name in order:
-                        factory = cluster if name == "ray" else local_executors
-                        t1 = time.perf_counter()
-                        sweep(path, Path(tmp) / f"{rep}-{name}", progress=False,
-                              executors=factory, warn=lambda _m: None)
-                        walls[name].append(time.perf_counter() - t1)
-                        print(f"{name} run {rep + 1}: {walls[name][-1]:.1f} s", flush=True)
-                    a, b = (Path(tmp) / f"{rep}-{n}" for n in ("local", "ray"))
-                    for f in sorted(a.rglob("*")):
-                        rel = f.relative_to(a)
-                        if f.is_file() and rel.name not in ("timing.json", "summary.md",
-                                                            "report.json"):
-                            same &= filecmp.cmp(f, b / rel, shallow=False)
+                    outs = {"local": args.keep if args.keep is not None and rep == 0
+                            else Path(tmp) / f"{rep}-local", "ray": Path(tmp) / f"{rep}-ray"}
+                    spent = {"local": 0.0, "ray": 0.0}
+                    for i, part in enumerate(parts):
+                        order = ["local", "ray"] if (rep + i) % 2 == 0 else ["ray", "local"]
+                        for name in order:
+                            factory = cluster if name == "ray" else local_executors
+                            t1 = time.perf_counter()
+                            sweep(part, outs[name], progress=False, executors=factory,
+                                  warn=lambda _m: None, resume=args.interleave)
+                            spent[name] += time.perf_counter() - t1
+                            print(f"{name} run {rep + 1}"
+                                  f"{' (' + part.name + ')' if args.interleave else ''}: "
+                                  f"{time.perf_counter() - t1:.1f} s", flush=True)
+                    for name in ("local", "ray"):
+                        walls[name].append(spent[name])
+                    if args.interleave:      # the whole file's summary over the runs
+                        for name in ("local", "ray"):
+                            sweep(whole, outs[name], progress=False, executors=local_executors,
+                                  warn=lambda _m: None, resume=True)
+                    same &= compare(outs["local"], outs["ray"])
             finally:
-                path.unlink()
+                for path in written:
+                    path.unlink()
     finally:
         cluster.close()
     import ray
