@@ -694,6 +694,73 @@ def test_ppo_gradient_equals_finite_differences(tau: float):
         ((ratio < 1 + clip) & (ratio > 1 - clip)).any()   # both branches are exercised
 
 
+def _naive_surrogate_gradient(theta, rows, choice, p_old, A, w, tau, clip, beta, shared):
+    """The gradient decision by decision (each decision's softmax of its own logits,
+    added into its row): a second implementation of ppo._surrogate_gradient, which
+    computes once per distinct row."""
+    grad = np.zeros_like(theta)
+    gb = None if shared is None else np.zeros_like(shared[0])
+    for j, r in enumerate(rows):
+        x = theta[r] + (0.0 if shared is None else shared[0][shared[1][j]])
+        x = x / tau
+        p = np.exp(x - x.max())
+        p /= p.sum()
+        ratio = p[choice[j]] / p_old[j]
+        active = ratio < 1 + clip if A[j] > 0 else ratio > 1 - clip
+        coef = w[j] * A[j] * ratio * active
+        g = -coef * p
+        g[choice[j]] += coef
+        logp = np.maximum(np.log(np.where(p > 0, p, 1.0)), -1e300)
+        logp[p == 0] = 0.0
+        H = -(p * logp).sum()
+        g -= beta * w[j] * p * (logp + H)
+        g /= tau
+        grad[r] += g
+        if gb is not None:
+            gb[shared[1][j]] += g
+    return grad, gb
+
+
+@pytest.mark.parametrize("every_row", [False, True])
+@pytest.mark.parametrize("with_shared", [False, True])
+def test_ppo_gradient_per_row_equals_per_decision(every_row: bool, with_shared: bool):
+    """Many decisions per row (as in a converged batch), rows that none uses (unless
+    ``every_row``), a clock-free shared table that several rows map to."""
+    from tltlc.learn.ppo import _surrogate_gradient
+
+    rng = np.random.default_rng(11)
+    R, K, N, tau = 9, 5, 300, 0.7
+    theta = rng.normal(size=(R, K))
+    theta[:, 4] = -np.inf                          # an action this agent does not have
+    rows = rng.integers(0, R if every_row else R - 3, N)
+    if every_row:
+        rows[:R] = np.arange(R)
+    choice = rng.integers(0, K - 1, N)
+    share_of = np.arange(R) % 4                    # the shared row of each row
+    shared = (rng.normal(size=(4, K)), share_of[rows]) if with_shared else None
+    x = theta[rows] + (0.0 if shared is None else shared[0][shared[1]])
+    p = np.exp((x - x.max(axis=1, keepdims=True)) / tau)
+    p /= p.sum(axis=1, keepdims=True)
+    p_old = p[np.arange(N), choice] * rng.uniform(0.7, 1.3, N)
+    A = rng.normal(size=N)
+    w = rng.uniform(0.5, 1.5, N) / N
+    surr = np.empty(N)
+    got, got_b = _surrogate_gradient(theta, rows, choice, p_old, A, w, tau, 0.2, 0.05,
+                                     surrogate=surr, shared=shared, every_row=every_row)
+    want, want_b = _naive_surrogate_gradient(theta, rows, choice, p_old, A, w, tau, 0.2,
+                                             0.05, shared)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-14)
+    assert (got[:, 4] == 0).all()
+    if not every_row:
+        assert (got[R - 3:] == 0).all()            # rows no decision uses
+    if with_shared:
+        np.testing.assert_allclose(got_b, want_b, rtol=1e-10, atol=1e-14)
+    else:
+        assert got_b is None
+    ratio = p[np.arange(N), choice] / p_old
+    np.testing.assert_allclose(surr, np.minimum(ratio * A, np.clip(ratio, 0.8, 1.2) * A))
+
+
 def test_ppo_leave_one_out_baseline_and_normalization():
     """One update on recorded rewards, against the formulas of docs/learning.md: with
     all-equal copies the advantages vanish and nothing moves but the entropy term."""
