@@ -511,7 +511,7 @@ def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
     if surrogate is not None:
         np.minimum(ratio * A, np.clip(ratio, 1 - clip, 1 + clip) * A, out=surrogate)
     coef = w * A * ratio * active                                         # d surr / d log p_c
-    g = np.bincount(flat_choice, weights=coef, minlength=K * U).reshape(K, U)
+    g: np.ndarray = np.bincount(flat_choice, weights=coef, minlength=K * U).reshape(K, U)
     g -= p * np.bincount(inv, weights=coef, minlength=U)
     if beta:
         logp = x
