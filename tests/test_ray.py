@@ -315,15 +315,42 @@ def test_a_sweep_on_ray_writes_the_local_sweeps_bytes(cluster: RayCluster, tmp_p
         sweep(path, out, executors=factory, progress=False)
         outs[name] = files(out)
     for name in ("ray1", "ray4"):
-        a, b = outs["local"], outs[name]
-        assert sorted(a) == sorted(b)
-        for f in a:
-            if f.endswith("report.json"):    # it names its run folder
-                ra, rb = json.loads(a[f]), json.loads(b[f])
-                assert ra.pop("run") != rb.pop("run") and ra == rb, f
-            elif f == "summary.json":
-                sa, sb = json.loads(a[f]), json.loads(b[f])
-                sa.pop("sweep"), sb.pop("sweep")
-                assert sa == sb
-            elif f not in ("summary.md", "timing.json"):
-                assert a[f] == b[f], (name, f)
+        same_sweep_files(outs["local"], outs[name])
+
+
+def same_sweep_files(a: dict[str, bytes], b: dict[str, bytes]) -> None:
+    """Two sweeps' outputs (:func:`tests.test_sweep.files`) hold the same files and the
+    same bytes, but for what names the folder or the file (report.json's ``run``,
+    summary.json's ``sweep``) and the times (summary.md, timing.json)."""
+    assert sorted(a) == sorted(b)
+    for f in a:
+        if f.endswith("report.json"):    # it names its run folder
+            ra, rb = json.loads(a[f]), json.loads(b[f])
+            assert ra.pop("run") != rb.pop("run") and ra == rb, f
+        elif f == "summary.json":
+            sa, sb = json.loads(a[f]), json.loads(b[f])
+            sa.pop("sweep"), sb.pop("sweep")
+            assert sa == sb
+        elif f not in ("summary.md", "timing.json"):
+            assert a[f] == b[f], f
+
+
+def test_a_worker_killed_mid_chunk_during_a_sweep_changes_nothing(cluster: RayCluster,
+                                                                  tmp_path: Path):
+    """Issue 14's acceptance 3 at the sweep level: a Ray worker SIGKILLed in the middle of
+    a chunk of a sweep's run; the sweep completes, and its run folders and summary are
+    those of an undisturbed local sweep."""
+    from tests.test_sweep import files, sweep_text, write
+    from tltlc.sweep.driver import sweep
+
+    text = sweep_text(tasks=("paper",), configs={"ppo-default": "{}"}, shards=4, seeds=4,
+                      episodes=96)
+    sweep(write(tmp_path, text), tmp_path / "local", progress=False)
+    marker = tmp_path / "killed"
+    result = sweep(write(tmp_path, text, "ray.sweep.yaml"), tmp_path / "ray", progress=False,
+                   executors=lambda k: [KillingExecutor(e, marker) for e in cluster(k)])
+    assert marker.exists(), "no worker was killed"
+    killed = int(marker.read_text())
+    assert killed != os.getpid() and not _alive(killed)
+    assert [o.status for o in result.runs] == ["trained"]
+    same_sweep_files(files(tmp_path / "local"), files(tmp_path / "ray"))
