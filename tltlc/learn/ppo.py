@@ -369,8 +369,7 @@ class Ppo(EpisodeTraces):
                 surr = np.empty(len(choice)) if last else None
                 grad, grad_b = _surrogate_gradient(ws.theta, ws.rows, choice, p_old, A, w, tau,
                                                    self.clip, beta, surrogate=surr,
-                                                   shared=ws.shared,
-                                                   every_row=ws.home is not None)
+                                                   shared=ws.shared)
                 ws.theta += _adam_step(ws.m, ws.v, grad, step, self.lr)
                 if ws.shared is not None:
                     assert grad_b is not None and ws.m_b is not None and ws.v_b is not None
@@ -463,56 +462,37 @@ def _chosen_prob(weights: np.ndarray, total: np.ndarray, choice: np.ndarray,
 def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
                         p_old: np.ndarray, A: np.ndarray, w: np.ndarray, tau: float,
                         clip: float, beta: float, surrogate: np.ndarray | None = None,
-                        shared: tuple[np.ndarray, np.ndarray] | None = None,
-                        every_row: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+                        shared: tuple[np.ndarray, np.ndarray] | None = None
+                        ) -> tuple[np.ndarray, np.ndarray | None]:
     """The gradient, with respect to ``theta``, of ``sum_j w_j (clipped surrogate_j +
     beta * entropy_j)`` over the decisions ``j`` (rows, choices, old probabilities,
-    advantages, weights). ``surrogate [N]``, if given, receives each decision's clipped
-    surrogate (a diagnostic; the gradient is the same either way).
+    advantages, weights). The choices lie along the leading axis (``[K, N]``), so that
+    every reduction is an elementwise operation over whole rows. ``surrogate [N]``, if
+    given, receives each decision's clipped surrogate (a diagnostic; the gradient is the
+    same either way).
 
-    The decisions of one row share its probabilities ``p``, so the softmax, the entropy and
-    the gradient are computed once per distinct row (the choices along the leading axis,
-    ``[K, U]``): with ``c_j = w_j A_j ratio_j [unclipped]``, row ``r``'s gradient with
-    respect to its logits is ``(sum_{j in r} c_j (e_{a_j} - p_r) - beta W_r p_r (log p_r +
-    H_r)) / tau``, ``W_r = sum_{j in r} w_j``; only ``c_j`` is per decision.
-    ``every_row`` says that ``rows`` uses every row of ``theta`` (lazy Adam's working set:
-    no search for the distinct rows).
-
-    ``shared = (table, rows)`` adds ``table[rows]`` to the logits (a function of the row).
-    Returns ``(grad, shared_grad)``, shaped like ``theta`` and the shared table (``None``
-    without one)."""
-    if every_row:
-        urows, inv = None, rows
-        U = len(theta)
-    else:
-        urows, inv = np.unique(rows, return_inverse=True)
-        inv = inv.reshape(-1)
-        U = len(urows)
-    srow = None
+    ``shared = (table, rows)`` adds ``table[rows]`` to the logits. Returns ``(grad,
+    shared_grad)``, shaped like ``theta`` and the shared table (``None`` without one)."""
+    N = len(rows)
+    x = theta.take(rows, axis=0)
     if shared is not None:
-        srow = np.empty(U, dtype=np.int64)
-        srow[inv] = shared[1]
-    x = theta if urows is None else theta.take(urows, axis=0)
-    if srow is not None:
-        assert shared is not None
-        x = x + shared[0].take(srow, axis=0)
-    x = np.array(x.T, order="C")                                          # [K, U], a copy
-    K = x.shape[0]
+        x += shared[0].take(shared[1], axis=0)
+    x = np.ascontiguousarray(x.T)                                         # [K, N]
     if tau != 1.0:
         x /= tau
     x -= np.maximum.reduce(x, axis=0)
     p = np.exp(x)
     z = np.add.reduce(p, axis=0)
     p /= z
-    flat_choice = choice * U + inv
+    flat_choice = choice * N + np.arange(N)
     pc = p.reshape(-1).take(flat_choice)
     ratio = pc / p_old
     active = np.where(A > 0, ratio < 1 + clip, ratio > 1 - clip)
     if surrogate is not None:
         np.minimum(ratio * A, np.clip(ratio, 1 - clip, 1 + clip) * A, out=surrogate)
     coef = w * A * ratio * active                                         # d surr / d log p_c
-    g: np.ndarray = np.bincount(flat_choice, weights=coef, minlength=K * U).reshape(K, U)
-    g -= p * np.bincount(inv, weights=coef, minlength=U)
+    g = p * -coef
+    g.reshape(-1)[flat_choice] += coef
     if beta:
         logp = x
         logp -= np.log(z)
@@ -521,22 +501,18 @@ def _surrogate_gradient(theta: np.ndarray, rows: np.ndarray, choice: np.ndarray,
         H = -np.add.reduce(plogp, axis=0)
         logp += H
         logp *= p
-        logp *= beta * np.bincount(inv, weights=w, minlength=U)
-        g -= logp                                # beta * W * dH/dx = -beta W p (log p + H)
+        logp *= beta * w
+        g -= logp                                # beta * w * dH/dx = -beta w p (log p + H)
     if tau != 1.0:
         g /= tau
-    if urows is None:
-        grad = np.ascontiguousarray(g.T)
-    else:
-        grad = np.zeros_like(theta)
-        grad[urows] = g.T
-    gb = None if srow is None or shared is None else _row_gradient(g, srow, len(shared[0]))
+    grad = _row_gradient(g, rows, len(theta))
+    gb = None if shared is None else _row_gradient(g, shared[1], len(shared[0]))
     return grad, gb
 
 
 def _row_gradient(g: np.ndarray, rows: np.ndarray, R: int) -> np.ndarray:
-    """Gradients ``g [K, N]`` (of decisions or of rows) summed into the ``R`` rows of a
-    table by ``rows [N]``. Each entry is the sum of its parts in their order, starting from 0
+    """Per-decision gradients ``g [K, N]`` summed into the ``R`` rows of a table by
+    ``rows [N]``. Each entry is the sum of its decisions in their order, starting from 0
     (``np.bincount`` adds its weights one by one in input order, as ``np.add.at`` does;
     a sorted ``reduceat`` sums in another order, other bits)."""
     K = g.shape[0]
