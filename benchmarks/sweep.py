@@ -30,7 +30,9 @@ weighs on both executors alike; each executor pays the sweep's own start (readin
 compiling, the summary) once per task. A last, untimed ``--resume`` pass of the whole file
 over each executor's runs writes its summary. ``--keep DIR`` keeps the local
 executor's output (run folders, ``summary.md``, ``summary.json``, ``timing.json``) in DIR,
-e.g. ``build/suite``, which ``make suite`` then reuses.
+e.g. ``build/suite``, which ``make suite`` then reuses; the Ray output is then written
+beside DIR (removed at the end), at the same depth, because a run's config.json holds its
+spec and world relative to the run folder. Every file that differs is printed.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ import filecmp
 import json
 import os
 import platform
+import shutil
 import sys
 import tempfile
 import time
@@ -166,6 +169,7 @@ def whole_sweep(args: argparse.Namespace, argv: list[str] | None) -> int:
     walls: dict[str, list[float]] = {"local": [], "ray": []}
     same = True
     written: list[Path] = []
+    twins: list[Path] = []
 
     def write(name: str, body: str) -> Path:
         # beside the original, so that its relative paths hold
@@ -175,12 +179,27 @@ def whole_sweep(args: argparse.Namespace, argv: list[str] | None) -> int:
         return path
 
     def compare(a: Path, b: Path) -> bool:
-        ok = True
-        for f in sorted(a.rglob("*")):
-            rel = f.relative_to(a)
-            if f.is_file() and rel.name not in ("timing.json", "summary.md", "report.json"):
-                ok &= (b / rel).is_file() and filecmp.cmp(f, b / rel, shallow=False)
-        return ok
+        """The same files with the same bytes, but for report.json's ``run`` (it names its
+        folder) and the times (summary.md, timing.json); prints every file that differs."""
+        names = {f.relative_to(d) for d in (a, b) for f in d.rglob("*") if f.is_file()}
+        differ = []
+        for rel in sorted(names):
+            fa, fb = a / rel, b / rel
+            if rel.name in ("timing.json", "summary.md"):
+                continue
+            if not (fa.is_file() and fb.is_file()):
+                differ.append(f"{rel} (only in {'the local' if fa.is_file() else 'the Ray'} "
+                              "output)")
+            elif rel.name == "report.json":
+                ra, rb = (json.loads(f.read_text(encoding="utf-8")) for f in (fa, fb))
+                ra.pop("run", None), rb.pop("run", None)
+                if ra != rb:
+                    differ.append(str(rel))
+            elif not filecmp.cmp(fa, fb, shallow=False):
+                differ.append(str(rel))
+        for rel in differ:
+            print(f"  differs: {rel}", flush=True)
+        return not differ
 
     try:
         with tempfile.TemporaryDirectory(prefix="tltlc-bench-sweep-") as tmp:
@@ -195,8 +214,14 @@ def whole_sweep(args: argparse.Namespace, argv: list[str] | None) -> int:
                 parts = [whole]
             try:
                 for rep in range(args.reps):
-                    outs = {"local": args.keep if args.keep is not None and rep == 0
-                            else Path(tmp) / f"{rep}-local", "ray": Path(tmp) / f"{rep}-ray"}
+                    # a kept local output's Ray twin sits beside it, at the same depth:
+                    # config.json (and the checkpoint's copy of it) holds the task's paths
+                    # relative to the run folder
+                    keep = args.keep if args.keep is not None and rep == 0 else None
+                    outs = {"local": keep or Path(tmp) / f"{rep}-local",
+                            "ray": (keep.parent / f".{keep.name}-ray-{os.getpid()}") if keep
+                            else Path(tmp) / f"{rep}-ray"}
+                    twins.extend([outs["ray"]] if keep else [])
                     spent = {"local": 0.0, "ray": 0.0}
                     for i, part in enumerate(parts):
                         order = ["local", "ray"] if (rep + i) % 2 == 0 else ["ray", "local"]
@@ -219,6 +244,8 @@ def whole_sweep(args: argparse.Namespace, argv: list[str] | None) -> int:
             finally:
                 for path in written:
                     path.unlink()
+                for twin in twins:
+                    shutil.rmtree(twin, ignore_errors=True)
     finally:
         cluster.close()
     import ray

@@ -302,14 +302,21 @@ def test_an_unreachable_address_is_refused_at_once():
 def test_a_sweep_on_ray_writes_the_local_sweeps_bytes(cluster: RayCluster, tmp_path: Path):
     """Issue 14's acceptance 2 at the sweep level: one small sweep (2 tasks x 2
     configurations) run with the local executor in one shard, and on Ray in 1 and in 4
-    shards: the same run folders and the same summary.json, byte for byte."""
-    from tests.test_sweep import files, sweep_text, write
+    shards: the same run folders and the same summary.json, byte for byte. 4 seeds x 96
+    episodes; with ``TLTLC_ACCEPTANCE_SIZE=1`` in the environment, the acceptance's own
+    16 seeds x 500 episodes (PPO's batch of 4 episodes then, since 500 is not a multiple of
+    the default 8)."""
+    from tests.test_sweep import GAPS, files, sweep_text, write
     from tltlc.sweep.driver import sweep
 
+    full = os.environ.get("TLTLC_ACCEPTANCE_SIZE") == "1"
+    size = dict(seeds=16, episodes=500, configs={"ppo-batch4": "{ppo_batch: 4}",
+                                                 "gaps-paper": GAPS}) if full \
+        else dict(seeds=4, episodes=96)
     outs = {}
     for name, shards, factory in (("local", 1, None), ("ray1", 1, cluster),
                                   ("ray4", 4, cluster)):
-        path = write(tmp_path, sweep_text(shards=shards, seeds=4, episodes=96),
+        path = write(tmp_path, sweep_text(shards=shards, **size),
                      "s.sweep.yaml" if name == "local" else f"{name}.sweep.yaml")
         out = tmp_path / name
         sweep(path, out, executors=factory, progress=False)
@@ -353,4 +360,41 @@ def test_a_worker_killed_mid_chunk_during_a_sweep_changes_nothing(cluster: RayCl
     killed = int(marker.read_text())
     assert killed != os.getpid() and not _alive(killed)
     assert [o.status for o in result.runs] == ["trained"]
+    same_sweep_files(files(tmp_path / "local"), files(tmp_path / "ray"))
+
+
+def test_ctrl_c_during_a_ray_sweep_then_resume_gives_the_local_sweeps_bytes(
+        cluster: RayCluster, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """Issue 14's acceptance 3, its second half, on Ray: Ctrl-C on the driver after the
+    first chunk of the second run of a Ray sweep (chunks in flight on the workers), then
+    ``--resume`` on Ray: the run folders and summary of an uninterrupted local sweep."""
+    from tests.test_sweep import files, sweep_text, write
+    from tltlc.sweep import driver
+    from tltlc.sweep.driver import SweepInterrupted, sweep
+
+    text = sweep_text(tasks=("paper",), shards=2, seeds=4, episodes=144)
+    sweep(write(tmp_path, text), tmp_path / "local", progress=False)
+    real, calls = driver.train, []
+
+    def interrupting(cfg, out, **kw):
+        calls.append(out)
+        if len(calls) == 2:
+            inner = kw["on_episode"]
+
+            def on_episode(e: int) -> None:
+                inner(e)
+                raise KeyboardInterrupt
+
+            kw["on_episode"] = on_episode
+        return real(cfg, out, **kw)
+
+    monkeypatch.setattr(driver, "train", interrupting)
+    path = write(tmp_path, text, "ray.sweep.yaml")
+    with pytest.raises(SweepInterrupted, match="1 of 2 runs done"):
+        sweep(path, tmp_path / "ray", progress=False, executors=cluster)
+    second = Path(calls[1])
+    assert (second / "checkpoint.npz").exists() and not (second / "policy.npz").exists()
+    monkeypatch.setattr(driver, "train", real)
+    result = sweep(path, tmp_path / "ray", progress=False, executors=cluster, resume=True)
+    assert [o.status for o in result.runs] == ["reused", "resumed"]
     same_sweep_files(files(tmp_path / "local"), files(tmp_path / "ray"))

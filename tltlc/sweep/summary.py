@@ -136,7 +136,9 @@ def _num(x: float | None, digits: int = 2) -> str:
 
 
 def _time(seconds: float) -> str:
-    return f"{seconds:.1f} s" if seconds < 600 else clock(seconds)
+    """Seconds, one format for a whole column (a table mixing 527.4 s and 0:10:46 reads
+    badly and sorts worse)."""
+    return f"{seconds:.1f} s"
 
 
 def _cell(text: Any) -> str:
@@ -247,5 +249,6 @@ def timing_markdown(timing: dict[str, Any] | None) -> list[str]:
                      f"| {_time(t.get('train_seconds', 0.0))} "
                      f"| {_time(t.get('cpu_seconds', 0.0))} | {t.get('calls', 0)} "
                      f"| {_cell(t.get('executor', '–'))} | {_cell(t.get('shards', '–'))} |")
-    lines += ["", f"All runs: {_time(total)} of wall time (training and evaluation).", ""]
+    lines += ["", f"All runs: {_time(total)} ({clock(total)}) of wall time (training and "
+                  "evaluation).", ""]
     return lines
