@@ -169,7 +169,9 @@ def whole_sweep(args: argparse.Namespace, argv: list[str] | None) -> int:
     walls: dict[str, list[float]] = {"local": [], "ray": []}
     same = True
     written: list[Path] = []
-    twins: list[Path] = []
+    # a kept local output's Ray twin sits beside it, at the same depth: config.json (and
+    # the checkpoint's copy of it) holds the task's paths relative to the run folder
+    twin = None if args.keep is None else args.keep.parent / f".{args.keep.name}-ray-{os.getpid()}"
 
     def write(name: str, body: str) -> Path:
         # beside the original, so that its relative paths hold
@@ -214,14 +216,9 @@ def whole_sweep(args: argparse.Namespace, argv: list[str] | None) -> int:
                 parts = [whole]
             try:
                 for rep in range(args.reps):
-                    # a kept local output's Ray twin sits beside it, at the same depth:
-                    # config.json (and the checkpoint's copy of it) holds the task's paths
-                    # relative to the run folder
-                    keep = args.keep if args.keep is not None and rep == 0 else None
-                    outs = {"local": keep or Path(tmp) / f"{rep}-local",
-                            "ray": (keep.parent / f".{keep.name}-ray-{os.getpid()}") if keep
-                            else Path(tmp) / f"{rep}-ray"}
-                    twins.extend([outs["ray"]] if keep else [])
+                    kept = rep == 0 and args.keep is not None
+                    outs = {"local": args.keep if kept else Path(tmp) / f"{rep}-local",
+                            "ray": twin if kept else Path(tmp) / f"{rep}-ray"}
                     spent = {"local": 0.0, "ray": 0.0}
                     for i, part in enumerate(parts):
                         order = ["local", "ray"] if (rep + i) % 2 == 0 else ["ray", "local"]
@@ -230,10 +227,11 @@ def whole_sweep(args: argparse.Namespace, argv: list[str] | None) -> int:
                             t1 = time.perf_counter()
                             sweep(part, outs[name], progress=False, executors=factory,
                                   warn=lambda _m: None, resume=args.interleave)
-                            spent[name] += time.perf_counter() - t1
+                            took = time.perf_counter() - t1
+                            spent[name] += took
                             print(f"{name} run {rep + 1}"
                                   f"{' (' + part.name + ')' if args.interleave else ''}: "
-                                  f"{time.perf_counter() - t1:.1f} s", flush=True)
+                                  f"{took:.1f} s", flush=True)
                     for name in ("local", "ray"):
                         walls[name].append(spent[name])
                     if args.interleave:      # the whole file's summary over the runs
@@ -244,7 +242,7 @@ def whole_sweep(args: argparse.Namespace, argv: list[str] | None) -> int:
             finally:
                 for path in written:
                     path.unlink()
-                for twin in twins:
+                if twin is not None:
                     shutil.rmtree(twin, ignore_errors=True)
     finally:
         cluster.close()

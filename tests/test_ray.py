@@ -368,33 +368,18 @@ def test_ctrl_c_during_a_ray_sweep_then_resume_gives_the_local_sweeps_bytes(
     """Issue 14's acceptance 3, its second half, on Ray: Ctrl-C on the driver after the
     first chunk of the second run of a Ray sweep (chunks in flight on the workers), then
     ``--resume`` on Ray: the run folders and summary of an uninterrupted local sweep."""
-    from tests.test_sweep import files, sweep_text, write
-    from tltlc.sweep import driver
+    from tests.test_sweep import files, interrupt_run, sweep_text, write
     from tltlc.sweep.driver import SweepInterrupted, sweep
 
     text = sweep_text(tasks=("paper",), shards=2, seeds=4, episodes=144)
     sweep(write(tmp_path, text), tmp_path / "local", progress=False)
-    real, calls = driver.train, []
-
-    def interrupting(cfg, out, **kw):
-        calls.append(out)
-        if len(calls) == 2:
-            inner = kw["on_episode"]
-
-            def on_episode(e: int) -> None:
-                inner(e)
-                raise KeyboardInterrupt
-
-            kw["on_episode"] = on_episode
-        return real(cfg, out, **kw)
-
-    monkeypatch.setattr(driver, "train", interrupting)
+    calls = interrupt_run(monkeypatch, 2)
     path = write(tmp_path, text, "ray.sweep.yaml")
     with pytest.raises(SweepInterrupted, match="1 of 2 runs done"):
         sweep(path, tmp_path / "ray", progress=False, executors=cluster)
-    second = Path(calls[1])
+    second = calls[1]
     assert (second / "checkpoint.npz").exists() and not (second / "policy.npz").exists()
-    monkeypatch.setattr(driver, "train", real)
+    monkeypatch.undo()
     result = sweep(path, tmp_path / "ray", progress=False, executors=cluster, resume=True)
     assert [o.status for o in result.runs] == ["reused", "resumed"]
     same_sweep_files(files(tmp_path / "local"), files(tmp_path / "ray"))

@@ -224,14 +224,16 @@ def test_summary(swept):
     assert timing["runs"]["paper/gaps-paper"]["shards"] == 2
 
 
-def test_interrupt_then_resume_gives_the_same_bytes(swept, tmp_path, monkeypatch):
-    tmp, path, _ = swept
-    real = driver.train
-    calls: list[Path] = []
+def interrupt_run(monkeypatch: pytest.MonkeyPatch, nth: int) -> list[Path]:
+    """Make the sweep driver's ``nth`` call of ``train`` raise KeyboardInterrupt after its
+    first chunk, as a Ctrl-C on the driver would; returns the run folders trained so far
+    (the list grows as the sweep calls ``train``). ``monkeypatch.undo`` or a new
+    ``setattr(driver, "train", ...)`` puts the real one back."""
+    real, calls = driver.train, []
 
-    def interrupting(cfg, out, **kw):   # Ctrl-C after the first chunk of the third run
+    def interrupting(cfg, out, **kw):
         calls.append(Path(out))
-        if len(calls) == 3:
+        if len(calls) == nth:
             inner = kw["on_episode"]
 
             def on_episode(e: int) -> None:
@@ -242,6 +244,13 @@ def test_interrupt_then_resume_gives_the_same_bytes(swept, tmp_path, monkeypatch
         return real(cfg, out, **kw)
 
     monkeypatch.setattr(driver, "train", interrupting)
+    return calls
+
+
+def test_interrupt_then_resume_gives_the_same_bytes(swept, tmp_path, monkeypatch):
+    tmp, path, _ = swept
+    real = driver.train
+    interrupt_run(monkeypatch, 3)     # Ctrl-C after the first chunk of the third run
     out = tmp / "c"
     monkeypatch.chdir(tmp)
     done = invoke(["sweep", path, "--out", out, "--quiet"])
