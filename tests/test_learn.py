@@ -397,7 +397,7 @@ def test_ppo_resume_after_an_interrupt_is_bit_identical(tmp_path: Path):
     assert info.value.episode == 20
     ck = read_checkpoint(run / "checkpoint.npz")
     assert int(ck.params["updates_done"][0]) == 5
-    assert np.abs(ck.params["adam_v_a"]).max() > 0
+    assert np.abs(ck.params["rows_adam_v_a"]).max() > 0
     train(cfg, run, resume=True, progress=False)
     for name in ("policy.npz", "curves.npz"):
         assert_same_arrays(npz(tmp_path / "full" / name), npz(run / name))
@@ -770,9 +770,9 @@ def test_a_checkpoint_state_that_does_not_fit_is_a_one_line_error(damage: str):
     cfg = paper(algo="ppo", seeds=2, episodes=16)
     state = Shard(cfg, 0).learner.checkpoint_arrays()
     if damage == "missing":
-        del state["adam_m_a"]
+        del state["mask_adam_m_a"], state["rows_adam_m_a"]
     else:
-        state["theta_action"] = state["theta_action"][..., :-1]
+        state["mask_theta_action"] = state["mask_theta_action"][..., :-1]
     with pytest.raises(ArtifactError) as info:
         Shard(cfg, 0, state)
     assert "checkpoint.npz: the learner's" in info.value.message

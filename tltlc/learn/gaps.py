@@ -73,10 +73,12 @@ class Gaps(EpisodeTraces):
         return {k: v.copy() for k, v in self.pg.shaped().items()}
 
     def checkpoint_arrays(self) -> dict[str, np.ndarray]:
-        return self.arrays()
+        out: dict[str, np.ndarray] = {}
+        self.pg.pack_into(out)   # only the rows training changed (tltlc/learn/packing.py)
+        return out
 
     def load(self, arrays: dict[str, np.ndarray]) -> None:
-        self.pg.load(arrays["theta_action"], arrays["theta_node"])
+        self.pg.unpack_from(arrays)
 
     def episode_stats(self, env, T: int, entropy: bool = True) -> dict[str, np.ndarray]:
         """The diagnostics of the episode just played (curves.npz): per seed its shaped

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from .curves import decision_entropy, seq_sum
+from .packing import pack, unpack
 
 
 @dataclass(frozen=True)
@@ -167,6 +168,27 @@ class PolicyGraphs:
         sh = (self.S, self.n, self.M, self.V)
         return {"theta_action": self.theta_action.reshape(sh + (self.A,)),
                 "theta_node": self.theta_node.reshape(sh + (self.M,))}
+
+    def initial_action_row(self) -> np.ndarray:
+        """Each agent's ``theta_action`` row before training, ``[1, n, 1, 1, A]``: 0 for
+        its actions, ``-inf`` for those it does not have."""
+        row = np.zeros((1, self.n, 1, 1, self.A))
+        for i, k in enumerate(self.num_actions):
+            row[0, i, 0, 0, k:] = -np.inf
+        return row
+
+    def pack_into(self, out: dict[str, np.ndarray]) -> None:
+        """Both tables into a learner's state, row-packed against their initial rows
+        (:mod:`tltlc.learn.packing`): only the rows training has changed."""
+        shaped = self.shaped()
+        pack(out, "theta_action", shaped["theta_action"], self.initial_action_row())
+        pack(out, "theta_node", shaped["theta_node"], 0.0)
+
+    def unpack_from(self, arrays: dict[str, np.ndarray]) -> None:
+        """The tables from :meth:`pack_into`'s arrays (or from dense ones)."""
+        shaped = self.shaped()
+        unpack(arrays, "theta_action", shaped["theta_action"], self.initial_action_row())
+        unpack(arrays, "theta_node", shaped["theta_node"], 0.0)
 
     def load(self, theta_action: np.ndarray, theta_node: np.ndarray) -> None:
         sh = (self.S, self.n, self.M, self.V)

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..game.rewards import DEFAULT_STEP_COST
+from .packing import pack, unpack
 from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs, run_policy_graphs
 
 ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
@@ -125,12 +126,14 @@ class Ppo(EpisodeTraces):
             self.m["b"] = np.zeros_like(self.pg.theta_shared)
             self.v["b"] = np.zeros_like(self.pg.theta_shared)
         self.lengths = np.zeros(S * self.B, dtype=np.int64)
-        # greedy selection: the best greedy rollout seen per seed, and its parameters
+        # greedy selection: the best greedy rollout seen per seed, and its parameters (the
+        # clocked action table and, with a clock, the shared one: deployed as their sum)
         self.select_every = int(select_every)
         self.final = final
         self.best_steps = np.full(S, np.inf)
         self.best_a = self.pg.theta_action.copy()
         self.best_n = self.pg.theta_node.copy()
+        self.best_b = None if self.pg.theta_shared is None else self.pg.theta_shared.copy()
         self.checked = np.full(1, -1, dtype=np.int64)   # the update count last checked
         self._env = None
         self.loss = np.full(S, np.nan)   # per seed: -(clipped surrogate), last epoch
@@ -168,48 +171,82 @@ class Ppo(EpisodeTraces):
             out["theta_action"] = self.pg.action_logits().reshape(sh + (-1,))
         if self.select_every:
             found = np.isfinite(self.best_steps)
-            out["theta_action"][found] = self.best_a.reshape(sh + (-1,))[found]
+            out["theta_action"][found] = self._best_action_logits(found)
             out["theta_node"][found] = self.best_n.reshape(sh + (-1,))[found]
         out["tau"] = np.array(self.tau)
         return out
 
-    def checkpoint_arrays(self) -> dict[str, np.ndarray]:
-        out = {k: v.copy() for k, v in self.pg.shaped().items()}
-        out["tau"] = np.array(self.tau)
+    def _best_action_logits(self, found: np.ndarray) -> np.ndarray:
+        """The deployed action logits of the best parameters of the seeds ``found``
+        (``[count, n, M, V, A]``): the best clocked table plus, with a clock, the best
+        shared one (the same sum as :meth:`PolicyGraphs.action_rows`)."""
+        pg, S = self.pg, self.S
+        rows = pg.theta_action.shape[0] // S
+        block = np.arange(S * rows, dtype=np.int64).reshape(S, rows)[found].reshape(-1)
+        x = self.best_a.take(block, axis=0)
+        if self.best_b is not None:
+            x += self.best_b.take(pg.shared_rows(block), axis=0)
+        return x.reshape((-1, self.n, self.M, self.V, pg.A))
+
+    def _tables(self) -> list[tuple[str, np.ndarray, Any]]:
+        """The per-row tables of the state besides the parameters, shaped ``[S, n, M, ...,
+        K]``, with the reference each is packed against: Adam's moments against 0, the
+        best parameters against the current ones (after the parameters: :meth:`load`
+        restores in this order)."""
+        pg = self.pg
         sh = (self.S, self.n, self.M, self.V)
-        out["best_theta_action"] = self.best_a.reshape(sh + (-1,)).copy()
-        out["best_theta_node"] = self.best_n.reshape(sh + (-1,)).copy()
-        out["best_steps"] = self.best_steps.copy()
-        out["checked"] = self.checked.copy()
-        sh = (self.S, self.n, self.M, self.V)
+        th = pg.shaped()
+        out: list[tuple[str, np.ndarray, Any]] = [
+            ("best_theta_action", self.best_a.reshape(sh + (-1,)), th["theta_action"]),
+            ("best_theta_node", self.best_n.reshape(sh + (-1,)), th["theta_node"])]
         for k in ("a", "n"):
             K = self.m[k].shape[1]
-            out["adam_m_" + k] = self.m[k].reshape(sh + (K,)).copy()
-            out["adam_v_" + k] = self.v[k].reshape(sh + (K,)).copy()
-        if self.pg.theta_shared is not None:
+            out += [("adam_m_" + k, self.m[k].reshape(sh + (K,)), 0.0),
+                    ("adam_v_" + k, self.v[k].reshape(sh + (K,)), 0.0)]
+        if pg.theta_shared is not None:
+            assert self.best_b is not None
+            shb = (self.S, self.n, self.M, pg.period, pg.A)
+            shared = pg.theta_shared.reshape(shb)
+            out += [("best_theta_shared", self.best_b.reshape(shb), shared),
+                    ("adam_m_b", self.m["b"].reshape(shb), 0.0),
+                    ("adam_v_b", self.v["b"].reshape(shb), 0.0)]
+        return out
+
+    def checkpoint_arrays(self) -> dict[str, np.ndarray]:
+        """The whole state, its tables row-packed (:mod:`tltlc.learn.packing`): with a
+        clock in the observation most rows are never visited, and the best parameters
+        differ from the current ones in the rows trained since the last selection."""
+        out: dict[str, np.ndarray] = {}
+        self.pg.pack_into(out)
+        if self.pg.theta_shared is not None:   # small (no clock): dense
             shb = (self.S, self.n, self.M, self.pg.period, self.pg.A)
             out["theta_shared"] = self.pg.theta_shared.reshape(shb).copy()
-            out["adam_m_b"] = self.m["b"].reshape(shb).copy()
-            out["adam_v_b"] = self.v["b"].reshape(shb).copy()
+        for name, table, reference in self._tables():
+            pack(out, name, table, reference)
+        out["tau"] = np.array(self.tau)
+        out["best_steps"] = self.best_steps.copy()
+        out["checked"] = self.checked.copy()
         out["updates_done"] = self.count.copy()
         return out
 
     def load(self, arrays: dict[str, np.ndarray]) -> None:
-        self.pg.load(arrays["theta_action"], arrays["theta_node"])
-        if "updates_done" in arrays:
-            self.count[...] = arrays["updates_done"]
-            self.best_a[...] = arrays["best_theta_action"].reshape(self.best_a.shape)
-            self.best_n[...] = arrays["best_theta_node"].reshape(self.best_n.shape)
-            self.best_steps[...] = arrays["best_steps"]
-            self.checked[...] = arrays["checked"]
-            for k in ("a", "n"):
-                self.m[k][...] = arrays["adam_m_" + k].reshape(self.m[k].shape)
-                self.v[k][...] = arrays["adam_v_" + k].reshape(self.v[k].shape)
-            if self.pg.theta_shared is not None:
-                self.pg.theta_shared[...] = arrays["theta_shared"].reshape(
-                    self.pg.theta_shared.shape)
-                self.m["b"][...] = arrays["adam_m_b"].reshape(self.m["b"].shape)
-                self.v["b"][...] = arrays["adam_v_b"].reshape(self.v["b"].shape)
+        self.pg.unpack_from(arrays)
+        if "updates_done" not in arrays:
+            return
+        if self.pg.theta_shared is not None:
+            unpack(arrays, "theta_shared", self.pg.theta_shared.reshape(
+                self.S, self.n, self.M, self.pg.period, self.pg.A), 0.0)
+        self.count[...] = arrays["updates_done"]
+        self.best_steps[...] = arrays["best_steps"]
+        self.checked[...] = arrays["checked"]
+        old_best = self.best_b is not None and "best_theta_action" in arrays
+        for name, table, reference in self._tables():
+            if old_best and name == "best_theta_shared":
+                # a checkpoint written before packing kept the best parameters' deployed
+                # sum in best_theta_action: the best shared part is then 0 (x + 0.0 = x)
+                table[...] = 0.0
+                continue
+            unpack(arrays, name, table, reference)
 
     def episode_stats(self, env, T: int, entropy: bool = True) -> dict[str, np.ndarray]:
         """The diagnostics of the batch just played (curves.npz): per seed and copy its
@@ -244,11 +281,14 @@ class Ppo(EpisodeTraces):
         if better.any():
             self.best_steps[better] = got[better]
             rows = pg.theta_action.shape[0] // S
-            block = np.arange(S * rows, dtype=np.int64).reshape(S, rows)[better].reshape(-1)
-            self.best_a.reshape(S, rows, -1)[better] = pg.action_rows(block).reshape(
-                -1, rows, pg.A)
+            self.best_a.reshape(S, rows, -1)[better] = \
+                pg.theta_action.reshape(S, rows, -1)[better]
             self.best_n.reshape(S, rows, -1)[better] = \
                 pg.theta_node.reshape(S, rows, -1)[better]
+            if self.best_b is not None:
+                assert pg.theta_shared is not None
+                self.best_b.reshape(S, -1, pg.A)[better] = \
+                    pg.theta_shared.reshape(S, -1, pg.A)[better]
 
     # ------------------------------------------------------------------ one batch
 

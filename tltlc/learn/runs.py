@@ -53,6 +53,7 @@ from ..logic.syntax import Spec
 from ..task import Task, changed_inputs, load_task
 from ..world.model import World
 from .config import TrainConfig
+from .packing import MASK, ROWS
 
 RUN_FORMAT = "tltlc.run"
 CHECKPOINT_FORMAT = "tltlc.checkpoint"
@@ -373,7 +374,8 @@ def _check_against(path: Path, fmt: str, data: dict[str, np.ndarray], meta: dict
                                 hint="the file is damaged, or from another run")
     if fmt != CURVES_FORMAT:
         for key in _POLICY_PARAMS.get(meta["config"]["algo"], {}):
-            if prefix + key not in data:
+            packed = prefix + MASK + key in data and prefix + ROWS + key in data
+            if prefix + key not in data and not (fmt == CHECKPOINT_FORMAT and packed):
                 raise ArtifactError(f"{path}: {prefix + key} is missing",
                                     hint="the file is damaged or not written by tltlc")
     if "seeds" in data and [int(s) for s in data["seeds"]] != list(meta["seeds"]):

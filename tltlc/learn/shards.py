@@ -54,6 +54,7 @@ from .config import TrainConfig
 from .curves import ENTROPY_EVERY, Curves
 from .inputs import resolved, with_inputs
 from .learner import episodes_per_round, make_learner, shared_keys
+from .packing import slice_state
 from .rng import UniformStream, generator, seed_sequences
 from .runs import Game, close_inherited_locks, load_game
 
@@ -85,8 +86,7 @@ def merge_params(parts: list[dict[str, np.ndarray]], algo: str) -> dict[str, np.
 def slice_params(params: dict[str, np.ndarray], lo: int, hi: int, algo: str
                  ) -> dict[str, np.ndarray]:
     """The arrays of seeds ``lo .. hi - 1`` of a run's."""
-    shared = shared_keys(algo)
-    return {k: (v if k in shared else v[lo:hi]) for k, v in params.items()}
+    return slice_state(params, lo, hi, shared_keys(algo))
 
 
 def shard_config(cfg: TrainConfig, lo: int, hi: int) -> TrainConfig:
