@@ -38,9 +38,12 @@ import functools
 import json
 import multiprocessing as mp
 import os
+import shutil
 import signal
 import sys
+import tempfile
 import uuid
+from collections.abc import Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -267,6 +270,61 @@ def state_unit(settings: dict, lo: int, hi: int, state: ShardState) -> ShardStat
     return _state_of(shard, state.episode, state.token or "", True)
 
 
+SPILL_MIN_BYTES = 1 << 20   # arrays at least this large go through the spill file
+
+
+@dataclass(frozen=True)
+class Spilled:
+    """Arrays written to a file by one process and mapped by another (:func:`spill`):
+    ``small`` travels as it is, ``large`` names each array's dtype, shape and offset."""
+
+    path: str
+    small: dict[str, np.ndarray]
+    large: dict[str, tuple[str, tuple[int, ...], int]]
+
+    def load(self) -> dict[str, np.ndarray]:
+        """The arrays, the large ones as read-only maps of the file, which is then
+        removed (the maps keep its pages until they are dropped)."""
+        out = dict(self.small)
+        for k, (dtype, shape, offset) in self.large.items():
+            out[k] = np.memmap(self.path, dtype=np.dtype(dtype), mode="r", offset=offset,
+                               shape=shape)
+        try:
+            os.unlink(self.path)
+        except OSError:   # pragma: no cover - a platform that cannot remove a mapped file
+            pass
+        return out
+
+
+def spill(arrays: dict[str, np.ndarray], path: str) -> Spilled:
+    """Write the large ``arrays`` to ``path`` (no fsync: a hand-over between processes
+    of one machine, read back from the page cache; pickling them through the pool's pipe
+    costs several times as long)."""
+    small: dict[str, np.ndarray] = {}
+    large: dict[str, tuple[str, tuple[int, ...], int]] = {}
+    offset = 0
+    with open(path, "wb") as fh:
+        for k, v in arrays.items():
+            if v.nbytes < SPILL_MIN_BYTES:
+                small[k] = v
+                continue
+            v = np.ascontiguousarray(v)   # (a large array is never 0-d)
+            large[k] = (v.dtype.str, v.shape, offset)
+            fh.write(v.data)
+            offset += v.nbytes
+    return Spilled(path, small, large)
+
+
+def spilled_state_unit(settings: dict, lo: int, hi: int, state: ShardState, path: str
+                       ) -> tuple[ShardState, Spilled]:
+    """:func:`state_unit`, its arrays handed over in the file ``path`` (:func:`spill`):
+    the state without them (episode, generator states, token) and the spill."""
+    full = state_unit(settings, lo, hi, state)
+    assert full.params is not None
+    return (dataclasses.replace(full, params=None, token=full.token or ""),
+            spill(full.params, path))
+
+
 def policy_unit(settings: dict, lo: int, hi: int, state: ShardState) -> dict[str, np.ndarray]:
     """The policy (``policy.npz`` arrays) of the seeds ``lo .. hi - 1`` in ``state``."""
     key, shard = _shard_for(settings, lo, hi, state)
@@ -348,6 +406,11 @@ class InlineShards:
     def state(self, e: int) -> tuple[dict[str, np.ndarray], list[dict]]:
         return self.shard.state(e)
 
+    def snapshot(self, e: int) -> Callable[[], tuple[dict[str, np.ndarray], list[dict]]]:
+        """The state at ``e`` (copies, taken now), returned by the function this returns."""
+        state = self.shard.state(e)
+        return lambda: state
+
     def policy(self) -> dict[str, np.ndarray]:
         return self.shard.policy()
 
@@ -377,6 +440,7 @@ class PoolShards:
             self.settings = with_inputs(self.settings)
         self.rounds = episodes_per_round(cfg)
         self.chunk = chunk_of(executors, self.rounds)
+        self._spill_dir: str | None = None   # where workers hand states over (_fetch)
         self.states = [ShardState(start,
                                   None if params is None else
                                   slice_params(params, lo, hi, cfg.algo),
@@ -416,19 +480,59 @@ class PoolShards:
         return steps
 
     def state(self, e: int) -> tuple[dict[str, np.ndarray], list[dict]]:
+        return self.snapshot(e)()
+
+    def snapshot(self, e: int) -> Callable[[], tuple[dict[str, np.ndarray], list[dict]]]:
+        """Fetch every shard's state at ``e`` now; the function returned merges them (the
+        arrays are the fetched ones, which later chunks never change: it may run in another
+        thread while the shards train on)."""
         if any(st.episode != e for st in self.states):  # pragma: no cover - a driver bug
             raise AssertionError(f"shards are not at episode {e}")
         if any(st.params is None and st.token is None for st in self.states):
-            return Shard(self.cfg, e, None, None).state(e)  # no chunk has run: fresh
-        if not all(st.full for st in self.states):     # fetch the live states' arrays
-            self.states = self._each(state_unit)
-        return (merge_params([st.params for st in self.states if st.params is not None],
-                             self.cfg.algo),
-                [r for st in self.states for r in (st.rng_states or [])])
+            fresh = Shard(self.cfg, e, None, None).state(e)  # no chunk has run: fresh
+            return lambda: fresh
+        states = self.states
+        if not all(st.full for st in states):          # fetch the live states' arrays
+            states = self._fetch()
+        algo = self.cfg.algo
+        return lambda: (merge_params([st.params for st in states if st.params is not None],
+                                     algo),
+                        [r for st in states for r in (st.rng_states or [])])
 
     def policy(self) -> dict[str, np.ndarray]:
         return merge_params(self._each(policy_unit), self.cfg.algo)
 
+    def _fetch(self) -> list[ShardState]:
+        """The full states of the live shards. A stateful executor's worker is on this
+        machine: it hands its arrays over in a file of a private temporary folder
+        (:func:`spill`), the others (stateless: already full) keep theirs. The next chunks
+        go on with the live shards: they are sent the tokens, not the arrays."""
+        if self._spill_dir is None:
+            self._spill_dir = tempfile.mkdtemp(prefix="tltlc-states-")
+        futures: list[Future | None] = []
+        for k, (ex, (lo, hi), st) in enumerate(zip(self.executors, self.ranges, self.states,
+                                                   strict=True)):
+            if st.full:
+                futures.append(None)
+            else:
+                path = os.path.join(self._spill_dir, f"shard-{k}.bin")
+                futures.append(ex.submit(spilled_state_unit, self.settings, lo, hi, st, path))
+        got = self._gather([f for f in futures if f is not None])
+        states: list[ShardState] = []
+        for st, f in zip(self.states, futures, strict=True):
+            if f is None:
+                states.append(st)
+                continue
+            bare, spilled = got.pop(0)
+            states.append(dataclasses.replace(bare, params=spilled.load()))
+        self.states = [st if self.stateless[k] or st.token is None
+                       else ShardState(st.episode, token=st.token)
+                       for k, st in enumerate(states)]
+        return states
+
     def close(self) -> None:
         for ex in self.executors:
             ex.shutdown(wait=True, cancel_futures=True)
+        if self._spill_dir is not None:
+            shutil.rmtree(self._spill_dir, ignore_errors=True)
+            self._spill_dir = None

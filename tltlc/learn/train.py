@@ -242,6 +242,39 @@ class _Sigint:
             signal.signal(signal.SIGINT, self.old)
 
 
+class _Background:
+    """One job at a time in a thread of its own: :meth:`start` runs it, :meth:`wait` waits
+    for it and raises what it raised, :meth:`join` waits and forgets its error (for the
+    path on which another exception is already on its way)."""
+
+    def __init__(self) -> None:
+        self._thread: threading.Thread | None = None
+        self._error: BaseException | None = None
+
+    def start(self, job: Callable[[], None]) -> None:
+        self.wait()
+
+        def run() -> None:
+            try:
+                job()
+            except BaseException as exc:  # noqa: BLE001 - handed to wait()
+                self._error = exc
+
+        self._thread = threading.Thread(target=run, name="tltlc-checkpoint")
+        self._thread.start()
+
+    def join(self) -> None:
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+
+    def wait(self) -> None:
+        self.join()
+        error, self._error = self._error, None
+        if error is not None:
+            raise error
+
+
 def _children_cpu() -> float:
     """CPU seconds of this process's ended (and waited-for) children."""
     try:
@@ -348,10 +381,25 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
         table, name = end_energy()
         write_atomic(out / METRICS_FILE, metrics_csv(curves.arrays(e), table, name, cfg.algo))
 
-    def checkpoint(e: int) -> None:
-        p, st = engine.state(e)
-        write_checkpoint(ck_path, meta, e, p, st, curves.arrays(e))
-        write_metrics(e)
+    writes = _Background()
+
+    def checkpoint(e: int, background: bool = False) -> None:
+        """The checkpoint (and metrics.csv) of episode ``e``. The state is taken now; with
+        ``background`` the files are written in a thread while training goes on (one write
+        at a time; the next checkpoint, Ctrl-C and the end wait for it)."""
+        state = engine.snapshot(e)
+        rows = curves.arrays(e)   # views of rows < e, which later chunks do not touch
+
+        def write() -> None:
+            p, st = state()
+            write_checkpoint(ck_path, meta, e, p, st, rows)
+            write_metrics(e)
+
+        writes.wait()
+        if background:
+            writes.start(write)
+        else:
+            write()
 
     bar = _Progress(progress, E, start)
     watch = StallWatch(E, cfg.seeds, cfg)
@@ -376,7 +424,7 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
                     on_episode(e)
                 ce = cfg.checkpoint_every
                 if ce and e // ce > before // ce and e < E:
-                    checkpoint(e)
+                    checkpoint(e, background=True)
                 msg = watch.check(curves, e)
                 if msg is not None:
                     emit(msg)
@@ -384,6 +432,7 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
                 if sigint.hit:
                     raise KeyboardInterrupt
             bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9), curves, force=True)
+            writes.wait()   # the last checkpoint's writing counts as training time
         seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
         # the state before the policy: PPO's policy() lets the final parameters compete
         # in its greedy selection, which the checkpoint must not include (bit-identical
@@ -392,9 +441,11 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
         final = engine.policy()
     except KeyboardInterrupt:
         bar.close()
+        writes.wait()   # the checkpoint being written, if any, is complete before anything
         _interrupted(engine.dirty, e, E, ck_path, checkpoint)
     finally:
         bar.close()
+        writes.join()   # (its error, if any, is raised by wait above, or yields to another)
         engine.close()
     if isinstance(engine, PoolShards):
         cpu += _children_cpu() - k0   # the workers' CPU time (they have ended)
