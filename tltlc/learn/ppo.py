@@ -434,9 +434,11 @@ class Ppo(EpisodeTraces):
         inv = inv.reshape(-1)
         sh = mb = vb = None
         ub = None
-        if shared is not None:
-            ub, ib = np.unique(self.pg.shared_rows(rows), return_inverse=True)
-            sh = (shared.take(ub, axis=0), ib.reshape(-1))
+        if shared is not None:   # the shared rows of the distinct rows: the same result
+            # as np.unique over every decision's shared row, from fewer of them
+            ub, ib = np.unique(self.pg.shared_rows(urows), return_inverse=True)
+            ib = ib.reshape(-1)[inv]
+            sh = (shared.take(ub, axis=0), ib)
             mb, vb = self.m["b"].take(ub, axis=0), self.v["b"].take(ub, axis=0)
         out: list[tuple[np.ndarray, ...]] = [(theta, self.m[key], self.v[key], urows)]
         if shared is not None:
@@ -450,13 +452,17 @@ def _adam_step(m: np.ndarray, v: np.ndarray, grad: np.ndarray, step: int, lr: fl
                ) -> np.ndarray:
     """Adam's moments ``m``, ``v`` moved in place by ``grad``, and the ascent step they
     give (bias-corrected; ``step`` counts the epochs of all updates so far)."""
+    tmp = np.multiply(grad, 1 - ADAM_BETA1)
     m *= ADAM_BETA1
-    m += (1 - ADAM_BETA1) * grad
+    m += tmp
+    np.multiply(grad, 1 - ADAM_BETA2, out=tmp)
+    tmp *= grad                     # ((1 - beta2) * grad) * grad, as written before
     v *= ADAM_BETA2
-    v += (1 - ADAM_BETA2) * grad * grad
+    v += tmp
     c1 = 1 - ADAM_BETA1 ** step
     c2 = 1 - ADAM_BETA2 ** step
-    upd = np.sqrt(v / c2)
+    upd = np.divide(v, c2, out=tmp)
+    np.sqrt(upd, out=upd)
     upd += ADAM_EPS
     np.divide(m, upd, out=upd)
     upd *= lr / c1

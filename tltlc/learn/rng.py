@@ -44,7 +44,8 @@ class UniformStream:
         self.filled = 0                # episodes in buf
         self.start_states: list[dict[str, Any]] = []
 
-    def episode(self, e: int) -> np.ndarray:
+    def _fill(self, e: int) -> None:
+        """Have episode ``e`` in the buffer (drawing the next chunk if it is the next)."""
         if not self.start <= e < self.start + self.filled:
             if e != self.start + self.filled:
                 raise AssertionError("episodes are drawn in order")  # pragma: no cover
@@ -52,11 +53,22 @@ class UniformStream:
             for s, g in enumerate(self.gens):
                 g.random(out=self.buf[s])
             self.start, self.filled = e, self.chunk
+
+    def episode(self, e: int) -> np.ndarray:
+        return self.episodes(e, 1)
+
+    def episodes(self, e: int, count: int) -> np.ndarray:
+        """The uniforms of episodes ``e .. e + count - 1``, ``[H, k, S*count*n]``, columns
+        (seed, episode, agent): in one copy where the buffer holds them all."""
+        H, k, n, S = self.H, self.k, self.n, len(self.gens)
+        self._fill(e)
+        if e + count > self.start + self.filled:   # across a refill: episode by episode
+            parts = [self.episodes(e + b, 1).reshape(H, k, S, n) for b in range(count)]
+            return np.stack(parts, axis=3).reshape(H, k, S * count * n)
         j = e - self.start
-        S = len(self.gens)
-        block = self.buf[:, j * self.per:(j + 1) * self.per].reshape(S, self.H, self.k, self.n)
-        return np.ascontiguousarray(block.transpose(1, 2, 0, 3)).reshape(
-            self.H, self.k, S * self.n)
+        block = self.buf[:, j * self.per:(j + count) * self.per].reshape(S, count, H, k, n)
+        return np.ascontiguousarray(block.transpose(2, 3, 0, 1, 4)).reshape(
+            H, k, S * count * n)
 
     def states_at(self, e: int) -> list[dict[str, Any]]:
         """Every generator's state just before the draws of episode ``e``."""

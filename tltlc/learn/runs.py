@@ -20,16 +20,16 @@ run was trained on, refusing input files that changed since (:func:`load_run_gam
 from __future__ import annotations
 
 import errno
-import io
 import json
 import os
 import platform
 import time
 import zipfile
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 from numpy.lib import format as npformat
@@ -190,10 +190,10 @@ def run_metadata(cfg: TrainConfig, game: Game) -> dict:
 # ------------------------------------------------------------------------ the files
 
 
-def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)  # type: ignore[arg-type]
-    return buf.getvalue()
+def _npz_writer(arrays: dict[str, np.ndarray]) -> Callable[[BinaryIO], None]:
+    """What writes ``arrays`` as an npz into an open file (for :func:`write_atomic`:
+    written where it goes, not built in memory first)."""
+    return lambda fh: np.savez(fh, **arrays)  # type: ignore[arg-type]
 
 
 # what each npz artifact holds: key -> (dtype kinds, shape); in a shape, a letter is a size
@@ -483,10 +483,10 @@ def write_run_files(out: Path, meta: dict, params: dict[str, np.ndarray] | None,
                   "num_actions": np.array(meta["game"]["num_actions"], dtype=np.int64),
                   "tau": np.array(cfg["tau"]), "epsilon": np.array(cfg["q_epsilon"]),
                   **params}
-        write_atomic(files["policy"], _npz_bytes(policy))
+        write_atomic(files["policy"], _npz_writer(policy))
     if curves is not None:
         files["curves"] = out / "curves.npz"
-        write_atomic(files["curves"], _npz_bytes(
+        write_atomic(files["curves"], _npz_writer(
             {"format": np.array(CURVES_FORMAT), "version": np.array(FORMAT_VERSION),
              "seeds": np.array(meta["seeds"], dtype=np.int64), **curves,
              **(curves_extra or {})}))
@@ -502,7 +502,7 @@ def write_checkpoint(path: Path, meta: dict, episode: int, params: dict[str, np.
               "rng_states": np.array([json.dumps(s, sort_keys=True) for s in rng_states]),
               **{"param_" + k: v for k, v in params.items()},
               **{"curve_" + k: v for k, v in curves.items()}}
-    write_atomic(path, _npz_bytes(arrays))
+    write_atomic(path, _npz_writer(arrays))
 
 
 @dataclass(frozen=True)

@@ -138,11 +138,7 @@ class Shard:
 
     def uniforms(self, e: int) -> np.ndarray:
         """The uniforms of episodes e .. e + rounds - 1, columns (seed, copy, agent)."""
-        H, S, n = self.H, self.S, self.n
-        if self.rounds == 1:
-            return self.stream.episode(e)
-        parts = [self.stream.episode(e + b).reshape(H, -1, S, n) for b in range(self.rounds)]
-        return np.stack(parts, axis=3).reshape(H, -1, S * self.rounds * n)
+        return self.stream.episodes(e, self.rounds)
 
     def run(self, e: int, k: int, curves: Curves) -> int:
         """Episodes ``e .. e + k - 1`` (``k`` a multiple of ``rounds``), recorded into
