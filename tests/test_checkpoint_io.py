@@ -10,9 +10,8 @@ import time
 import numpy as np
 import pytest
 
-from tests.test_learn import assert_same_arrays, npz, paper
+from tests.test_learn import assert_same_arrays, interrupted_at, npz, paper
 from tltlc.errors import ArtifactError
-from tltlc.learn import TrainingInterrupted
 from tltlc.learn import train as train_module
 from tltlc.learn.runs import load_game, read_checkpoint
 from tltlc.learn.shards import SPILL_MIN_BYTES, PoolShards, local_executor, spill, split_seeds
@@ -95,14 +94,9 @@ def test_ctrl_c_while_a_checkpoint_is_written_waits_for_it(tmp_path, monkeypatch
     train(cfg, tmp_path / "full", progress=False)
     monkeypatch.setattr(train_module, "write_checkpoint", slow)
 
-    def stop(e: int) -> None:
-        if e == 12:
-            raise KeyboardInterrupt
-
     run = tmp_path / "cut"
-    with pytest.raises(TrainingInterrupted) as info:
-        train(cfg, run, progress=False, on_episode=stop)
-    assert info.value.episode == 12 and read_checkpoint(run / "checkpoint.npz").episode == 12
+    assert interrupted_at(cfg, run, 12).episode == 12
+    assert read_checkpoint(run / "checkpoint.npz").episode == 12
     assert not [p for p in os.listdir(run) if p.endswith(".tmp")]
     monkeypatch.setattr(train_module, "write_checkpoint", real)
     train(cfg, run, resume=True, progress=False)

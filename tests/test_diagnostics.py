@@ -17,9 +17,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from tests.test_learn import interrupted_at
 from tltlc.cli import app
 from tltlc.game.env import Episode
-from tltlc.learn import TrainConfig, TrainingInterrupted
+from tltlc.learn import TrainConfig
 from tltlc.learn.config import resolve
 from tltlc.learn.curves import ENTROPY_EVERY, Curves
 from tltlc.learn.diagnostics import (
@@ -307,13 +308,8 @@ def test_metrics_csv_is_the_same_after_a_resume_and_with_workers(tmp_path: Path)
     train(cfg, tmp_path / "full", progress=False)
     full = (tmp_path / "full" / "metrics.csv").read_bytes()
 
-    def stop(e: int) -> None:
-        if e == 70:
-            raise KeyboardInterrupt
-
     run = tmp_path / "resumed"
-    with pytest.raises(TrainingInterrupted):
-        train(cfg, run, progress=False, on_episode=stop)
+    interrupted_at(cfg, run, 70)
     partial = (run / "metrics.csv").read_text().splitlines()
     assert [r.split(",")[0] for r in partial[1:]] == ["70"]     # written with the checkpoint
     train(cfg, run, resume=True, progress=False)

@@ -63,6 +63,19 @@ def corridor(tmp_path: Path) -> TrainConfig:
                        observation="vertex")
 
 
+def interrupted_at(cfg: TrainConfig, run: Path, episode: int, **kw) -> TrainingInterrupted:
+    """Train ``cfg`` into ``run`` with Ctrl-C (a KeyboardInterrupt from ``on_episode``) at
+    the first boundary at or after ``episode``; returns the TrainingInterrupted raised."""
+
+    def stop(e: int) -> None:
+        if e >= episode:
+            raise KeyboardInterrupt
+
+    with pytest.raises(TrainingInterrupted) as info:
+        train(cfg, run, progress=False, on_episode=stop, **kw)
+    return info.value
+
+
 def npz(path: Path) -> dict[str, np.ndarray]:
     with np.load(path, allow_pickle=False) as z:
         return {k: z[k] for k in z.files}
@@ -312,14 +325,9 @@ def test_workers_interrupt_and_resume(tmp_path: Path):
     cfg = paper(seeds=5, episodes=120, checkpoint_every=0)
     train(cfg, tmp_path / "full", progress=False, workers=1)
 
-    def stop(e: int) -> None:
-        if e >= 50:
-            raise KeyboardInterrupt
-
     run = tmp_path / "cut"
-    with pytest.raises(TrainingInterrupted) as info:
-        train(cfg, run, progress=False, on_episode=stop, workers=2)
-    assert info.value.episode == 50 and info.value.exit_code == 130
+    cut = interrupted_at(cfg, run, 50, workers=2)
+    assert cut.episode == 50 and cut.exit_code == 130
     assert read_checkpoint(run / "checkpoint.npz").episode == 50
     train(cfg, run, resume=True, progress=False, workers=3)
     for name in ("policy.npz", "curves.npz"):
@@ -359,14 +367,9 @@ def test_resume_after_an_interrupt_is_bit_identical(tmp_path: Path, algo: str):
     full = train(cfg, tmp_path / "full", progress=False)
     assert full.episodes == 40 and full.resumed_from is None
 
-    def stop_at_19(e: int) -> None:
-        if e == 19:
-            raise KeyboardInterrupt
-
     run = tmp_path / "cut"
-    with pytest.raises(TrainingInterrupted) as info:
-        train(cfg, run, progress=False, on_episode=stop_at_19)
-    assert info.value.exit_code == 130 and info.value.episode == 19
+    cut = interrupted_at(cfg, run, 19)
+    assert cut.exit_code == 130 and cut.episode == 19
     ck = read_checkpoint(run / "checkpoint.npz")
     assert ck.episode == 19 and len(ck.rng_states) == 4
     assert ck.rng_states[0]["bit_generator"] == "PCG64"
@@ -497,12 +500,7 @@ def test_train_main_resumes_from_the_runs_own_config(tmp_path: Path):
     cfg = paper(seeds=2, episodes=6, checkpoint_every=2)
     run = tmp_path / "run"
 
-    def stop(e: int) -> None:
-        if e == 3:
-            raise KeyboardInterrupt
-
-    with pytest.raises(TrainingInterrupted):
-        train(cfg, run, progress=False, on_episode=stop)
+    interrupted_at(cfg, run, 3)
     result = train_module.train_main(out=str(run), resume=True, progress=False)
     assert result.episodes == 6 and result.resumed_from == 3
 

@@ -123,11 +123,10 @@ class PolicyGraphs:
         self.A = int(self.num_actions.max())
         R = self.S * self.n * self.M * self.V
         self.R = R
-        self.theta_action = np.zeros((R, self.A))
+        self.theta_action = np.empty((R, self.A))
+        self.theta_action.reshape(self.S, self.n, self.M, self.V, self.A)[...] = \
+            self.initial_action_row()   # -inf: the actions agent i does not have
         self.theta_node = np.zeros((R, self.M))
-        view = self.theta_action.reshape(self.S, self.n, self.M * self.V, self.A)
-        for i, k in enumerate(self.num_actions):
-            view[:, i, :, k:] = -np.inf  # actions agent i does not have
         # row of (seed, agent, node 0, observation 0), as a flat [S * n] array
         self.base = np.arange(self.S * self.n, dtype=np.int64) * (self.M * self.V)
         # observations with a clock (o = ob + period * t): the action logits are
@@ -189,14 +188,6 @@ class PolicyGraphs:
         shaped = self.shaped()
         unpack(arrays, "theta_action", shaped["theta_action"], self.initial_action_row())
         unpack(arrays, "theta_node", shaped["theta_node"], 0.0)
-
-    def load(self, theta_action: np.ndarray, theta_node: np.ndarray) -> None:
-        sh = (self.S, self.n, self.M, self.V)
-        if theta_action.shape != sh + (self.A,) or theta_node.shape != sh + (self.M,):
-            raise ValueError(f"policy graph shapes {theta_action.shape}, {theta_node.shape} "
-                             f"do not fit {sh}, A={self.A}")
-        self.theta_action[...] = theta_action.reshape(self.R, self.A)
-        self.theta_node[...] = theta_node.reshape(self.R, self.M)
 
 
 class EpisodeTraces:

@@ -317,8 +317,7 @@ def spilled_state_unit(settings: dict, lo: int, hi: int, state: ShardState, path
     the state without them (episode, generator states, token) and the spill."""
     full = state_unit(settings, lo, hi, state)
     assert full.params is not None
-    return (dataclasses.replace(full, params=None, token=full.token or ""),
-            spill(full.params, path))
+    return dataclasses.replace(full, params=None), spill(full.params, path)
 
 
 def policy_unit(settings: dict, lo: int, hi: int, state: ShardState) -> dict[str, np.ndarray]:
@@ -505,24 +504,15 @@ class PoolShards:
         go on with the live shards: they are sent the tokens, not the arrays."""
         if self._spill_dir is None:
             self._spill_dir = tempfile.mkdtemp(prefix="tltlc-states-")
-        futures: list[Future | None] = []
-        for k, (ex, (lo, hi), st) in enumerate(zip(self.executors, self.ranges, self.states,
-                                                   strict=True)):
-            if st.full:
-                futures.append(None)
-            else:
-                path = os.path.join(self._spill_dir, f"shard-{k}.bin")
-                futures.append(ex.submit(spilled_state_unit, self.settings, lo, hi, st, path))
-        got = self._gather([f for f in futures if f is not None])
-        states: list[ShardState] = []
-        for st, f in zip(self.states, futures, strict=True):
-            if f is None:
-                states.append(st)
-                continue
-            bare, spilled = got.pop(0)
-            states.append(dataclasses.replace(bare, params=spilled.load()))
-        self.states = [st if self.stateless[k] or st.token is None
-                       else ShardState(st.episode, token=st.token)
+        live = {k: ex.submit(spilled_state_unit, self.settings, lo, hi, st,
+                             os.path.join(self._spill_dir, f"shard-{k}.bin"))
+                for k, (ex, (lo, hi), st) in enumerate(zip(self.executors, self.ranges,
+                                                           self.states, strict=True))
+                if not st.full}
+        got = dict(zip(live, self._gather(list(live.values())), strict=True))
+        states = [dataclasses.replace(got[k][0], params=got[k][1].load()) if k in got else st
+                  for k, st in enumerate(self.states)]
+        self.states = [ShardState(st.episode, token=st.token) if k in got else st
                        for k, st in enumerate(states)]
         return states
 
