@@ -65,7 +65,7 @@ bench: $(STAMP)
 TABLE1_RUNS := $(addprefix build/table1/paper/,gaps-original+rho gaps-original+rho+J \
   gaps-original qlearning-original+rho+J ppo-default ppo-former gaps-default-reward)
 reproduce: $(BASE)
-	$(BIN)/tltlc sweep experiments/table1.sweep.yaml --out build/table1 --resume --quiet
+	$(BIN)/tltlc sweep experiments/table1.sweep.yaml --allow-outside --out build/table1 --resume --quiet
 	mkdir -p results
 	cp build/table1/summary.md results/table1.md
 	cp build/table1/summary.json results/table1.json
@@ -75,7 +75,7 @@ reproduce: $(BASE)
 # configurations x 64 seeds x 10 000 episodes, about 45 minutes on 2 cores) through
 # `tltlc sweep`: results/suite.md and results/suite.json; reuses finished runs in build/suite
 suite: $(BASE)
-	$(BIN)/tltlc sweep experiments/suite.sweep.yaml --out build/suite --resume --quiet
+	$(BIN)/tltlc sweep experiments/suite.sweep.yaml --allow-outside --out build/suite --resume --quiet
 	mkdir -p results
 	cp build/suite/summary.md results/suite.md
 	cp build/suite/summary.json results/suite.json

@@ -2,8 +2,8 @@
 # the paper's GAPS setting and the former recipe on the ten tasks of specs/suite/suite.json,
 # the same seeds and episodes for every task. Run from the repository root:
 #
-#   tltlc sweep experiments/suite.sweep.yaml            # -> build/suite/
-#   tltlc sweep experiments/suite.sweep.yaml --resume   # after a Ctrl-C
+#   tltlc sweep experiments/suite.sweep.yaml --allow-outside            # -> build/suite/
+#   tltlc sweep experiments/suite.sweep.yaml --allow-outside --resume   # after a Ctrl-C
 #
 # `make suite` runs it and copies its summary to results/suite.md and results/suite.json.
 # gaps-paper and ppo-former are the gaps-original+rho+J and ppo-former configurations of

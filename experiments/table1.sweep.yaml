@@ -4,8 +4,8 @@
 # the default recipe's reward and memory, 500 seeds x 10 000 episodes each. Run from the
 # repository root:
 #
-#   tltlc sweep experiments/table1.sweep.yaml            # -> build/table1/paper/<config>/
-#   tltlc sweep experiments/table1.sweep.yaml --resume   # after a Ctrl-C
+#   tltlc sweep experiments/table1.sweep.yaml --allow-outside            # -> build/table1/paper/<config>/
+#   tltlc sweep experiments/table1.sweep.yaml --allow-outside --resume   # after a Ctrl-C
 #
 # `make reproduce` runs it and copies its summary to results/table1.md and results/table1.json
 # (and draws results/curves.png). experiments/recipes.py reads FORMER_RECIPE and PAPER_GAPS

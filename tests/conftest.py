@@ -1,7 +1,9 @@
-"""Shared fixtures: the paper example's files and its world."""
+"""Shared fixtures: the paper example's files and its world; a private cache folder."""
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -17,3 +19,19 @@ PAPER = ROOT / "specs" / "paper"
 def world() -> World:
     """The paper world (specs/paper/world.yaml); modules may override it."""
     return load_world(PAPER / "world.yaml")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_user_dirs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """The suite's own cache folder (the Ray workers' input cache, tltlc.learn.inputs),
+    for every test and every process it starts, so that a run of the tests neither reads
+    nor fills the user's ~/.cache/tltlc. A test that sets XDG_CACHE_HOME itself wins."""
+    old = os.environ.get("XDG_CACHE_HOME")
+    cache = tmp_path_factory.mktemp("xdg-cache")
+    cache.chmod(0o700)
+    os.environ["XDG_CACHE_HOME"] = str(cache)
+    yield
+    if old is None:
+        os.environ.pop("XDG_CACHE_HOME", None)
+    else:
+        os.environ["XDG_CACHE_HOME"] = old

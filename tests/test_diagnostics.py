@@ -18,6 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from tests.test_learn import interrupted_at
+from tests.test_run_ties import as_old_run
 from tltlc.cli import app
 from tltlc.game.env import Episode
 from tltlc.learn import TrainConfig
@@ -321,6 +322,7 @@ def test_metrics_csv_is_the_same_after_a_resume_and_with_workers(tmp_path: Path)
 def test_an_old_run_without_the_new_keys_still_evaluates_and_renders(tmp_path: Path):
     run = tmp_path / "run"
     train(paper(seeds=3, episodes=30, alpha=0.3), run, progress=False)
+    as_old_run(run)   # run format 1, before the files recorded their run
     c = npz(run / "curves.npz")
     old = {k: c[k] for k in ("format", "version", "seeds", "outcome", "length", "last_q")}
     np.savez(run / "curves.npz", **old)

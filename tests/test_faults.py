@@ -87,7 +87,7 @@ def test_disk_full_while_writing_a_checkpoint(tmp_path):
         assert result.returncode == 2, result.stderr
         assert "Traceback" not in result.stderr
         lines = result.stderr.splitlines()
-        assert len(lines) == 1, lines
+        assert len(lines) == 2 and lines[1].startswith("hint: free space"), lines
         assert lines[0].startswith(f"error: {run / 'checkpoint.npz'}: cannot write"), lines
         assert "No space left" in lines[0], lines
         assert result.stdout == ""

@@ -29,6 +29,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
+from tests.test_run_ties import as_old_run
 from tltlc.cli import TRAIN_DEFAULTS, app
 from tltlc.learn import TrainConfig
 from tltlc.learn.train import TrainingInterrupted, train
@@ -201,6 +202,7 @@ def test_runs_from_before_the_observation_setting_keep_their_meaning(tmp_path):
                       episodes=16, reward="original+phi", memory=4, observation="vertex",
                       ppo_advantage="mc", ppo_lazy=False)
     train(cfg, run, progress=False)
+    as_old_run(run)   # the files of run format 1, as tltlc wrote them then
     path = run / "config.json"
     meta = json.loads(path.read_text())
     for key in ("observation", "ppo_advantage", "ppo_lambda", "ppo_lazy"):

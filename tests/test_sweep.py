@@ -55,7 +55,10 @@ def mtimes(folder: Path) -> dict[str, int]:
 
 
 def invoke(args: list[str]):
-    return CliRunner().invoke(app, [str(a) for a in args], prog_name="tltlc")
+    """The command line; `tltlc sweep` with --allow-outside, as these sweep files, written
+    in tmp_path, name the specs of the repository (docs/scale.md)."""
+    extra = ["--allow-outside"] if args[:1] == ["sweep"] else []
+    return CliRunner().invoke(app, [str(a) for a in [*args, *extra]], prog_name="tltlc")
 
 
 # ------------------------------------------------------------------- the sweep file
@@ -357,7 +360,8 @@ def test_sigint_to_the_driver_exits_130_and_resume_finishes(tmp_path):
                                       episodes=3200))
     out = tmp_path / "o"
     env = dict(os.environ, TLTLC_HEARTBEAT_SECONDS="0.1")
-    cmd = [sys.executable, "-m", "tltlc", "sweep", str(path), "--out", str(out)]
+    cmd = [sys.executable, "-m", "tltlc", "sweep", str(path), "--out", str(out),
+           "--allow-outside"]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                             cwd=ROOT, env=env)
     assert proc.stderr is not None

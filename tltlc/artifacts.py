@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
+import re
+import stat
 import sys
 import tempfile
 from collections.abc import Callable
@@ -16,6 +19,7 @@ from .limits import (
     MAX_INPUT_BYTES,
     Refused,
     clip,
+    file_kind,
     json_loads,
     read_limited,
     size_text,
@@ -32,23 +36,55 @@ def json_bytes(obj: Any) -> bytes:
     return (json.dumps(obj, indent=2, ensure_ascii=False, allow_nan=False) + "\n").encode("utf-8")
 
 
+TMP_SUFFIX = ".tmp"
+# write_atomic's temporary files: "." + the target's name + "." + mkstemp's 8 characters + ".tmp"
+_TMP_NAME = re.compile(r"\..+\.[a-z0-9_]{8}" + re.escape(TMP_SUFFIX))
+
+
+def check_target(path: Path) -> None:
+    """Refuse to replace ``path`` unless it is a regular file or does not exist: a device
+    (``/dev/null``), a FIFO, a socket, a folder or a symbolic link at an output path is an
+    :class:`ArtifactError` that says what it is; the path's own problems (a name too long,
+    a NUL byte) are one too."""
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    except (OSError, ValueError) as exc:
+        raise _unusable(path, exc) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ArtifactError(f"{path}: is {file_kind(st.st_mode)}; tltlc writes its outputs "
+                            "only as regular files and replaces nothing else",
+                            hint="choose another output path (or remove what is there)")
+
+
+def _unusable(path: Path, exc: BaseException) -> ArtifactError:
+    if isinstance(exc, ValueError):   # a NUL byte in the path
+        return ArtifactError(f"{clip(repr(str(path)))}: not a usable path (it contains a NUL "
+                             "byte)", hint="choose another output path")
+    assert isinstance(exc, OSError)
+    if exc.errno == errno.ENAMETOOLONG:
+        return ArtifactError(f"{clip(str(path))}: the path is too long for the file system "
+                             f"({len(os.fsencode(str(path)))} bytes)",
+                             hint="choose a shorter output path (at most 255 bytes a name)")
+    return ArtifactError(f"{clip(str(path))}: cannot write here ({exc.strerror or exc})",
+                         hint="choose an output folder that is not a file")
+
+
 def write_atomic(path: Path, data: bytes | Callable[[BinaryIO], None]) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename,
     so a reader never sees a half-written file, even if the writer is interrupted.
     ``data`` is the bytes, or a function that writes them to the open file (a large npz,
-    without building it in memory first)."""
+    without building it in memory first). The rename goes only over a regular file or
+    nothing (:func:`check_target`, before the write and again just before the rename); a
+    full disk or an I/O error is an :class:`ArtifactError`, and the temporary file goes."""
     path = Path(path)
+    check_target(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:
-        raise ArtifactError(
-            f"{path}: cannot write here ({exc.strerror})",
-            hint="choose an output folder that is not a file",
-        ) from None
-    except ValueError:  # a NUL byte in the path
-        raise ArtifactError(f"{path!r}: not a usable path (it contains a NUL byte)",
-                            hint="choose another output path") from None
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)
+    except (OSError, ValueError) as exc:
+        raise _unusable(path, exc) from None
     try:
         os.fchmod(fd, 0o644)  # mkstemp creates private files; artifacts are for sharing
         with os.fdopen(fd, "wb") as fh:
@@ -58,6 +94,7 @@ def write_atomic(path: Path, data: bytes | Callable[[BinaryIO], None]) -> None:
                 fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        check_target(path)
         os.replace(tmp, path)
     except BaseException as exc:
         try:
@@ -65,8 +102,34 @@ def write_atomic(path: Path, data: bytes | Callable[[BinaryIO], None]) -> None:
         except FileNotFoundError:
             pass
         if isinstance(exc, OSError):
-            raise ArtifactError(f"{path}: cannot write ({exc.strerror})") from None
+            raise ArtifactError(f"{path}: cannot write ({exc.strerror or exc})",
+                                hint="free space on that disk, or choose another output "
+                                "folder" if exc.errno in (errno.ENOSPC, errno.EDQUOT)
+                                else None) from None
         raise
+
+
+def remove_stale_temporaries(folder: Path) -> list[Path]:
+    """Remove the temporary files that :func:`write_atomic` left in ``folder`` when its
+    process was killed mid-write (``.NAME.XXXXXXXX.tmp``, regular files only, never
+    through a link); returns them. Call it only while holding the folder's lock (a
+    training's run folder, a sweep's output folder): another writer's live temporary file
+    would go too."""
+    removed: list[Path] = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        if not _TMP_NAME.fullmatch(entry.name):
+            continue
+        try:
+            if entry.is_file(follow_symlinks=False):
+                os.unlink(entry.path)
+                removed.append(Path(entry.path))
+        except OSError:
+            continue
+    return removed
 
 
 def load_json_file(path: Path, what: str = "JSON artifact", *,

@@ -12,9 +12,11 @@ about 60 ms of a ~270 ms call, `python -X importtime`).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Annotated, Any, Optional
 
@@ -23,12 +25,14 @@ from typer.core import TyperGroup
 
 from . import __version__
 from .errors import TltlcError
+from .limits import MAX_SWEEP_RUNS
 
 EXIT_CODES = ("Exit codes: 0 success; 1 findings (check) or a task that is not realizable "
               "(plan); 2 bad input (one message with the file and the field, and a hint); "
               "70 internal error (a bug: one line naming a crash report; --debug or "
               "TLTLC_DEBUG=1 shows the traceback); 130 interrupted (Ctrl-C; train writes a "
-              "checkpoint first).")
+              "checkpoint first); 141 the reader of stdout went away (| head), quietly. A "
+              "stdout or stderr that cannot be written (full, closed) is exit 2.")
 
 _debug = [False]   # --debug of the current call (set by the main callback)
 
@@ -39,13 +43,32 @@ class _Guarded(TyperGroup):
     raw traceback; a stray :class:`TltlcError` gets its own message and code."""
 
     def main(self, args: Sequence[str] | None = None, *rest: Any, **kw: Any) -> Any:
+        from .streams import guarded
+
         argv = list(sys.argv[1:] if args is None else args)
         _debug[0] = False
+        if not kw.get("standalone_mode", True):   # a caller that wants the return value
+            return self._run(argv, *rest, **kw)
+        with guarded() as guard:   # stdout/stderr closed, full or cut: exit 2 or 141
+            try:
+                self._run(argv, *rest, **kw)
+                code: object = 0
+            except SystemExit as exc:
+                code = exc.code
+        raise SystemExit(guard.exit_code(code if isinstance(code, int) else
+                                         0 if code is None else 1))
+
+    def _run(self, argv: list[str], *rest: Any, **kw: Any) -> Any:
+        from .streams import EXIT_PIPE, BrokenPipe
+
         try:
-            return super().main(argv, *rest, **kw)
+            with _one_line_warnings():
+                return super().main(argv, *rest, **kw)
         except TltlcError as err:   # a command that did not catch its own error
             raise SystemExit(_fail(err).exit_code) from None
-        except Exception as exc:   # (a closed pipe on stdout is click's: exit code 1)
+        except BrokenPipe:   # the reader of stdout went away (| head): quietly
+            raise SystemExit(EXIT_PIPE) from None
+        except Exception as exc:
             raise SystemExit(_crash(exc, argv)) from None
 
 
@@ -74,12 +97,49 @@ app = typer.Typer(
 
 
 def _fail(err: TltlcError) -> typer.Exit:
-    sys.stderr.write(err.render() + "\n")
+    from .streams import BrokenPipe, StreamError
+
+    try:
+        sys.stderr.write(err.render() + "\n")
+        if isinstance(err, StreamError):
+            err.said = True
+    except (BrokenPipe, StreamError):   # stderr itself failed: the exit code still says it
+        pass
     return typer.Exit(err.exit_code)
+
+
+def _output(value: str | None) -> str | None:
+    """The callback of every -o/--out: an empty, NUL-holding or over-long path is a one-line
+    error before any work (:func:`tltlc.filenames.check_output_arg`)."""
+    from .filenames import check_output_arg
+
+    return value if value is None or value == "-" else check_output_arg(value)
 
 
 def _warn(message: str) -> None:
     sys.stderr.write(message + "\n")
+
+
+@contextlib.contextmanager
+def _one_line_warnings() -> Iterator[None]:
+    """tltlc's own warnings (a run file of an older run format: ``OldRunWarning``) as one
+    line each on stderr (:func:`_warn`), each message once; other warnings as Python shows
+    them."""
+    seen: set[str] = set()
+    shown = warnings.showwarning
+
+    def show(message: Any, category: type[Warning], filename: str, lineno: int,
+             file: Any = None, line: str | None = None) -> None:
+        if not category.__module__.startswith("tltlc."):
+            shown(message, category, filename, lineno, file, line)
+        elif str(message) not in seen:
+            seen.add(str(message))
+            _warn(str(message))
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("always", module=r"tltlc\.")
+        warnings.showwarning = show
+        yield
 
 
 _SEARCH_MEMORY = ("Refuse a search whose estimated memory exceeds this, e.g. 4G (up front "
@@ -123,7 +183,8 @@ def compile_cmd(
     ] = None,
     out: Annotated[
         Optional[str],
-        typer.Option("-o", "--out", help="Output folder (default build/<spec stem>/, "
+        typer.Option("-o", "--out", callback=_output,
+                     help="Output folder (default build/<spec stem>/, "
                      "build/formula/ for -f); with --format, the file (default and -: "
                      "stdout)."),
     ] = None,
@@ -333,7 +394,7 @@ def train_cmd(
     world: Annotated[Optional[str], typer.Option("--world", help=_shown(
         "The world file (YAML). With --resume: the run's world moved elsewhere, checked "
         "by hash.", "from --config"))] = None,
-    out: Annotated[Optional[str], typer.Option("--out", "-o", help=_shown(
+    out: Annotated[Optional[str], typer.Option("--out", "-o", callback=_output, help=_shown(
         "The run folder.", "runs/<world>-<algo>-<reward>"))] = None,
     config: Annotated[
         Optional[str], typer.Option("--config", help="train.yaml; flags override it.")
@@ -450,7 +511,7 @@ def sweep_cmd(
         "With --executor ray: the cluster to join: auto (the head `ray start --head` "
         "started on this machine), HOST:PORT or ray://HOST:10001.",
         "a local Ray started for this sweep and stopped after it"))] = None,
-    out: Annotated[Optional[str], typer.Option("--out", "-o", help=_shown(
+    out: Annotated[Optional[str], typer.Option("--out", "-o", callback=_output, help=_shown(
         "The sweep's folder: OUT/<task>/<config>/ run folders, summary.md, summary.json.",
         "build/<sweep file name>"))] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Reuse the finished runs in OUT "
@@ -460,6 +521,12 @@ def sweep_cmd(
     ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress display (no heartbeat "
                                         "lines when stderr is not a terminal).")] = False,
+    max_runs: Annotated[int, typer.Option("--max-runs", min=1, help=(
+        "The most runs (tasks x configurations) the sweep file may ask for; counted "
+        "before its grid is expanded."))] = MAX_SWEEP_RUNS,
+    allow_outside: Annotated[bool, typer.Option("--allow-outside", help=(
+        "Let the sweep file name input files outside its own folder (by default each "
+        "spec, world and weights file must be in it or below it)."))] = False,
 ) -> None:
     """Train and evaluate every (task, configuration) of a sweep file, then summarize.
 
@@ -471,7 +538,8 @@ def sweep_cmd(
 
     try:
         result = sweep(sweep_file, out, executor=executor, address=address, resume=resume,
-                       cpus_per_unit=cpus_per_unit, progress=not quiet, warn=_warn)
+                       cpus_per_unit=cpus_per_unit, progress=not quiet, warn=_warn,
+                       max_runs=max_runs, allow_outside=allow_outside)
     except TltlcError as err:
         raise _fail(err) from None
     counts = result.counts()
@@ -501,7 +569,7 @@ def render_fspa_cmd(
     fspa: Annotated[str, typer.Argument(help="fspa.json (or the folder holding it).")],
     out: Annotated[
         Optional[str],
-        typer.Option("-o", "--out", help="OUT.svg, .png, .pdf or .dot "
+        typer.Option("-o", "--out", callback=_output, help="OUT.svg, .png, .pdf or .dot "
                      "(default: fspa.svg next to fspa.json; -: SVG on stdout)."),
     ] = None,
     style: Annotated[
@@ -542,7 +610,7 @@ def render_world_cmd(
     ] = None,
     out: Annotated[
         Optional[str],
-        typer.Option("-o", "--out", help="OUT.png, .svg or .pdf (default: "
+        typer.Option("-o", "--out", callback=_output, help="OUT.png, .svg or .pdf (default: "
                      "RUN/trajectory-seed<K>.png, or build/<world name>.png)."),
     ] = None,
     spec: Annotated[Optional[str], typer.Option("--spec", help=_shown(
@@ -570,7 +638,8 @@ def render_curves_cmd(
     runs: Annotated[list[str], typer.Argument(help="One or more run folders.")],
     out: Annotated[
         Optional[str],
-        typer.Option("-o", "--out", help="OUT.png, .svg or .pdf (default: RUN/curves.png, "
+        typer.Option("-o", "--out", callback=_output,
+                     help="OUT.png, .svg or .pdf (default: RUN/curves.png, "
                      "or build/curves.png for several runs)."),
     ] = None,
     all_seeds: Annotated[

@@ -81,3 +81,29 @@ def path_under(folder: str | Path, filename: str) -> Path:
         raise ArtifactError(f"{target}: resolves outside {base}/ (to {real})",
                             hint="remove the symbolic link, or pass the output path explicitly")
     return target
+
+
+NAME_MAX = 255     # bytes in one path component (Linux, macOS, Windows' NTFS in UTF-16 units)
+PATH_MAX = 4095    # bytes in a whole path (Linux's PATH_MAX less its NUL)
+
+
+def check_output_arg(value: str, option: str = "-o") -> str:
+    """An output path given on the command line (``-o``, ``--out``), checked before any
+    work: not empty (which would silently mean the working folder), no NUL byte, no name
+    longer than :data:`NAME_MAX` bytes and at most :data:`PATH_MAX` bytes in all; returns
+    it unchanged. ``-`` (stdout, where a command takes it) is the caller's to handle."""
+    if value == "" or not value.strip():
+        raise ArtifactError(f"{option} {value!r}: an empty output path",
+                            hint=f"give {option} a file or folder name (. for the working "
+                            "folder)")
+    if "\x00" in value:
+        raise ArtifactError(f"{option} {_shown(value)}: the path contains a NUL byte",
+                            hint="choose another output path")
+    raw = os.fsencode(value)
+    longest = max((len(part) for part in raw.split(b"/")), default=0)
+    if longest > NAME_MAX or len(raw) > PATH_MAX:
+        what = (f"a name of {longest} bytes (at most {NAME_MAX})" if longest > NAME_MAX
+                else f"{len(raw)} bytes (at most {PATH_MAX})")
+        raise ArtifactError(f"{option} {_shown(value)}: the output path is too long ({what})",
+                            hint="choose a shorter output path")
+    return value

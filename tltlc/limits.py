@@ -41,6 +41,11 @@ is copied at each use: 30 lines that each use the previous one twice would make 
 MAX_ECHO = 200
 """Characters of an input line (or value) that an error message shows."""
 
+MAX_SWEEP_RUNS = 10_000
+"""Runs (tasks x configurations) a sweep file may ask for without ``tltlc sweep
+--max-runs``: counted from the lengths of its lists before a grid is expanded (12 keys of 10
+values would be 10^12 configurations)."""
+
 
 class Refused(Exception):
     """An input the bounds refuse; ``reason`` completes ``cannot read FILE (...)``."""
@@ -54,12 +59,33 @@ def size_text(n: float, places: int | None = None) -> str:
     """``n`` bytes in the largest binary unit: exactly (``16 MiB``, else ``n bytes``) or,
     with ``places``, rounded (``43.4 GiB``: the preflight's estimates)."""
     units = (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10))
+    if places is not None and n > 1 << 60:   # an estimate of 3000 agents: no float holds it
+        return "1 EiB or more"
     for unit, size in units:
         if places is not None and n >= size:
             return f"{n / size:.{places}f} {unit}"
         if places is None and n >= size and n % size == 0:
             return f"{int(n) // size} {unit}"
     return f"{int(n)} bytes"
+
+
+def count_text(n: int, limit: int = 10**15) -> str:
+    """A count for a message: ``n`` itself up to ``limit``, else its order of magnitude,
+    ``~10^K`` (a product over 3000 agents has thousands of digits: ``str`` refuses more than
+    4300, and no message should hold them)."""
+    if n <= limit:
+        return str(n)
+    return f"~10^{int((n.bit_length() - 1) * 0.30102999566)}"
+
+
+def file_kind(mode: int) -> str:
+    """What a file of ``st_mode`` ``mode`` is, in words: ``a folder``, ``a named pipe
+    (FIFO)``, ``a character device``, ... (for messages that refuse it)."""
+    kinds = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
+             (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+             (stat.S_ISSOCK, "a socket"), (stat.S_ISLNK, "a symbolic link"),
+             (stat.S_ISREG, "a regular file"))
+    return next((text for test, text in kinds if test(mode)), "not a regular file")
 
 
 def check_regular(path: str | Path) -> os.stat_result:

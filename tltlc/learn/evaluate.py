@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from ..allocator import keep_freed_memory
 from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError
@@ -44,11 +45,18 @@ from .diagnostics import (
 )
 from .policy_graph import Controllers, greedy, run_policy_graphs
 from .preflight import check_evaluate
-from .reports import format_reports, run_settings, wilson
+from .reports import (
+    REPORT_FORMAT,
+    REPORT_VERSION,
+    format_reports,
+    report_digest,
+    report_files,
+    run_settings,
+    wilson,
+)
 from .rng import generator, seed_sequences
 from .runs import CURVES_FORMAT, POLICY_FORMAT, load_npz, load_run_game, read_run
 
-REPORT_FORMAT = "tltlc.report"
 MAX_BATCH_ROWS = 20_000   # episodes stepped together in the stochastic rollouts
 
 
@@ -96,6 +104,8 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
              max_memory: str | int | None = None) -> dict:
     """Evaluate the run in ``run_dir`` in deployment mode; writes ``report.json``.
 
+    The report records what it was computed from (:mod:`tltlc.learn.reports`): the run's
+    id, the fingerprints of its policy.npz and curves.npz, and its own digest.
     ``episodes`` is the number ``K`` of stochastic rollouts per seed (0: greedy only);
     ``spec`` and ``world``, where given, replace the files the run records (moved
     elsewhere: checked by hash, :func:`~tltlc.learn.config.run_config`)."""
@@ -109,6 +119,7 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
     game = load_run_game(run, meta, cfg)
     check_evaluate(cfg, game.world, int(episodes), MAX_BATCH_ROWS, max_memory)
     policy = load_npz(run / "policy.npz", POLICY_FORMAT)
+    files = report_files(run)   # (curves.npz is read and checked below)
     ctrl = controllers_of(policy)
     seeds = [int(s) for s in policy["seeds"]]
     S = len(seeds)
@@ -148,8 +159,11 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
     k_opt, k_succ = int(optimal.sum()), int(success.sum())
     report = {
         "format": REPORT_FORMAT,
-        "version": 1,
+        "version": REPORT_VERSION,
         "run": str(run),
+        "run_id": meta.get("run_id"),     # None for a run of run format 1
+        "tltlc_version": __version__,
+        "files": files,
         "algo": cfg.algo,
         "reward": cfg.reward,
         "seeds": S,
@@ -174,6 +188,7 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
              "greedy_end_state": int(q[j]), "greedy_best_J": as_number(lowest["J"][j])}
             for j in range(S)],
     }
+    report["content_sha256"] = report_digest(report)
     if write:
         write_atomic(run / "report.json", json_bytes(report))
     return report

@@ -13,6 +13,7 @@ of ``plan``, ``check`` and ``compile`` are in :mod:`tltlc.resources`.
 from __future__ import annotations
 
 from ..game.env import MAX_JOINT_ENTRIES, num_observations
+from ..limits import count_text
 from ..product.dynamics import num_actions
 from ..resources import (
     BASE_BYTES,
@@ -54,19 +55,23 @@ def _joint_bytes(world: World, Q: int, k: int) -> int:
 def _togo_parts(cfg: TrainConfig, world: World, Q: int) -> list[Part]:
     """The time-to-go table of the ``togo`` reward and the world graph it is computed on:
     position tuples x FSPA states, and every tuple's joint outcomes (at most the product of
-    the agents' action counts)."""
+    the agents' action counts). Products over the agents are exact integers, shown by
+    :func:`~tltlc.limits.count_text` and sized by ``size_text`` without a float: 3000
+    agents make numbers of thousands of digits, which crashed the message (issue 27)."""
     if "togo" not in cfg.reward.split("+"):
         return []
     tuples, outcomes = 1, 1
     for i, a in enumerate(world.agents):
         tuples *= len(set(a.reach) | {a.start})
         outcomes *= num_actions(world, i)
+    shown = count_text(tuples)     # 3000 agents: thousands of digits
     return [Part("the time-to-go table", 2 * FLOAT * tuples * Q + (32 << 20),
-                 f"16 bytes x {tuples} position tuples x {Q} FSPA states + 32 MiB",
+                 f"16 bytes x {shown} position tuples x {Q} FSPA states + 32 MiB",
                  "the world's agents or reaches, or a reward without togo", "world"),
             Part("the world graph of the time-to-go table", 3 * FLOAT * tuples * outcomes,
-                 f"24 bytes x {tuples} position tuples x at most {outcomes} joint outcomes",
-                 "the world's agents or reaches, or a reward without togo", "world")]
+                 f"24 bytes x {shown} position tuples x at most {count_text(outcomes)} "
+                 "joint outcomes", "the world's agents or reaches, or a reward without togo",
+                 "world")]
 
 
 def train_parts(cfg: TrainConfig, world: World, Q: int, k: int) -> list[Part]:

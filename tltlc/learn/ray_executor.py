@@ -46,8 +46,10 @@ worker killed mid-chunk then costs at most one such chunk.
 **Where things must exist.** Only the function, the run settings (``TrainConfig`` as JSON,
 with the bytes of its ``spec``, ``world`` and ``weights`` files: :mod:`tltlc.learn.inputs`),
 the seed range, the state and the episode count travel; results come back the same way. A
-worker writes the input files it receives once into its temporary folder and compiles the
-task from those copies, so no node needs the driver's files or a shared filesystem. Every
+worker writes the input files it receives once into its user's input cache
+(``~/.cache/tltlc/inputs``, checked to be that user's alone, each copy checked against its
+SHA-256 on every use) and compiles the task from those copies, so no node needs the
+driver's files or a shared filesystem. Every
 node that runs tasks needs the same Python with ``tltlc`` (the same version) and numpy
 installed (a different numpy or tltlc could change the bytes). ``tltlc`` must be importable
 by the workers' own interpreter: a ``sys.path`` entry made in the driver does not reach them

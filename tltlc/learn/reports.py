@@ -1,14 +1,119 @@
-"""Evaluation reports side by side, the settings in which runs differ, and the Wilson
-interval of their rates."""
+"""Evaluation reports: ``report.json`` read back and checked against its run, reports side
+by side, the settings in which runs differ, and the Wilson interval of their rates.
+
+A report of version 2 records what it was computed from: its run's id (``run_id``, of the
+run's ``config.json``) and the fingerprints of the ``policy.npz`` and ``curves.npz`` it read
+(:func:`~tltlc.learn.runs.npz_fingerprint`), and the sha256 of its own content
+(``content_sha256``, :func:`report_digest`). :func:`read_report` refuses a report of another
+run and one that lacks a key; :func:`report_is_current` says whether it is still the
+evaluation of the files in the run folder, unedited (the sweep reuses only such a report).
+"""
 
 from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
+from ..artifacts import load_json_file, sha256_bytes
+from ..errors import ArtifactError
+from ..limits import clip
 from .diagnostics import TOP_STATES, format_end_state
+from .runs import OldRunWarning, npz_fingerprint, writer_of
+
+REPORT_FORMAT = "tltlc.report"
+REPORT_VERSION = 2
+REPORT_VERSIONS = (1, 2)
+# the keys of a report of version 2, in the order evaluate writes them
+REPORT_KEYS = ("format", "version", "run", "run_id", "tltlc_version", "files", "algo",
+               "reward", "seeds", "episodes_trained", "evaluation_episodes",
+               "optimal_makespan", "horizon", "optimal_rate", "greedy_success_rate",
+               "greedy_trap_rate", "greedy_mean_steps", "greedy_mean_steps_success",
+               "stochastic_success_rate", "robustness", "end_states", "best_J", "best_Jw",
+               "trap_share", "training_end_states", "per_seed", "content_sha256")
+PER_SEED_KEYS = ("seed", "greedy_success", "greedy_steps", "optimal", "greedy_robustness",
+                 "stochastic_success", "greedy_end_state", "greedy_best_J")
+REPORT_FILES = ("policy.npz", "curves.npz")   # the run files a report is computed from
+UNSIGNED = ("run", "content_sha256")   # not in the digest: where the run lies is no result
+
+
+def report_digest(report: dict) -> str:
+    """The sha256 of the canonical JSON of ``report`` without :data:`UNSIGNED` keys."""
+    body = {k: v for k, v in report.items() if k not in UNSIGNED}
+    return sha256_bytes(json.dumps(body, sort_keys=True, ensure_ascii=False,
+                                   allow_nan=False, separators=(",", ":")).encode("utf-8"))
+
+
+def report_files(run: Path) -> dict[str, str | None]:
+    """The fingerprints of the files of ``run`` that a report is computed from (None for
+    one that is absent: a run without curves.npz)."""
+    return {name: npz_fingerprint(run / name) if (run / name).exists() else None
+            for name in REPORT_FILES}
+
+
+def read_report(path: Path, meta: dict | None = None) -> dict:
+    """``report.json`` at ``path``, checked: its format and version; in version 2 every key
+    (and every key of each ``per_seed`` row; a missing one is an error naming it) and, with
+    the run's ``config.json`` as ``meta``, that it is this run's report (the same run id).
+    A report of version 1 is read with an :class:`~tltlc.learn.runs.OldRunWarning`."""
+    obj = load_json_file(path, "report", missing_hint="run `tltlc evaluate RUN` first")
+    for key in ("format", "version"):
+        if isinstance(obj, dict) and key not in obj:
+            raise ArtifactError(f"{path}: key {key} is missing: not a {REPORT_FORMAT} file",
+                                hint="run `tltlc evaluate RUN` to write it again")
+    if not isinstance(obj, dict) or obj.get("format") != REPORT_FORMAT:
+        raise ArtifactError(f"{path}: not a {REPORT_FORMAT} file",
+                            hint="run `tltlc evaluate RUN` to write it again")
+    version = obj.get("version")
+    if isinstance(version, bool) or version not in REPORT_VERSIONS:
+        raise ArtifactError(f"{path}: {REPORT_FORMAT} version {clip(repr(version))}, written "
+                            f"by {writer_of(obj.get('tltlc_version'))}; this tltlc reads "
+                            f"versions 1-{REPORT_VERSION}",
+                            hint="run `tltlc evaluate RUN` to write it again")
+    if version < 2:
+        warnings.warn(f"{path}: written before reports recorded their run (report version "
+                      "1), so it cannot be checked against its run; `tltlc evaluate` writes "
+                      "it again", OldRunWarning, stacklevel=1)
+        return obj
+    hint = "the file is damaged or was edited; run `tltlc evaluate RUN` to write it again"
+    for key in REPORT_KEYS:
+        if key not in obj:
+            raise ArtifactError(f"{path}: key {key} is missing", hint=hint)
+    rows = obj["per_seed"]
+    if not isinstance(rows, list):
+        raise ArtifactError(f"{path}: per_seed is {clip(repr(rows))}, expected a list",
+                            hint=hint)
+    for j, row in enumerate(rows):
+        if not isinstance(row, dict):
+            raise ArtifactError(f"{path}: per_seed[{j}] is not a mapping", hint=hint)
+        for key in PER_SEED_KEYS:
+            if key not in row:
+                raise ArtifactError(f"{path}: key per_seed[{j}].{key} is missing", hint=hint)
+    if meta is not None and obj["run_id"] != meta.get("run_id"):
+        raise ArtifactError(f"{path}: the report of another run (its run_id is not the one "
+                            f"of {Path(path).parent / 'config.json'})",
+                            hint="run `tltlc evaluate RUN` to evaluate this run")
+    return obj
+
+
+def report_is_current(report: dict, run: Path) -> str | None:
+    """Why ``report`` (read by :func:`read_report`) is not the evaluation, as written, of
+    the files now in ``run``; None where it is: of version 2, its content unedited (its
+    ``content_sha256``), its run folder ``run``, its files' fingerprints those of the files
+    there."""
+    if report.get("version") != REPORT_VERSION:
+        return "it predates reports that record their run"
+    if report.get("content_sha256") != report_digest(report):
+        return "its content does not match its content_sha256 (it was edited)"
+    if report.get("run") != str(run):
+        return "it names another run folder"
+    files: Any = report.get("files")
+    if not isinstance(files, dict) or files != report_files(run):
+        return "it was computed from other policy.npz or curves.npz files than the run's"
+    return None
 
 Z95 = 1.959963984540054
 SHOWN = ("algo", "reward", "seeds", "episodes")   # settings the table has rows for

@@ -15,12 +15,25 @@
 
 This module reads and writes them (atomically; npz never with pickles), and loads the task a
 run was trained on, refusing input files that changed since (:func:`load_run_game`).
+
+**What ties a run's files together** (run format 2, :data:`FORMAT_VERSION`): ``config.json``
+records the run's id (:func:`run_id`: the sha256 of its settings, its inputs' sha256, its
+game and its seeds; nothing that depends on where, when or by how many workers it ran), and
+every npz records that id, the tltlc version that wrote it and the list of its members. A
+reader refuses a file of another run, a member or key that is missing (naming the file and
+the field, never a default), and a ``config.json`` whose content no longer gives its id (it
+was edited). Files of run format 1, written before the tie, are still read, with one
+:class:`OldRunWarning` per file; a run of format 1 that is resumed goes on writing files of
+its format.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import platform
+import re
+import warnings
 import zipfile
 import zlib
 from collections.abc import Callable
@@ -32,7 +45,7 @@ import numpy as np
 from numpy.lib import format as npformat
 
 from .. import __version__
-from ..artifacts import json_bytes, load_json_file, write_atomic
+from ..artifacts import json_bytes, load_json_file, sha256_bytes, write_atomic
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
 from ..errors import ArtifactError
@@ -49,7 +62,7 @@ from ..limits import (
 from ..logic.syntax import Spec
 from ..task import Task, changed_inputs, load_task
 from ..world.model import World
-from .config import TrainConfig
+from .config import PATH_FIELDS, TrainConfig, config_from_json
 from .lock import LOCK_FILE, RunLock, close_inherited_locks  # noqa: F401 (re-exported)
 from .packing import MASK, ROWS
 
@@ -57,7 +70,39 @@ RUN_FORMAT = "tltlc.run"
 CHECKPOINT_FORMAT = "tltlc.checkpoint"
 POLICY_FORMAT = "tltlc.policy"
 CURVES_FORMAT = "tltlc.curves"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2          # the run format this tltlc writes: files tied to their run
+READ_VERSIONS = (1, 2)      # the run formats it reads (1: before the tie, with a warning)
+
+
+class OldRunWarning(UserWarning):
+    """A run file of run format 1, written before run files recorded their run: it is read,
+    but it cannot be checked against the other files of its run (one warning per file;
+    the command line shows it as one line on stderr)."""
+
+
+def _predates_the_tie(path: Path) -> None:
+    warnings.warn(f"{path}: written before run files recorded their run (run format 1), so "
+                  "it cannot be checked against its run's config.json; train the run again "
+                  "to have its files checked", OldRunWarning, stacklevel=1)
+
+
+def writer_of(tltlc_version: Any) -> str:
+    """``tltlc X`` where a file says which tltlc wrote it with a version number (letters,
+    digits, ``.+-_``, at most 40: nothing else of a file is echoed), else ``another
+    tltlc``."""
+    if isinstance(tltlc_version, str) and re.fullmatch(r"[0-9A-Za-z.+_-]{1,40}",
+                                                       tltlc_version):
+        return f"tltlc {tltlc_version}"
+    return "another tltlc"
+
+
+def _unsupported(path: Path, fmt: str, version: Any, tltlc_version: Any) -> ArtifactError:
+    """The error for a run file of a version this tltlc does not read."""
+    return ArtifactError(
+        f"{path}: {fmt} version {clip(repr(version))}, written by "
+        f"{writer_of(tltlc_version)}; this tltlc ({__version__}) reads versions "
+        f"{READ_VERSIONS[0]}-{READ_VERSIONS[-1]} of the run format",
+        hint="use the tltlc that wrote it, or train the run again with this one")
 
 
 # --------------------------------------------------------------------------- the game
@@ -141,11 +186,28 @@ def load_run_game(run: Path, meta: dict, cfg: TrainConfig) -> Game:
     game = load_game(cfg)
     changed = changed_inputs(meta["sha256"], game.sha256)
     if changed:
-        what = changed[0]
-        raise ArtifactError(f"{run}: the {what} file changed since the run was trained",
-                            hint=_elsewhere(what, f"restore {getattr(cfg, what, what)} as "
-                                            "it was"))
+        raise input_changed(run, changed, meta, cfg, "trained")
     return game
+
+
+def input_changed(run: Path, changed: list[str], meta: dict, cfg: TrainConfig | None,
+                  since: str) -> ArtifactError:
+    """The error for a run whose inputs ``changed`` (:func:`tltlc.task.changed_inputs`;
+    ``meta``: its config.json). An automaton that differs from an unchanged spec's is no
+    file that changed: the tltlc that trained the run compiled the spec otherwise (another
+    version or build), and the message says which tltlc wrote the run."""
+    what = changed[0]
+    if what == "fspa":
+        return ArtifactError(
+            f"{run}: this tltlc ({__version__}) compiles the run's spec, unchanged, into "
+            f"another automaton than the tltlc that trained the run did "
+            f"({writer_of(meta.get('tltlc_version'))}, run format "
+            f"{meta.get('version')}): the run's policies and curves are about that "
+            "automaton's states", hint="use the tltlc that trained the run, or train it "
+            "again with this one")
+    path = getattr(cfg, what, what) if cfg is not None else what
+    return ArtifactError(f"{run}: the {what} file changed since the run was {since}",
+                         hint=_elsewhere(what, f"restore {path} as it was"))
 
 
 def _elsewhere(what: str, first: str) -> str:
@@ -160,12 +222,26 @@ def _elsewhere(what: str, first: str) -> str:
     return first
 
 
+def run_id(meta: dict) -> str:
+    """The id of the run whose ``config.json`` is ``meta``: the sha256 of the canonical JSON
+    of what makes it this configuration of this task: its settings (the input paths only as
+    given or not: where the files lie is no setting), its inputs' sha256, its game and its
+    seeds. Nothing in it depends on the run folder's path, the time, the process or the
+    number of workers, so the same settings and inputs always give the same id."""
+    conf = {k: (v is not None) if k in PATH_FIELDS else v for k, v in meta["config"].items()}
+    source = {"format": RUN_FORMAT, "config": conf, "sha256": meta["sha256"],
+              "game": meta["game"], "seeds": meta["seeds"]}
+    return sha256_bytes(json.dumps(source, sort_keys=True, ensure_ascii=False,
+                                   allow_nan=False, separators=(",", ":")).encode("utf-8"))
+
+
 def run_metadata(cfg: TrainConfig, game: Game) -> dict:
-    """The content of ``config.json``."""
+    """The content of ``config.json`` (run format 2: with its :func:`run_id`)."""
     w = game.world
-    return {
+    meta = {
         "format": RUN_FORMAT,
         "version": FORMAT_VERSION,
+        "run_id": "",
         "config": cfg.to_json(),
         "tltlc_version": __version__,
         "numpy_version": np.__version__,
@@ -182,20 +258,56 @@ def run_metadata(cfg: TrainConfig, game: Game) -> dict:
         },
         "seeds": cfg.seed_list,
     }
+    meta["run_id"] = run_id(meta)
+    return meta
+
+
+def as_run_format(meta: dict, version: int) -> dict:
+    """``meta`` as a run of format ``version`` records it: a run of format 1 (an old run
+    resumed) has no run id, and its files are written in its format."""
+    if version >= 2:
+        return meta
+    return {k: (version if k == "version" else v) for k, v in meta.items() if k != "run_id"}
 
 
 # ------------------------------------------------------------------------ the files
 
 
-def _npz_writer(arrays: dict[str, np.ndarray]) -> Callable[[BinaryIO], None]:
-    """What writes ``arrays`` as an npz into an open file (for :func:`write_atomic`:
-    written where it goes, not built in memory first)."""
+def _npz_writer(arrays: dict[str, np.ndarray], meta: dict) -> Callable[[BinaryIO], None]:
+    """What writes ``arrays`` as an npz of the run ``meta`` into an open file (for
+    :func:`write_atomic`: written where it goes, not built in memory first). In run format
+    2 the file also gets its tie: the run's id, the tltlc version, the list of its members."""
+    if meta["version"] >= 2:
+        arrays = {**arrays, "run_id": np.array(meta["run_id"]),
+                  "tltlc_version": np.array(__version__)}
+        arrays["members"] = np.array(sorted(arrays))
     return lambda fh: np.savez(fh, **arrays)  # type: ignore[arg-type]
+
+
+def npz_fingerprint(path: Path) -> str:
+    """The sha256 of the names, CRC-32s and sizes of the members of the npz at ``path``,
+    read from the zip's directory (nothing is unpacked): it changes with any member's bytes,
+    but not with the zip's timestamps, so the same arrays give the same fingerprint. A
+    report records those of the files it was computed from."""
+    try:
+        check_regular(path)
+        with zipfile.ZipFile(path) as zf:
+            rows = [[i.filename, i.CRC, i.file_size] for i in zf.infolist()]
+    except FileNotFoundError:
+        raise ArtifactError(f"{path}: no such file") from None
+    except Refused as exc:
+        raise ArtifactError(f"{path}: cannot read ({exc.reason})") from None
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise ArtifactError(f"{path}: not a readable npz file ({clip(str(exc))})") from None
+    return sha256_bytes(json.dumps(rows).encode("utf-8"))
 
 
 # what each npz artifact holds: key -> (dtype kinds, shape); in a shape, a letter is a size
 # the run's config.json gives (S seeds, n agents, V observations, A actions, M memory, F FSPA
 # states, E episodes; e: episodes so far, at most E), "*" any size
+_TIE: dict[str, tuple[str, str]] = {   # format 2
+    "run_id": ("U", ""), "tltlc_version": ("U", ""), "members": ("U", "*"),
+}
 _POLICY_COMMON: dict[str, tuple[str, str]] = {
     "format": ("U", ""), "version": ("iu", ""), "algo": ("U", ""), "seeds": ("iu", "S"),
     "agents": ("U", "n"), "num_actions": ("iu", "n"), "tau": ("f", ""), "epsilon": ("f", ""),
@@ -215,10 +327,13 @@ _CHECKPOINT: dict[str, tuple[str, str]] = {
     "format": ("U", ""), "version": ("iu", ""), "episode": ("iu", ""), "config": ("U", ""),
     "sha256": ("U", ""), "rng_states": ("U", "S"),
 }
-_REQUIRED = {POLICY_FORMAT: ("format", "version", "algo", "seeds", "num_actions"),
+# what a file of run format 1 must hold (format 2: every member of its format, and every
+# member it lists); policy.npz has had all of its common members since the first version
+_REQUIRED = {POLICY_FORMAT: tuple(_POLICY_COMMON),
              CURVES_FORMAT: ("format", "version", "seeds", "outcome"),
              CHECKPOINT_FORMAT: ("format", "version", "episode", "config", "sha256",
                                  "rng_states")}
+MAX_MEMBERS = 256   # members of an npz artifact (a checkpoint has about 30)
 
 
 def _sizes(meta: dict) -> dict[str, int]:
@@ -233,11 +348,21 @@ def _expected(meta: dict, fmt: str) -> dict[str, tuple[str, str]]:
     algo = meta["config"]["algo"]
     params = _POLICY_PARAMS.get(algo, {})
     if fmt == POLICY_FORMAT:
-        return {**_POLICY_COMMON, **params}
+        return {**_POLICY_COMMON, **params, **_TIE}
     if fmt == CURVES_FORMAT:
-        return dict(_CURVES)
+        return {**_CURVES, **_TIE}
     return {**_CHECKPOINT, **{"param_" + k: v for k, v in params.items()},
-            **{"curve_" + k: v for k, v in _CURVES.items() if "e" in v[1]}}
+            **{"curve_" + k: v for k, v in _CURVES.items() if "e" in v[1]}, **_TIE}
+
+
+def _required(fmt: str) -> list[str]:
+    """The members every file of format 2 of ``fmt`` holds (the learner's parameters are
+    checked with the run's config: dense or row-packed, :func:`_check_against`)."""
+    if fmt == POLICY_FORMAT:
+        return [*_POLICY_COMMON, *_TIE]
+    if fmt == CURVES_FORMAT:
+        return [*_CURVES, *_TIE]
+    return [*_CHECKPOINT, *("curve_" + k for k, v in _CURVES.items() if "e" in v[1]), *_TIE]
 
 
 def _fits(shape: tuple[int, ...], want: str, sizes: dict[str, int]) -> bool:
@@ -270,7 +395,7 @@ def _member_bound(meta: dict | None, key: str, fmt: str) -> int:
         return min(MAX_NPZ_MEMBER_BYTES, 8 * big + NPZ_HEADER_BYTES)
     n = 1
     for w in want:
-        n *= sizes["E"] if w == "e" else sizes.get(w, 1)
+        n *= sizes["E"] if w == "e" else MAX_MEMBERS if w == "*" else sizes.get(w, 1)
     width = 2048 if kinds == "U" else 8   # a string array: up to 512 characters of UCS-4
     return min(MAX_NPZ_MEMBER_BYTES, max(n, 1) * width + NPZ_HEADER_BYTES)
 
@@ -283,7 +408,7 @@ def _read_members(path: Path, fmt: str, meta: dict | None) -> dict[str, np.ndarr
     data: dict[str, np.ndarray] = {}
     with zipfile.ZipFile(path) as zf:
         infos = zf.infolist()
-        if len(infos) > 256:
+        if len(infos) > MAX_MEMBERS:
             raise ArtifactError(f"{path}: {len(infos)} members, more than a {fmt} file has")
         for info in infos:
             key = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
@@ -314,8 +439,11 @@ def _read_members(path: Path, fmt: str, meta: dict | None) -> dict[str, np.ndarr
 
 def load_npz(path: Path, fmt: str) -> dict[str, np.ndarray]:
     """A run's ``.npz`` artifact (policy, curves, checkpoint), checked before it is trusted:
-    its format and version, and, against the ``config.json`` of its run folder, its keys,
-    dtypes and shapes (every member's size is bounded before it is read)."""
+    its format and version; in run format 2 every member it lists and every member of its
+    format, and its tie to the ``config.json`` of its run folder (the same run id and run
+    format); against that ``config.json``, its keys, dtypes and shapes (every member's size
+    is bounded before it is read). A file of run format 1 is read with an
+    :class:`OldRunWarning`."""
     path = Path(path)
     meta: dict | None = None
     if (path.parent / "config.json").exists():
@@ -331,21 +459,78 @@ def load_npz(path: Path, fmt: str) -> dict[str, np.ndarray]:
             NotImplementedError) as exc:
         raise ArtifactError(f"{path}: not a readable npz file ({clip(str(exc))})",
                             hint="the file is damaged; train the run again") from None
-    fmt_value = data.get("format")
-    if fmt_value is None or fmt_value.shape != () or str(fmt_value) != fmt:
-        raise ArtifactError(f"{path}: not a {fmt} file")
-    version = data.get("version")
-    if version is None or version.shape != () or version.dtype.kind not in "iu" or \
-            int(version) != FORMAT_VERSION:
-        raise ArtifactError(f"{path}: unsupported {fmt} version "
-                            f"{clip(str(version)) if version is not None else None}")
-    for key in _REQUIRED[fmt]:
+    for key in ("format", "version"):
         if key not in data:
-            raise ArtifactError(f"{path}: {key} is missing",
+            raise ArtifactError(f"{path}: member {key} is missing: not a {fmt} file",
                                 hint="the file is damaged or not written by tltlc")
+    fmt_value = data["format"]
+    if fmt_value.shape != () or str(fmt_value) != fmt:
+        raise ArtifactError(f"{path}: not a {fmt} file")
+    version = data["version"]
+    writer = _text_member(data.get("tltlc_version"))
+    if version.shape != () or version.dtype.kind not in "iu" or \
+            int(version) not in READ_VERSIONS:
+        raise _unsupported(path, fmt, version.tolist(), writer)
+    v = int(version)
+    if meta is not None and v != meta["version"]:
+        raise ArtifactError(f"{path}: a file of run format {v} in a run of format "
+                            f"{meta['version']} (its config.json): not this run's file",
+                            hint="the file was copied from another run folder; put back this "
+                            "run's, or train the run again")
+    if v >= 2:
+        _check_members(path, fmt, data)
+    else:
+        _predates_the_tie(path)
+        for key in _REQUIRED[fmt]:
+            if key not in data:
+                raise missing_member(path, key)
     if meta is not None:
         _check_against(path, fmt, data, meta)
+    if v >= 2:
+        extra = sorted(set(data) - {str(x) for x in data["members"]} - {"members"})
+        if extra:
+            raise ArtifactError(f"{path}: unexpected member {clip(extra[0])!r} (not in its "
+                                "list of members)",
+                                hint="the file is damaged or not written by tltlc")
+    if meta is not None:
+        if v >= 2 and _text_member(data["run_id"]) != meta["run_id"]:
+            raise ArtifactError(
+                f"{path}: belongs to another run: its run_id is not the one in its folder's "
+                "config.json (a run of another configuration, seeds or inputs)",
+                hint="put back this run's file, or train the run again")
     return data
+
+
+def missing_member(path: Path, key: str) -> ArtifactError:
+    return ArtifactError(f"{path}: member {key} is missing",
+                         hint="the file is damaged or not written by tltlc")
+
+
+def _text_member(arr: np.ndarray | None) -> str | None:
+    """A 0-d string member's value (None where it is absent or not one)."""
+    if arr is None or arr.shape != () or arr.dtype.kind != "U":
+        return None
+    return str(arr)
+
+
+def _check_members(path: Path, fmt: str, data: dict[str, np.ndarray]) -> None:
+    """A file of run format 2 holds the members it lists (``members``), and those include
+    every member of its format and its tie (:func:`load_npz` refuses those it does not
+    list)."""
+    listed = data.get("members")
+    if listed is None:
+        raise missing_member(path, "members")
+    if listed.ndim != 1 or listed.dtype.kind != "U":
+        raise ArtifactError(f"{path}: members has dtype {listed.dtype} and shape "
+                            f"{listed.shape}, expected a list of names")
+    names = [str(x) for x in listed]
+    for key in [*names, *_required(fmt)]:
+        if key not in data:
+            raise missing_member(path, key)
+    for key in ("run_id", "tltlc_version"):
+        if _text_member(data[key]) is None:
+            raise ArtifactError(f"{path}: {key} has dtype {data[key].dtype} and shape "
+                                f"{data[key].shape}, expected a string")
 
 
 def _check_against(path: Path, fmt: str, data: dict[str, np.ndarray], meta: dict) -> None:
@@ -373,8 +558,7 @@ def _check_against(path: Path, fmt: str, data: dict[str, np.ndarray], meta: dict
         for key in _POLICY_PARAMS.get(meta["config"]["algo"], {}):
             packed = prefix + MASK + key in data and prefix + ROWS + key in data
             if prefix + key not in data and not (fmt == CHECKPOINT_FORMAT and packed):
-                raise ArtifactError(f"{path}: {prefix + key} is missing",
-                                    hint="the file is damaged or not written by tltlc")
+                raise missing_member(path, prefix + key)
     if "seeds" in data and [int(s) for s in data["seeds"]] != list(meta["seeds"]):
         raise ArtifactError(f"{path}: seeds {clip(str(data['seeds'].tolist()))} but the "
                             f"run's config says {meta['seeds']}")
@@ -403,19 +587,69 @@ def _check_against(path: Path, fmt: str, data: dict[str, np.ndarray], meta: dict
                             f"{sizes['F'] - 1}")
 
 
+# what a config.json of run format 2 holds: every key, each of its config's settings, the
+# hashes of its inputs (and of its weights where it has some)
+RUN_KEYS = ("format", "version", "run_id", "config", "tltlc_version", "numpy_version",
+            "python_version", "sha256", "game", "seeds")
+GAME_KEYS = ("world", "formula", "agents", "num_actions", "observations", "horizon",
+             "fspa_states")
+INPUT_HASHES = ("spec", "world", "fspa")   # every run has them (format 1 too)
+SETTINGS = tuple(f.name for f in dataclasses.fields(TrainConfig))
+
+
 def read_run(run_dir: Path) -> dict:
     """A run's ``config.json``, checked: its format, version, and the types of the fields
-    the readers of the run rely on (seeds, the game's sizes, the configuration's inputs)."""
+    the readers of the run rely on (seeds, the game's sizes, the configuration's inputs,
+    the hashes of spec, world and automaton). In run format 2 every key and setting is
+    there (a missing one is an error naming it, never a default), the settings are valid,
+    and the content still gives the recorded :func:`run_id`; format 1 is read with an
+    :class:`OldRunWarning`."""
     path = Path(run_dir) / "config.json"
     obj = load_json_file(path, "run configuration",
                          missing_hint="pass a folder written by `tltlc train`")
     if not isinstance(obj, dict) or obj.get("format") != RUN_FORMAT:
-        raise ArtifactError(f"{path}: not a {RUN_FORMAT} file")
-    if obj.get("version") != FORMAT_VERSION or isinstance(obj.get("version"), bool):
-        raise ArtifactError(f"{path}: unsupported {RUN_FORMAT} version "
-                            f"{clip(repr(obj.get('version')))}")
+        gone = isinstance(obj, dict) and "format" not in obj
+        raise ArtifactError(f"{path}: " + ("key format is missing: " if gone else "")
+                            + f"not a {RUN_FORMAT} file",
+                            hint="pass a run folder written by `tltlc train`")
+    version = obj.get("version")
+    if "version" not in obj:
+        raise ArtifactError(f"{path}: key version is missing", hint="the file is damaged or "
+                            "was edited; restore it, or train the run again")
+    if not _is_int(version) or version not in READ_VERSIONS:
+        raise _unsupported(path, RUN_FORMAT, version, obj.get("tltlc_version"))
+    if version >= 2:
+        _check_keys(path, obj)
     _check_run(path, obj)
+    if version >= 2:
+        config_from_json(obj["config"], str(path))   # a hand-edited algo "dqn", gamma 2, ...
+        if run_id(obj) != obj["run_id"]:
+            raise ArtifactError(f"{path}: its content no longer gives its run_id: the file "
+                                "was edited after training", hint="restore config.json as "
+                                "the training wrote it, or train the run again")
+    else:
+        _predates_the_tie(path)
     return obj
+
+
+def _check_keys(path: Path, obj: dict) -> None:
+    """Every key of a config.json of run format 2 is there."""
+    def missing(key: str) -> ArtifactError:
+        return ArtifactError(f"{path}: key {key} is missing", hint="the file is damaged or "
+                             "was edited; restore it, or train the run again")
+
+    for key in RUN_KEYS:
+        if key not in obj:
+            raise missing(key)
+    for key, names in (("config", SETTINGS), ("game", GAME_KEYS)):
+        if isinstance(obj[key], dict):
+            for name in names:
+                if name not in obj[key]:
+                    raise missing(f"{key}.{name}")
+    for key in ("run_id", "tltlc_version", "numpy_version", "python_version"):
+        if not isinstance(obj[key], str) or not obj[key]:
+            raise ArtifactError(f"{path}: {key} is {clip(repr(obj[key]))}, expected a string",
+                                hint="the file is damaged; restore it or train the run again")
 
 
 def _is_int(x: Any, lo: int = 0, hi: int = 2**63 - 1) -> bool:
@@ -445,6 +679,11 @@ def _check_run(path: Path, obj: dict) -> None:
         raise bad("seeds", seeds, "a list of seeds (integers >= 0)")
     if not isinstance(sha, dict) or not all(isinstance(v, str) for v in sha.values()):
         raise bad("sha256", sha, "a mapping of file hashes")
+    for key in (*INPUT_HASHES, *(("weights",) if cfg.get("weights") is not None else ())):
+        if key not in sha:
+            raise ArtifactError(f"{path}: key sha256.{key} is missing: the run's {key} "
+                                "cannot be checked", hint="the file is damaged or was edited; "
+                                "restore it, or train the run again")
     if not isinstance(game, dict):
         raise bad("game", game, "a mapping")
     agents = game.get("agents")
@@ -473,33 +712,33 @@ def write_run_files(out: Path, meta: dict, params: dict[str, np.ndarray] | None,
     cfg = meta["config"]
     if params is not None:
         files["policy"] = out / "policy.npz"
-        policy = {"format": np.array(POLICY_FORMAT), "version": np.array(FORMAT_VERSION),
+        policy = {"format": np.array(POLICY_FORMAT), "version": np.array(meta["version"]),
                   "algo": np.array(cfg["algo"]),
                   "seeds": np.array(meta["seeds"], dtype=np.int64),
                   "agents": np.array(meta["game"]["agents"]),
                   "num_actions": np.array(meta["game"]["num_actions"], dtype=np.int64),
                   "tau": np.array(cfg["tau"]), "epsilon": np.array(cfg["q_epsilon"]),
                   **params}
-        write_atomic(files["policy"], _npz_writer(policy))
+        write_atomic(files["policy"], _npz_writer(policy, meta))
     if curves is not None:
         files["curves"] = out / "curves.npz"
         write_atomic(files["curves"], _npz_writer(
-            {"format": np.array(CURVES_FORMAT), "version": np.array(FORMAT_VERSION),
+            {"format": np.array(CURVES_FORMAT), "version": np.array(meta["version"]),
              "seeds": np.array(meta["seeds"], dtype=np.int64), **curves,
-             **(curves_extra or {})}))
+             **(curves_extra or {})}, meta))
     return files
 
 
 def write_checkpoint(path: Path, meta: dict, episode: int, params: dict[str, np.ndarray],
                      rng_states: list[dict], curves: dict[str, np.ndarray]) -> None:
-    arrays = {"format": np.array(CHECKPOINT_FORMAT), "version": np.array(FORMAT_VERSION),
+    arrays = {"format": np.array(CHECKPOINT_FORMAT), "version": np.array(meta["version"]),
               "episode": np.array(episode, dtype=np.int64),
               "config": np.array(json.dumps(meta["config"], sort_keys=True)),
               "sha256": np.array(json.dumps(meta["sha256"], sort_keys=True)),
               "rng_states": np.array([json.dumps(s, sort_keys=True) for s in rng_states]),
               **{"param_" + k: v for k, v in params.items()},
               **{"curve_" + k: v for k, v in curves.items()}}
-    write_atomic(path, _npz_writer(arrays))
+    write_atomic(path, _npz_writer(arrays, meta))
 
 
 @dataclass(frozen=True)

@@ -299,15 +299,25 @@ def spill(arrays: dict[str, np.ndarray], path: str) -> Spilled:
     small: dict[str, np.ndarray] = {}
     large: dict[str, tuple[str, tuple[int, ...], int]] = {}
     offset = 0
-    with open(path, "wb") as fh:
-        for k, v in arrays.items():
-            if v.nbytes < SPILL_MIN_BYTES:
-                small[k] = v
-                continue
-            v = np.ascontiguousarray(v)   # (a large array is never 0-d)
-            large[k] = (v.dtype.str, v.shape, offset)
-            fh.write(v.data)
-            offset += v.nbytes
+    try:
+        with open(path, "wb") as fh:
+            for k, v in arrays.items():
+                if v.nbytes < SPILL_MIN_BYTES:
+                    small[k] = v
+                    continue
+                v = np.ascontiguousarray(v)   # (a large array is never 0-d)
+                large[k] = (v.dtype.str, v.shape, offset)
+                fh.write(v.data)
+                offset += v.nbytes
+    except OSError as exc:   # a full temporary folder: an error the driver reports
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+        raise ArtifactError(
+            f"{path}: a worker cannot hand its learner state over ({exc.strerror or exc})",
+            hint=f"free space in {os.path.dirname(path) or '.'}'s file system (or point "
+            "TMPDIR elsewhere), or train with --workers 1") from None
     return Spilled(path, small, large)
 
 

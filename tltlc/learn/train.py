@@ -46,6 +46,8 @@ from .runs import (
     Checkpoint,
     Game,
     RunLock,
+    as_run_format,
+    input_changed,
     load_game,
     read_checkpoint,
     read_run,
@@ -352,7 +354,7 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
     E = cfg.episodes
     curves = Curves.empty(E, cfg.seeds, game.world.horizon, game.fspa.num_states)
     ck_path = out / "checkpoint.npz"
-    start, params, rng_states = _starting_state(out, meta, ck_path, resume, curves)
+    start, params, rng_states, meta = _starting_state(out, meta, ck_path, resume, curves)
     if resume and start == E and (out / "policy.npz").exists():
         return _finished(cfg, out, game, meta, curves, given)
     if resume:   # --spec/--world elsewhere (checked by hash): config.json records them
@@ -511,19 +513,20 @@ def refuse_decided(game: Game, cfg: TrainConfig) -> None:
 
 
 def _starting_state(out: Path, meta: dict, ck_path: Path, resume: bool, curves: Curves
-                    ) -> tuple[int, dict | None, list[dict] | None]:
-    """(first episode, learner state, generator states): the checkpoint's when resuming
-    (its curves copied into ``curves``), else a fresh start (``config.json`` written)."""
+                    ) -> tuple[int, dict | None, list[dict] | None, dict]:
+    """(first episode, learner state, generator states, the run's metadata as its files
+    record it): the checkpoint's when resuming (its curves copied into ``curves``; a run
+    of run format 1 goes on in its format), else a fresh start (``config.json`` written)."""
     if resume:
-        ck = _resume_state(out, meta, ck_path)
+        ck, version = _resume_state(out, meta, ck_path)
         for k, v in ck.curves.items():
             getattr(curves, k)[:ck.episode] = v
-        return ck.episode, ck.params, ck.rng_states
+        return ck.episode, ck.params, ck.rng_states, as_run_format(meta, version)
     if ck_path.exists() or (out / "policy.npz").exists():
         raise ArtifactError(f"{out}: already holds a training run",
                             hint="resume it, or choose another output folder")
     write_atomic(out / "config.json", json_bytes(meta))  # (over an aborted start's)
-    return 0, None, None
+    return 0, None, None, meta
 
 
 def _chunk_end(e: int, E: int, chunk: int, rounds: int, every: int) -> int:
@@ -555,7 +558,10 @@ def _interrupted(dirty: bool, e: int, E: int, ck_path: Path,
         hint="resume with the same configuration and --resume") from None
 
 
-def _resume_state(out: Path, meta: dict, ck_path: Path) -> Checkpoint:
+def _resume_state(out: Path, meta: dict, ck_path: Path) -> tuple[Checkpoint, int]:
+    """The checkpoint to resume from, and the run format of the run, checked: the same
+    configuration and inputs as ``meta`` (this training's), in config.json and in the
+    checkpoint (which :func:`~tltlc.learn.runs.read_checkpoint` ties to config.json)."""
     stored = read_run(out)
     if not ck_path.exists():
         raise ArtifactError(f"{ck_path}: no checkpoint to resume from",
@@ -570,14 +576,20 @@ def _resume_state(out: Path, meta: dict, ck_path: Path) -> Checkpoint:
         raise ArtifactError(f"{out}: the run was trained with another configuration"
                             + (f" ({', '.join(diff)} differ)" if diff else ""),
                             hint="resume with the configuration in its config.json")
-    for what, sha in meta["sha256"].items():
-        if stored["sha256"].get(what) != sha:
-            raise ArtifactError(f"{out}: the {what} file changed since the run started",
-                                hint="resume with the files the run was started with")
+    changed = [what for what, sha in meta["sha256"].items()
+               if stored["sha256"].get(what) != sha]
+    if changed:
+        err = input_changed(out, changed, stored, None, "started")
+        raise ArtifactError(err.message, hint="resume with the files the run was started "
+                            "with" if changed[0] != "fspa" else err.hint)
+    if stored["version"] >= 2 and stored["run_id"] != meta["run_id"]:
+        raise ArtifactError(f"{out}: the run was trained with another configuration (its "
+                            "run_id differs from this training's)",
+                            hint="resume with the configuration in its config.json")
     if ck.episode > meta["config"]["episodes"]:
         raise ArtifactError(f"{ck_path}: checkpoint at episode {ck.episode}, beyond the "
                             f"configured {meta['config']['episodes']}")
-    return ck
+    return ck, int(stored["version"])
 
 
 def _record_paths(out: Path, meta: dict) -> None:

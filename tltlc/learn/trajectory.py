@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..artifacts import read_json
 from ..errors import ArtifactError
 from ..game.env import VecEnv
 from ..product.plan import plan
 from .config import run_config
 from .evaluate import controllers_of, rollout
+from .reports import read_report
 from .runs import POLICY_FORMAT, load_npz, load_run_game, read_run
 
 
@@ -42,12 +42,14 @@ def _load_policy(path: Path) -> dict[str, np.ndarray]:
     return load_npz(path, POLICY_FORMAT)
 
 
-def default_seed(run_dir: Path, seeds: list[int]) -> int:
-    """The first seed whose greedy rollout is optimal in ``report.json``, else the first."""
+def default_seed(run_dir: Path, seeds: list[int], meta: dict | None = None) -> int:
+    """The first seed whose greedy rollout is optimal in ``report.json``, else the first
+    (also where the report is damaged, or another run's: its run id is not that of the
+    run's ``config.json``, ``meta``)."""
     p = run_dir / "report.json"
     if p.exists():
         try:
-            report = read_json(p, "tltlc.report")
+            report = read_report(p, meta)
             for row in report.get("per_seed", []):
                 if row.get("optimal") and row.get("seed") in seeds:
                     return int(row["seed"])
@@ -69,7 +71,7 @@ def greedy_trajectory(run_dir: str | Path, seed: int | None = None, *,
     policy = _load_policy(run / "policy.npz")
     seeds = [int(s) for s in policy["seeds"]]
     if seed is None:
-        seed = default_seed(run, seeds)
+        seed = default_seed(run, seeds, meta)
     if seed not in seeds:
         raise ArtifactError(f"{run}: no seed {seed} in this run",
                             hint="its seeds are " + _ranges(seeds))

@@ -32,6 +32,7 @@ import numpy as np
 from ..automata.fspa import Fspa
 from ..automata.tables import CubeTable
 from ..errors import PlanError
+from ..limits import count_text
 from ..resources import Part, budget
 from ..world.model import World
 from ..world.predicates import bind_predicates
@@ -154,10 +155,13 @@ class WorldGraph:
             radix.append(len(r))
         self._radix = np.array(radix, dtype=np.int64)
         total = 1
-        for size in radix:
+        for size in radix:   # stops at the bound: 5000 agents' product has ~5000 digits
             total *= size
+            if total >= 1 << 62:
+                break
         if total >= 1 << 62:
-            raise PlanError(f"world {world.name!r}: {total} position tuples are too many to index")
+            raise PlanError(f"world {world.name!r}: more than {count_text(total)} position "
+                            "tuples are too many to index")
         self.num_tuples = total
         self._mult = np.ones(n, dtype=np.int64)
         for i in range(n - 2, -1, -1):

@@ -27,11 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..artifacts import read_json
 from ..errors import ArtifactError, TltlcError
 from ..learn.config import config_from_json
 from ..learn.diagnostics import state_info
-from ..learn.reports import differing_settings, run_settings
+from ..learn.reports import differing_settings, read_report, run_settings
 from ..learn.runs import load_npz, load_run_game, read_run
 from . import FIGURE_FORMATS, output_path, pyplot, save_figure
 
@@ -116,7 +115,7 @@ def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = 
             note = (f"{run}: no report.json, so all {S} seeds are averaged "
                     f"(`tltlc evaluate {run}` finds the optimal ones)")
         else:
-            report = read_json(rp, "tltlc.report")
+            report = read_report(rp, meta)   # this run's (its run id), every key there
             flags = {int(r["seed"]): bool(r.get("optimal")) for r in report.get("per_seed", [])
                      if isinstance(r, dict) and "seed" in r}
             if sorted(flags) != sorted(seeds) or report.get("episodes_trained") != E:

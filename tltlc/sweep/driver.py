@@ -30,9 +30,10 @@ from ..errors import ArtifactError, TltlcError
 from ..filenames import path_under, safe_filename
 from ..learn.config import TrainConfig, config_from_json
 from ..learn.evaluate import evaluate
-from ..learn.reports import run_settings
+from ..learn.reports import read_report, report_is_current, run_settings
 from ..learn.runs import RunLock, read_run
 from ..learn.train import TrainingInterrupted, heartbeat_seconds, train
+from ..limits import MAX_SWEEP_RUNS
 from ..task import load_task
 from .executors import Factory, executors_for
 from .progress import SweepProgress, clock
@@ -110,7 +111,8 @@ def sweep(path: str | Path, out: str | Path | None = None, *, executor: str = "l
           address: str | None = None, resume: bool = False,
           cpus_per_unit: float | None = None, progress: bool = True,
           executors: Factory | None = None,
-          warn: Callable[[str], None] | None = None) -> SweepResult:
+          warn: Callable[[str], None] | None = None,
+          max_runs: int = MAX_SWEEP_RUNS, allow_outside: bool = True) -> SweepResult:
     """Run the sweep file ``path`` into ``out`` (default :func:`default_out`).
 
     ``executor`` is ``local`` or ``ray`` (:func:`~tltlc.sweep.executors.executors_for`,
@@ -119,8 +121,9 @@ def sweep(path: str | Path, out: str | Path | None = None, *, executor: str = "l
     stderr (:class:`~tltlc.sweep.progress.SweepProgress`); ``warn`` gets the trainings'
     warnings (default: printed with the progress). Raises :class:`SweepInterrupted` on
     Ctrl-C and the library's errors (:class:`~tltlc.learn.config.ConfigError` for the
-    sweep file, :class:`~tltlc.errors.ArtifactError` for run folders) otherwise."""
-    sw = load_sweep(path)
+    sweep file, :class:`~tltlc.errors.ArtifactError` for run folders) otherwise.
+    ``max_runs`` and ``allow_outside`` bound the sweep file (:func:`load_sweep`)."""
+    sw = load_sweep(path, max_runs=max_runs, allow_outside=allow_outside)
     if executors is None:
         executors_for(executor, address, cpus_per_unit, check_only=True)
     if progress:
@@ -221,7 +224,7 @@ class _Driver:
             raise
         status = "reused" if result.already_finished else (
             "resumed" if result.resumed_from is not None else "trained")
-        report = self._report(run, cfg) if status == "reused" else None
+        report = self._report(label, run, cfg) if status == "reused" else None
         evaluated = report is None
         if report is None:
             report = evaluate(run, self.sw.eval_episodes)
@@ -238,18 +241,30 @@ class _Driver:
                      f"{report['seeds']}")
         return RunOutcome(task.name, conf.name, run, status, evaluated, seconds, report)
 
-    def _report(self, run: Path, cfg: TrainConfig) -> dict | None:
-        """The run's report.json, if it is this sweep's evaluation of this run."""
+    def _report(self, label: str, run: Path, cfg: TrainConfig) -> dict | None:
+        """The run's report.json, if it is this sweep's evaluation of this run, as
+        evaluate wrote it: this run's (its run id), unedited (its digest), computed from
+        the policy.npz and curves.npz now in the folder (their fingerprints), with this
+        sweep's evaluation episodes. Otherwise None: the run is evaluated again (the same
+        figures for an intact run: evaluation is deterministic), and a report that was
+        edited or is another run's is named in a note."""
         path = run / "report.json"
         if not path.exists():
             return None
         try:
-            report = load_json_file(path, "report")
-        except ArtifactError:
+            report = read_report(path, read_run(run))
+            why = report_is_current(report, run)
+        except ArtifactError as err:   # (a damaged policy.npz: evaluate says what it is)
+            self.note(f"{label}: {err.message}; evaluating the run again")
             return None
-        ok = (isinstance(report, dict) and report.get("format") == "tltlc.report"
-              and report.get("run") == str(run)
-              and report.get("evaluation_episodes") == self.sw.eval_episodes
+        if why is not None:
+            # an old report, or the report of this folder before it was moved: evaluated
+            # again, as before; anything else is said
+            if report.get("version") != 1 and report.get("run") == str(run):
+                self.note(f"{label}: {path} is not the evaluation of this run's files: "
+                          f"{why}; evaluating the run again")
+            return None
+        ok = (report.get("evaluation_episodes") == self.sw.eval_episodes
               and report.get("episodes_trained") == cfg.episodes
               and report.get("seeds") == cfg.seeds)
         return report if ok else None

@@ -25,14 +25,27 @@ layer (:mod:`tltlc.positioned`, bounded by :mod:`tltlc.limits`), every setting c
 against :data:`tltlc.learn.config.SCHEMA`, and every configuration of every task resolved
 by :func:`~tltlc.learn.config.load_config`. Every problem is a
 :class:`~tltlc.learn.config.ConfigError` (exit code 2) that names the file, the line and
-the key (``sweep.yaml:7: error: configs.gaps.memory: must be at least 1, got 0``). Paths
-are relative to the sweep file's folder.
+the key (``sweep.yaml:7: error: configs.gaps.memory: must be at least 1, got 0``).
+
+A sweep file is input that someone else may have written (docs/security.md, "Sweep
+files"), so before anything is expanded or opened:
+
+- the number of runs (tasks x configurations, a grid's points counted from the lengths of
+  its lists, never expanded to count them) is at most ``max_runs``
+  (:data:`~tltlc.limits.MAX_SWEEP_RUNS` by default, ``tltlc sweep --max-runs``);
+- paths are relative to the sweep file's folder and must stay inside it (after ``..`` and
+  symbolic links are resolved) unless ``allow_outside``; a spec is a ``.tltl`` file, a world
+  or weights file a ``.yaml``/``.yml`` file, and a regular file (a folder, a FIFO or a
+  device is named as such). So no error can show a line of a file that is not a spec or a
+  world (``/etc/passwd``, ``/proc/self/environ``).
 """
 
 from __future__ import annotations
 
 import itertools
+import os
 import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,6 +53,7 @@ from typing import Any
 from ..errors import TltlcError
 from ..learn.config import SCHEMA as SETTINGS
 from ..learn.config import ConfigError, TrainConfig, applies_to, load_config
+from ..limits import MAX_SWEEP_RUNS, clip, file_kind
 from ..positioned import Document, Node, Problem, child, describe
 from ..schema import Const, Field, Integer, Number, Record, String, check_keys
 
@@ -54,6 +68,11 @@ RESERVED_NAMES = ("summary.md", "summary.json", "timing.json")
 # settings a configuration may not set: the sweep gives them (per task, or for all runs)
 SWEEP_KEYS = {"spec": "tasks[].spec", "world": "tasks[].world", "weights": "tasks[].weights",
               "seeds": "seeds.count", "seed": "seeds.first", "episodes": "episodes"}
+
+# what each input file of a task must be called: only these files' lines may be echoed
+SUFFIXES = {"spec": (".tltl",), "world": (".yaml", ".yml"), "weights": (".yaml", ".yml")}
+OUTSIDE_HINT = ("a sweep file may name only files in its own folder and below it; pass "
+                "--allow-outside if you trust the sweep file (docs/scale.md)")
 
 _NAME = re.compile(NAME_PATTERN + r"\Z")
 _NAME_HINT = ("a name is letters, digits and . _ + = , - (it names a folder of runs), "
@@ -103,6 +122,15 @@ SWEEP = Record({
 REPORT_KEYS = ("title", "text", "reference", "target", "compare")
 _TEXT = Field(String(min_length=1), what="a text", hint='write it in quotes, e.g. "Table 1"')
 _RATE = Field(Number(), what="a rate", hint="a share between 0 and 1, e.g. 0.684")
+
+
+def _rate(doc: Document, y: Node) -> float:
+    """A share between 0 and 1 (a reference figure, a target's lower bound)."""
+    value: float = _RATE.check(doc, y)
+    if not 0.0 <= value <= 1.0:
+        raise doc.fail_at(y, f"expected a rate between 0 and 1, got {clip(y.raw or '')}",
+                          "a share between 0 and 1, e.g. 0.684 (not a percentage)")
+    return value
 
 
 @dataclass(frozen=True)
@@ -208,19 +236,32 @@ def _error(p: Problem) -> ConfigError:
                        hint=p.hint)
 
 
-def load_sweep(path: str | Path) -> Sweep:
+def load_sweep(path: str | Path, *, max_runs: int = MAX_SWEEP_RUNS,
+               allow_outside: bool = True) -> Sweep:
     """Read and check the sweep file ``path``: its structure, every setting of every
     configuration, and the configuration of every run (:func:`load_config`); the input
-    files must exist. Every problem is a :class:`ConfigError` at its file and line."""
+    files must exist. Every problem is a :class:`ConfigError` at its file and line.
+
+    At most ``max_runs`` runs (counted before the grid is expanded), and input files only
+    inside the sweep file's folder unless ``allow_outside`` (a program that calls this
+    chooses its own files: True by default; ``tltlc sweep`` confines them unless given
+    ``--allow-outside``)."""
     p = Path(path)
     doc = Document.from_file(p, _error, noun="sweep file", docs=DOCS)
-    return _Reader(doc, p).sweep()
+    return _Reader(doc, p, max_runs, allow_outside).sweep()
+
+
+def _plural(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 class _Reader:
-    def __init__(self, doc: Document, path: Path):
+    def __init__(self, doc: Document, path: Path, max_runs: int = MAX_SWEEP_RUNS,
+                 allow_outside: bool = True):
         self.doc, self.path = doc, path
         self.base_dir = path.parent
+        self.root = self.base_dir.resolve()
+        self.max_runs, self.allow_outside = max_runs, allow_outside
 
     def fail(self, y: Node, message: str, hint: str) -> TltlcError:
         return self.doc.fail_at(y, message, hint)
@@ -242,6 +283,7 @@ class _Reader:
         SWEEP.keys(doc, root, "a sweep file", "tasks: [...]",
                    f"a sweep file needs: {', '.join(SWEEP.required)} (see {DOCS})")
         lines = dict(root.key_lines)
+        self.bound(top, root.key_lines)
         tasks = self.tasks(top["tasks"])
         base = self.settings(top["base"], "base") if "base" in top else {}
         configs = self.configs(top, base)
@@ -264,6 +306,44 @@ class _Reader:
                 cfg = sweep.train_config(task, conf)
                 _check_applicable(sweep, cfg, conf)
         return sweep
+
+    # -- the number of runs
+    def bound(self, top: dict[str, Node], key_lines: dict[str, int]) -> None:
+        """Refuse more than ``max_runs`` runs, counted from the lengths of the lists
+        (tasks, configurations, the grid's values) before any of them is read or expanded:
+        a grid of 12 lists of 10 values is refused here, not built as 10^12 points. A list
+        of the wrong shape counts 1 (its own check reports it later)."""
+        def length(y: Node | None, kind: str) -> int:
+            return max(1, len(y.value)) if y is not None and y.kind == kind else 1
+
+        cap = max(self.max_runs, 10**15)      # beyond it: "more than"; no huge products
+        tasks, named = length(top["tasks"], "seq"), length(top.get("configs"), "map")
+        points, capped = 1, False
+        grid = top.get("grid")
+        if grid is not None and grid.kind == "map":
+            for node in grid.value.values():
+                points *= length(node, "seq")
+                if tasks * named * points > cap:
+                    capped = True
+                    break
+        runs = tasks * named * points
+        if runs <= self.max_runs:
+            return
+        limit = "10^15" if cap == 10**15 else str(cap)
+        factors = [_plural(tasks, "task")]
+        if "configs" in top:
+            factors.append(_plural(named, "configuration"))
+        if grid is not None:
+            factors.append("the grid's points" if capped else _plural(points, "grid point"))
+        at, where = ((grid, "grid") if points > 1 and grid is not None
+                     else (top["configs"], "configs") if named > 1
+                     else (top["tasks"], "tasks"))
+        raise self.doc.fail(
+            key_lines.get(where, at.line), where,
+            f"the sweep asks for {f'more than {limit}' if capped else runs} runs "
+            f"({' x '.join(factors)}), more than the limit of {self.max_runs}",
+            "list fewer tasks, configurations or grid values, or raise the limit with "
+            "--max-runs N (docs/scale.md)", key_path=where)
 
     # -- the report
     def report(self, y: Node, names: set[str]) -> Report:
@@ -293,14 +373,14 @@ class _Reader:
             for name, node in r["values"].value.items():
                 config(Node("scalar", name, r["values"].key_lines[name],
                             child(r["values"].path, name)))
-                vals.append((name, _RATE.check(doc, node)))
+                vals.append((name, _rate(doc, node)))
             ref = tuple(vals)
         target = None
         if "target" in keys:
             t = check_keys(doc, keys["target"], ("config", "lower_bound"),
                            ("config", "lower_bound"), "the target",
                            "target: {config: ppo-default, lower_bound: 0.9}")
-            target = (config(t["config"]), _RATE.check(doc, t["lower_bound"]))
+            target = (config(t["config"]), _rate(doc, t["lower_bound"]))
         pairs = []
         if "compare" in keys:
             y = keys["compare"]
@@ -334,7 +414,7 @@ class _Reader:
                 raise self.fail(keys["name"], f"the task name {name!r} is the name of a "
                                 "file the sweep writes", "choose another name")
             seen[name] = keys["name"].line
-            files = {k: self.file(keys[k], TASK.fields[k]) for k in ("spec", "world", "weights")
+            files = {k: self.file(keys[k], k) for k in ("spec", "world", "weights")
                      if k in keys}
             out.append(Task(name, files["spec"], files["world"], files.get("weights"),
                             item.line))
@@ -352,12 +432,41 @@ class _Reader:
             raise self.fail(y, f"the {what} name is longer than {MAX_NAME} bytes",
                             "choose a shorter name")
 
-    def file(self, y: Node, f: Field) -> str:
+    def file(self, y: Node, key: str) -> str:
+        """The absolute path of a task's input file ``key``: inside the sweep file's folder
+        (unless ``allow_outside``), named as such a file is (:data:`SUFFIXES`), and a
+        regular file. Checked in that order, so a file outside is never looked at."""
+        f = TASK.fields[key]
         value = f.check(self.doc, y)
-        path = (self.base_dir / value).resolve()
-        if not path.is_file():
-            raise self.fail(y, f"no such file: {value} (relative to the sweep file: {path})",
-                            "paths in a sweep file are relative to the sweep file's folder")
+        shown = clip(value)
+        try:
+            path = (self.base_dir / value).resolve()
+        except (OSError, RuntimeError, ValueError) as exc:   # a NUL byte, a symlink loop
+            raise self.fail(y, f"cannot resolve {shown} ({type(exc).__name__})",
+                            "paths in a sweep file are relative to the sweep file's "
+                            "folder") from None
+        if not self.allow_outside and not path.is_relative_to(self.root):
+            real = "" if str(path) == value else f" (it is {clip(str(path))})"
+            raise self.fail(y, f"{shown} is outside the sweep file's folder "
+                            f"{clip(str(self.root))}{real}", OUTSIDE_HINT)
+        suffixes = SUFFIXES[key]
+        if not path.name.lower().endswith(suffixes):
+            raise self.fail(y, f"{shown} is not named as a {key} file is (the name ends in "
+                            f"{' or '.join(suffixes)})",
+                            "a sweep file names only spec files (.tltl), world and weights "
+                            "files (.yaml, .yml): rename the file")
+        try:
+            st = os.stat(path)
+        except FileNotFoundError:
+            raise self.fail(y, f"no such file: {shown} (relative to the sweep file: "
+                            f"{clip(str(path))})", "paths in a sweep file are relative "
+                            "to the sweep file's folder") from None
+        except OSError as exc:
+            raise self.fail(y, f"cannot read {shown} ({exc.strerror or type(exc).__name__})",
+                            "check the path and its permissions") from None
+        if not stat.S_ISREG(st.st_mode):
+            raise self.fail(y, f"{shown} is {file_kind(st.st_mode)}, not a regular file",
+                            f"name {f.what} (a regular file) here")
         return str(path)
 
     # -- settings
@@ -451,14 +560,16 @@ class _Reader:
             if not node.value:
                 raise self.fail(node, "an empty list of values", f"write {key}: [A, B]")
             values: list[tuple[str, tuple[Any, Node]]] = []
+            seen: set[Any] = set()     # scalars: == as the list's values compare
             for item in node.value:
                 if item.kind != "scalar":
                     raise self.fail(item, f"expected a single value, not {describe(item)}",
                                     f"write {key}: [A, B]")
                 value = SETTINGS.fields[key].check(doc, item)
-                if any(v == value for _, (v, _) in values):
-                    raise self.fail(item, f"the value {item.raw} is listed twice",
-                                    "list each value once")
+                if value in seen:
+                    raise self.fail(item, f"the value {clip(item.raw or '')} is listed "
+                                    "twice", "list each value once")
+                seen.add(value)
                 values.append((key, (value, item)))
             axes.append(values)
         return [list(p) for p in itertools.product(*axes)]
