@@ -177,11 +177,12 @@ def test_billion_laughs_weights_and_train_yaml(tmp_path):
 
 
 def test_zip_bomb_policy_is_refused_before_it_is_read(run):
-    # a 4 GiB member, stored compressed in a few MB
+    # a 1.25 GiB member (over the 1 GiB bound and over what config.json allows), stored
+    # compressed in about a MB (deflate level 1: making it is most of this test's time)
     buf = io.BytesIO()
     with np.load(run / "policy.npz") as z:
         arrays = {k: z[k] for k in z.files}
-    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
         for k, v in arrays.items():
             if k == "theta_action":
                 continue
@@ -191,10 +192,10 @@ def test_zip_bomb_policy_is_refused_before_it_is_read(run):
         with zf.open("theta_action.npy", "w", force_zip64=True) as fh:
             header = io.BytesIO()
             np.lib.format.write_array_header_1_0(
-                header, {"descr": "<f8", "fortran_order": False, "shape": (1 << 29,)})
+                header, {"descr": "<f8", "fortran_order": False, "shape": (160 << 20,)})
             fh.write(header.getvalue())
             chunk = bytes(1 << 24)
-            for _ in range(256):
+            for _ in range(80):
                 fh.write(chunk)
     (run / "policy.npz").write_bytes(buf.getvalue())
     assert len(buf.getvalue()) < 8 << 20

@@ -12,6 +12,7 @@ import socket
 import stat
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -227,6 +228,23 @@ def test_temporaries_of_a_killed_write_are_removed_on_the_next_start(tmp_path):
     assert not left.exists()
     assert all(p.read_text() == "mine" for p in keep)
     assert link.is_symlink() and (tmp_path / "elsewhere").read_text() == "not tltlc's"
+
+
+def test_abandoned_temporaries_of_a_target_go_with_its_next_write(tmp_path):
+    """A compile killed mid-write leaves .fspa.json.XXXXXXXX.tmp in a folder that has no
+    lock: the next write of fspa.json removes it once it is ten minutes old (a live
+    writer's, younger, and other targets' stay)."""
+    out = tmp_path / "c"
+    out.mkdir()
+    old, young = out / ".fspa.json.a1b2c3d4.tmp", out / ".fspa.json.zzzz9999.tmp"
+    other = out / ".energy.json.a1b2c3d4.tmp"
+    for p in (old, young, other):
+        p.write_text("half")
+    os.utime(old, (time.time() - 3600, time.time() - 3600))
+    os.utime(other, (time.time() - 3600, time.time() - 3600))
+    assert tltlc("compile", "-f", "F a", "--format", "json", "-o",
+                 str(out / "fspa.json")).returncode == 0
+    assert not old.exists() and young.exists() and other.exists()
 
 
 # ----------------------------------------------------------------- 2. output paths

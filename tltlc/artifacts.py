@@ -10,6 +10,7 @@ import re
 import stat
 import sys
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -80,6 +81,7 @@ def write_atomic(path: Path, data: bytes | Callable[[BinaryIO], None]) -> None:
     full disk or an I/O error is an :class:`ArtifactError`, and the temporary file goes."""
     path = Path(path)
     check_target(path)
+    _remove_abandoned(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_SUFFIX, dir=path.parent)
@@ -107,6 +109,33 @@ def write_atomic(path: Path, data: bytes | Callable[[BinaryIO], None]) -> None:
                                 "folder" if exc.errno in (errno.ENOSPC, errno.EDQUOT)
                                 else None) from None
         raise
+
+
+ABANDONED_SECONDS = 600   # a temporary file of the same target this old is a killed write's
+
+
+def _remove_abandoned(path: Path) -> None:
+    """Remove the temporary files of earlier writes of ``path`` itself that were killed
+    (``.NAME.XXXXXXXX.tmp``, regular files of this user, untouched for
+    :data:`ABANDONED_SECONDS`): a folder without a lock (compile's, render's) gets them
+    back on its next write. A live writer of the same target writes for seconds, not ten
+    minutes; a run folder's own are removed at once by the holder of its lock
+    (:func:`remove_stale_temporaries`)."""
+    pattern = re.compile(re.escape(f".{path.name}.") + r"[a-z0-9_]{8}" + re.escape(TMP_SUFFIX))
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:   # no folder yet (mkdir follows), or one we cannot read
+        return
+    old = time.time() - ABANDONED_SECONDS
+    for entry in entries:
+        if not pattern.fullmatch(entry.name):
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+            if stat.S_ISREG(st.st_mode) and st.st_uid == os.geteuid() and st.st_mtime < old:
+                os.unlink(entry.path)
+        except OSError:
+            continue
 
 
 def remove_stale_temporaries(folder: Path) -> list[Path]:
