@@ -46,11 +46,17 @@ def one_error_line(stderr: str) -> str:
 # ------------------------------------------------------------------------ 1. locks
 
 
-def test_a_lock_planted_as_a_link_never_writes_through_it(tmp_path):
+def _victim_and_folder(tmp_path: Path, name: str) -> tuple[Path, Path]:
+    """A file the user cares about, and an empty folder ``name`` beside it."""
     victim = tmp_path / "victim.txt"
     victim.write_text("keep me\n")
-    run = tmp_path / "r"
-    run.mkdir()
+    folder = tmp_path / name
+    folder.mkdir()
+    return victim, folder
+
+
+def test_a_lock_planted_as_a_link_never_writes_through_it(tmp_path):
+    victim, run = _victim_and_folder(tmp_path, "r")
     (run / LOCK_FILE).symlink_to(victim)
     done = tltlc("train", *TINY, "--out", str(run), "--resume", "--quiet")
     assert done.returncode == 2
@@ -61,10 +67,7 @@ def test_a_lock_planted_as_a_link_never_writes_through_it(tmp_path):
 
 def test_a_sweeps_lock_planted_as_a_link_never_writes_through_it(tmp_path):
     """The sweep holds OUT/train.lock through the same lock: refused before any run."""
-    victim = tmp_path / "victim.txt"
-    victim.write_text("keep me\n")
-    out = tmp_path / "out"
-    out.mkdir()
+    victim, out = _victim_and_folder(tmp_path, "out")
     (out / LOCK_FILE).symlink_to(victim)
     with pytest.raises(ArtifactError, match="symbolic link"):
         RunLock(out).acquire()
@@ -98,10 +101,7 @@ def test_a_lock_planted_as_a_device_is_never_opened(tmp_path):
 
 
 def test_a_lock_planted_as_a_hard_link_leaves_the_other_file_alone(tmp_path):
-    victim = tmp_path / "victim.txt"
-    victim.write_text("keep me\n")
-    run = tmp_path / "r"
-    run.mkdir()
+    victim, run = _victim_and_folder(tmp_path, "r")
     os.link(victim, run / LOCK_FILE)
     with pytest.raises(ArtifactError, match="hard link"):
         RunLock(run).acquire()

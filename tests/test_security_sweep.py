@@ -225,14 +225,20 @@ def test_a_rate_outside_0_to_1_is_refused(folder, report, key):
 # ----------------------------------------------------------------- the memory preflight
 
 
-def test_a_world_of_3000_agents_is_refused_by_the_preflight_not_a_crash(tmp_path, crash_dir):
-    agents = "".join(f"  r{k}: {{start: 4, services: [s1]}}\n" for k in range(3000))
+def _many_agents(tmp_path: Path, n: int) -> tuple[Path, Path]:
+    """A spec and the paper's 5x5 grid with ``n`` agents, all at vertex 4."""
+    agents = "".join(f"  r{k}: {{start: 4, services: [s1]}}\n" for k in range(n))
     world = tmp_path / "many.yaml"
     world.write_text("format: tltlc.world\nversion: 1\nname: many\ngraph:\n  grid: {rows: 5, "
                      f"cols: 5}}\nrequests:\n  s1: {{at: [21]}}\nagents:\n{agents}horizon: 10\n"
                      "actions: neighbors\n", encoding="utf-8")
     spec = tmp_path / "s.tltl"
     spec.write_text("spec F do(s1)\n", encoding="utf-8")
+    return spec, world
+
+
+def test_a_world_of_3000_agents_is_refused_by_the_preflight_not_a_crash(tmp_path, crash_dir):
+    spec, world = _many_agents(tmp_path, 3000)
     done = invoke(["train", "--spec", spec, "--world", world, "--seeds", "1", "--episodes",
                    "8", "--quiet", "--out", tmp_path / "run"])
     out = done.output
@@ -247,13 +253,7 @@ def test_a_world_of_5000_agents_is_refused_by_the_planner_not_a_crash(tmp_path, 
                                                                       command):
     """The position tuples of 5000 agents have more than 4300 digits, which ``str`` refuses:
     the planner's count stops at its bound and the message gives an order of magnitude."""
-    agents = "".join(f"  r{k}: {{start: 4, services: [s1]}}\n" for k in range(5000))
-    world = tmp_path / "many.yaml"
-    world.write_text("format: tltlc.world\nversion: 1\nname: many\ngraph:\n  grid: {rows: 5, "
-                     f"cols: 5}}\nrequests:\n  s1: {{at: [21]}}\nagents:\n{agents}horizon: 10\n"
-                     "actions: neighbors\n", encoding="utf-8")
-    spec = tmp_path / "s.tltl"
-    spec.write_text("spec F do(s1)\n", encoding="utf-8")
+    spec, world = _many_agents(tmp_path, 5000)
     done = invoke([command, spec, "--world", world])
     assert done.exit_code == 2, done.output
     assert "position tuples are too many to index" in done.output and \
