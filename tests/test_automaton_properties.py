@@ -96,12 +96,15 @@ def boolean_value(f: S.Formula, valuation: Mapping[str, bool]) -> bool:
         return not boolean_value(f.left, valuation) or boolean_value(f.right, valuation)
     if isinstance(f, S.Iff):
         return boolean_value(f.left, valuation) == boolean_value(f.right, valuation)
+    if isinstance(f, S.Xor):
+        return boolean_value(f.left, valuation) != boolean_value(f.right, valuation)
     raise AssertionError(f"a guard contains a temporal operator: {f!r}")
 
 
 def empty_trace_value(f: S.Formula) -> bool:
     """Truth on the empty trace as MONA/ltlf2dfa decide it: predicates false, ``G`` true
-    (vacuously), ``X``/``F``/``U``/``T`` false, Boolean connectives classical."""
+    (vacuously), so are ``WX``, ``R`` and ``W``; ``X``/``F``/``U``/``T`` false, Boolean
+    connectives classical."""
     if isinstance(f, S.Const):
         return f.value
     if isinstance(f, (S.Atom, S.Compare)):
@@ -116,7 +119,9 @@ def empty_trace_value(f: S.Formula) -> bool:
         return not empty_trace_value(f.left) or empty_trace_value(f.right)
     if isinstance(f, S.Iff):
         return empty_trace_value(f.left) == empty_trace_value(f.right)
-    if isinstance(f, S.Always):
+    if isinstance(f, S.Xor):
+        return empty_trace_value(f.left) != empty_trace_value(f.right)
+    if isinstance(f, (S.Always, S.WeakNext, S.Release, S.WeakUntil)):
         return True
     assert isinstance(f, (S.Next, S.Eventually, S.Until, S.Then))
     return False
@@ -265,7 +270,8 @@ def test_structure_sample_uses_every_operator() -> None:
                       else type(g).__name__)
             stack.extend(S.children(g))
     assert kinds == {"ConstTrue", "ConstFalse", "Atom", "Not", "And", "Or", "Implies", "Iff",
-                     "Next", "Eventually", "Always", "Until", "Then"}
+                     "Next", "Eventually", "Always", "Until", "Then", "Xor", "WeakNext",
+                     "Release", "WeakUntil"}
 
 
 # ---------------------------------------------------------------------- (a) semantics

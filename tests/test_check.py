@@ -318,3 +318,23 @@ def test_sampled_world_traces_are_world_trajectories(world):
         q = t.table[q, letters[:, s]]
         hit |= t.final[q]
     assert hit.any()
+
+
+def test_prefix_verdicts_of_the_weak_operators_agree_with_the_automaton():
+    """WX, R, W and xor (issue 26): the vectorized verdicts of analysis/traces.py against
+    the compiled automaton, itself checked against MONA (tests/test_differential.py)."""
+    from tltlc.analysis.traces import prefix_verdicts
+
+    nrng = __import__("numpy").random.default_rng(5)
+    names = ["p", "q", "r"]
+    for text in ["WX p", "WX false", "p R q", "false R q", "p W q", "(p W q) xor r",
+                 "!(p R X q) W WX r", "G (p xor q)", "F (p W false)", "q R (p U r)"]:
+        f = parse_formula(text)
+        a = compile_formula(f)
+        truth = nrng.random((16, 6, 3)) < 0.5
+        got = prefix_verdicts(f, truth, names)
+        for b in range(truth.shape[0]):
+            trace = [dict(zip(names, map(bool, truth[b, t]), strict=True))
+                     for t in range(truth.shape[1])]
+            qs = a.run([{p: let[p] for p in a.predicates} for let in trace])
+            assert list(got[b]) == [a.states[q].final for q in qs], (text, b)

@@ -29,8 +29,10 @@ def _automata() -> list[Fspa]:
     out = []
     for _ in range(40):
         atoms = ["a", "b", "c", "d", "e"][: rng.randint(1, 5)]
-        text, _ = random_formula(rng, atoms, 4)
-        out.append(tltlc.compile_formula(tltlc.parse_formula(text)))
+        f = tltlc.parse_formula(random_formula(rng, atoms, 4)[0])
+        while not tltlc.compile_formula(f).predicates:   # (naive_step wants a variable)
+            f = tltlc.parse_formula(random_formula(rng, atoms, 4)[0])
+        out.append(tltlc.compile_formula(f))
     for spec in sorted(ROOT.glob("specs/paper/*.tltl")):
         out.append(tltlc.compile_formula(tltlc.parse_spec(spec.read_text()).formula))
     return out

@@ -89,6 +89,18 @@ EDGE_CASES: list[tuple[str, str]] = [
     ("G a", "G(a)"),
     ("F a", "F(a)"),
     ("X a | !X a", "(X(a) | !(X(a)))"),
+    ("WX a", "WX(a)"),
+    ("WX false", "WX(false)"),
+    ("!WX true", "!(WX(true))"),
+    ("a R b", "(a R b)"),
+    ("false R a", "(false R a)"),
+    ("a R false", "(a R false)"),
+    ("a W b", "((a U b) | G(a))"),
+    ("a W false", "((a U false) | G(a))"),
+    ("false W a", "((false U a) | G(false))"),
+    ("!(a W b)", "!(((a U b) | G(a)))"),
+    ("a xor b", "!((a <-> b))"),
+    ("a xor true", "!((a <-> true))"),
 ]
 
 # ------------------------------------------------------------------------------ MONA
@@ -169,6 +181,8 @@ def to_ltlf2dfa(f: S.Formula, name: Callable[[S.Formula], str]) -> str:
         return f"!({to_ltlf2dfa(f.operand, name)})"
     if isinstance(f, S.Next):
         return f"X({to_ltlf2dfa(f.operand, name)})"
+    if isinstance(f, S.WeakNext):
+        return f"WX({to_ltlf2dfa(f.operand, name)})"
     if isinstance(f, S.Eventually):
         return f"F({to_ltlf2dfa(f.operand, name)})"
     if isinstance(f, S.Always):
@@ -176,15 +190,22 @@ def to_ltlf2dfa(f: S.Formula, name: Callable[[S.Formula], str]) -> str:
     left, right = to_ltlf2dfa(f.left, name), to_ltlf2dfa(f.right, name)
     if isinstance(f, S.Then):
         return f"F(({left}) & X(F({right})))"
-    op = {S.And: "&", S.Or: "|", S.Implies: "->", S.Iff: "<->", S.Until: "U"}[type(f)]
+    if isinstance(f, S.WeakUntil):   # ltlf2dfa has no W
+        return f"(({left} U {right}) | G({left}))"
+    if isinstance(f, S.Xor):         # nor xor
+        return f"!(({left} <-> {right}))"
+    op = {S.And: "&", S.Or: "|", S.Implies: "->", S.Iff: "<->", S.Until: "U",
+          S.Release: "R"}[type(f)]
     return f"({left} {op} {right})"
 
 
 _KIND = {
     S.Not: "!", S.And: "&", S.Or: "|", S.Implies: "->", S.Iff: "<->", S.Next: "X",
     S.Eventually: "F", S.Always: "G", S.Until: "U", S.Then: "T", S.Atom: "atom",
+    S.WeakNext: "WX", S.Release: "R", S.WeakUntil: "W", S.Xor: "xor",
 }
-ALL_KINDS = ("true", "false", "atom", "!", "&", "|", "->", "<->", "X", "F", "G", "U", "T")
+ALL_KINDS = ("true", "false", "atom", "!", "&", "|", "->", "<->", "X", "F", "G", "U", "T",
+             "WX", "R", "W", "xor")
 
 
 def _count_kinds(f: S.Formula, counts: Counter) -> None:

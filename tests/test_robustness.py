@@ -480,3 +480,17 @@ def test_mismatched_sequence_lengths_raise_trace_error():
         rho("p U q", {"p": [1.0, 2.0, 3.0], "q": [1.0, 2.0]})
     with pytest.raises(TraceError):
         rho("x + y <= 2", {"x": [1.0], "y": [1.0, 2.0]})
+
+
+@pytest.mark.parametrize("text, want", [
+    # a = (1, -1, 2), b = (-3, 2, -1); values worked by hand from docs/semantics.md
+    ("WX a", -1.0),                 # a(1)
+    ("X X WX a", 1.0e6),            # at the last position: +rho_max
+    ("a R b", -3.0),                # min(max(-3, -inf), max(2, 1), max(-1, max(1, -1)))
+    ("a W b", 1.0),                 # max(a U b = 1, G a = -1)
+    ("b W a", 1.0),                 # b U a = max(1, min(2, -3), ...) = 1
+    ("a xor b", 1.0),               # max(min(1, 3), min(-1, -3))
+    ("a xor a", -1.0),              # max(min(1, -1), min(-1, 1))
+])
+def test_new_operators_by_hand(text: str, want: float) -> None:
+    assert robustness(parse_formula(text), {"a": [1, -1, 2], "b": [-3, 2, -1]}) == want

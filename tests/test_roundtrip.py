@@ -43,7 +43,8 @@ _NAME_CHARS = string.ascii_letters + string.digits + "_"
 # names that look like operators or keywords but are not
 TRICKY_NAMES = ["Fuel", "Goal", "Xpos", "Until_x", "notify", "specs", "Tx", "aUb", "Ga", "F1",
                 "X_", "truex", "false_", "nota", "andy", "oracle", "iffy", "nextt", "then_",
-                "alwaysG", "inf", "nan", "e5", "E", "_", "go", "dist"]
+                "alwaysG", "inf", "nan", "e5", "E", "_", "go", "dist", "Rx", "WXa", "Wa",
+                "xora", "WXX", "releases"]
 
 
 def _is_name(s: str) -> bool:
@@ -92,6 +93,10 @@ EXPLICIT = {
     "ALWAYS": _word("G", "□", "always"),
     "UNTIL": _word("U", "until"),
     "THEN": _word("T", "then"),
+    "RELEASE": _word("R", "release"),
+    "WUNTIL": _word("W", "wuntil"),
+    "WNEXT": _word("WX", "wnext"),
+    "XOR": _word("xor", "⊕"),
     "CMP": _symbol("<=", ">=", "≤", "≥"),
     "PLUS": _symbol("+"),
     "MINUS": _symbol("-"),
@@ -280,8 +285,9 @@ predicates_ = st.one_of(
 
 
 def _formulas(children: st.SearchStrategy) -> st.SearchStrategy:
-    unary = st.sampled_from([S.Not, S.Next, S.Eventually, S.Always])
-    binary = st.sampled_from([S.And, S.Or, S.Implies, S.Iff, S.Until, S.Then])
+    unary = st.sampled_from([S.Not, S.Next, S.WeakNext, S.Eventually, S.Always])
+    binary = st.sampled_from([S.And, S.Or, S.Implies, S.Iff, S.Xor, S.Until, S.Then,
+                              S.Release, S.WeakUntil])
     return st.one_of(
         st.builds(lambda op, a: op(a), unary, children),
         st.builds(lambda op, a, b: op(a, b), binary, children, children),

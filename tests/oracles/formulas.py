@@ -25,6 +25,10 @@ eventually ``(F f)``           ``F(f)``
 always     ``(G f)``           ``G(f)``
 until      ``(f U g)``         ``(f U g)``
 then       ``(f T g)``         ``F((f) & X(F(g)))``
+weak next  ``(WX f)``          ``WX(f)``
+release    ``(f R g)``         ``(f R g)``
+weak until ``(f W g)``         ``((f U g) | G(f))``  (ltlf2dfa has no W)
+xor        ``(f xor g)``       ``!((f <-> g))``  (ltlf2dfa has no xor)
 =========  ==================  ========================
 """
 
@@ -52,8 +56,8 @@ __all__ = [
     "valuations",
 ]
 
-UNARY_OPS: tuple[str, ...] = ("!", "X", "F", "G")
-BINARY_OPS: tuple[str, ...] = ("&", "|", "->", "<->", "U", "T")
+UNARY_OPS: tuple[str, ...] = ("!", "X", "WX", "F", "G")
+BINARY_OPS: tuple[str, ...] = ("&", "|", "->", "<->", "xor", "U", "T", "R", "W")
 LEAVES: tuple[str, ...] = ("true", "false", "atom")
 
 # Words that are keywords in tltlc's or ltlf2dfa's grammar and so cannot be atoms.
@@ -74,6 +78,10 @@ _RESERVED = frozenset(
         "always",
         "until",
         "then",
+        "xor",
+        "release",
+        "wuntil",
+        "wnext",
     }
 )
 _ATOM_RE = re.compile(r"[a-z][a-z0-9_]*")
@@ -116,7 +124,7 @@ def random_formula_tree(
 ) -> Formula:
     """A random formula of nesting depth at most ``depth`` over ``atoms``.
 
-    At depth > 0 each of the 10 operators and "leaf" is equally likely; a leaf
+    At depth > 0 each of the 14 operators and "leaf" is equally likely; a leaf
     is an atom with probability 0.7, else ``true`` or ``false`` (0.15 each).
     """
     _check_atoms(atoms)
@@ -146,7 +154,9 @@ def to_tltlc(f: Formula) -> str:
 
 
 def to_ltlf2dfa(f: Formula) -> str:
-    """Render in ltlf2dfa syntax; ``a T b`` becomes ``F((a) & X(F(b)))``."""
+    """Render in ltlf2dfa syntax; ``a T b`` becomes ``F((a) & X(F(b)))``, and the two
+    operators ltlf2dfa lacks are spelled by their definitions: ``a W b`` as
+    ``((a U b) | G(a))``, ``a xor b`` as ``!((a <-> b))``."""
     if f.op == "atom":
         return f.name
     if f.op in LEAVES:
@@ -156,6 +166,10 @@ def to_ltlf2dfa(f: Formula) -> str:
     left, right = (to_ltlf2dfa(a) for a in f.args)
     if f.op == "T":
         return f"F(({left}) & X(F({right})))"
+    if f.op == "W":
+        return f"(({left} U {right}) | G({left}))"
+    if f.op == "xor":
+        return f"!(({left} <-> {right}))"
     return f"({left} {f.op} {right})"
 
 
@@ -184,6 +198,8 @@ def holds(f: Formula, trace: Trace, i: int = 0) -> bool:
         return not holds(f.args[0], trace, i)
     if op == "X":
         return i + 1 < n and holds(f.args[0], trace, i + 1)
+    if op == "WX":
+        return i + 1 >= n or holds(f.args[0], trace, i + 1)
     if op == "F":
         return any(holds(f.args[0], trace, j) for j in range(i, n))
     if op == "G":
@@ -197,6 +213,22 @@ def holds(f: Formula, trace: Trace, i: int = 0) -> bool:
         return not holds(left, trace, i) or holds(right, trace, i)
     if op == "<->":
         return holds(left, trace, i) == holds(right, trace, i)
+    if op == "xor":
+        return holds(left, trace, i) != holds(right, trace, i)
+    if op == "R":   # b up to and including the first a, or to the end
+        for j in range(i, n):
+            if not holds(right, trace, j):
+                return False
+            if holds(left, trace, j):
+                return True
+        return True
+    if op == "W":   # a until b, or a to the end
+        for j in range(i, n):
+            if holds(right, trace, j):
+                return True
+            if not holds(left, trace, j):
+                return False
+        return True
     if op == "U":
         for j in range(i, n):
             if holds(right, trace, j):

@@ -8,8 +8,9 @@ Formula nodes::
     ("true",) ("false",)
     ("atom", key)                       # value of trace[key] at t, clipped
     ("cmp", "<=" | ">=", term, term)    # a <= b -> b - a ; a >= b -> a - b, clipped
-    ("!", f) ("X", f) ("F", f) ("G", f)
-    ("&", f, g) ("|", f, g) ("->", f, g) ("<->", f, g) ("U", f, g) ("T", f, g)
+    ("!", f) ("X", f) ("WX", f) ("F", f) ("G", f)
+    ("&", f, g) ("|", f, g) ("->", f, g) ("<->", f, g) ("xor", f, g)
+    ("U", f, g) ("T", f, g) ("R", f, g) ("W", f, g)
 
 Term nodes::
 
@@ -31,8 +32,8 @@ import math
 import random
 from collections.abc import Mapping, Sequence
 
-UNARY = ("!", "X", "F", "G")
-BINARY = ("&", "|", "->", "<->", "U", "T")
+UNARY = ("!", "X", "WX", "F", "G")
+BINARY = ("&", "|", "->", "<->", "xor", "U", "T", "R", "W")
 ALL_OPS = ("true", "false", "atom", "cmp") + UNARY + BINARY
 
 
@@ -118,8 +119,22 @@ def naive_rho(f: tuple, trace: Mapping[str, Sequence[float]], t: int = 0,
         elif op == "<->":
             a, b = rho(g[1], s), rho(g[2], s)
             v = min(max(-a, b), max(-b, a))
+        elif op == "xor":   # !(a <-> b)
+            a, b = rho(g[1], s), rho(g[2], s)
+            v = -min(max(-a, b), max(-b, a))
         elif op == "X":
             v = rho(g[1], s + 1) if s < n else -rho_max
+        elif op == "WX":
+            v = rho(g[1], s + 1) if s < n else rho_max
+        elif op == "R":     # min over t' of max(b(t'), max over t'' in [t, t') of a(t''))
+            v = rho_max  # empty min over t'
+            for s1 in range(s, n + 1):
+                inner = -rho_max  # empty max over t''
+                for s2 in range(s, s1):
+                    inner = max(inner, rho(g[1], s2))
+                v = min(v, max(rho(g[2], s1), inner))
+        elif op == "W":     # (a U b) | G a
+            v = max(rho(("U", g[1], g[2]), s), rho(("G", g[1]), s))
         elif op == "F":
             v = -rho_max  # empty max
             for s1 in range(s, n + 1):

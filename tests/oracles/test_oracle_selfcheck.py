@@ -129,7 +129,8 @@ def test_random_formula_uses_every_operator_and_is_deterministic() -> None:
     seen: set[str] = set()
     for _ in range(300):
         tltlc_text, ltlf_text = random_formula(rng, ["a", "b", "c"], 3)
-        seen.update(re.findall(r"<->|->|true|false|[!&|XFGUT]|\b[abc]\b", tltlc_text))
+        seen.update(re.findall(r"<->|->|true|false|xor|WX|[!&|XFGUTRW]|\b[abc]\b",
+                               tltlc_text))
         assert tltlc_text.count("(") == tltlc_text.count(")")
         assert ltlf_text.count("(") == ltlf_text.count(")")
     assert seen >= {"true", "false", "a", "b", "c", *UNARY_OPS, *BINARY_OPS}

@@ -98,7 +98,7 @@ def _sites(formula: S.Formula) -> list[_Site]:
         for i in range(len(kids) - 1, -1, -1):
             if isinstance(f, S.Not) or (isinstance(f, S.Implies) and i == 0):
                 p = flipped
-            elif isinstance(f, S.Iff):
+            elif isinstance(f, (S.Iff, S.Xor)):
                 p = both
             else:
                 p = pol

@@ -50,10 +50,17 @@ def prefix_verdicts(formula: S.Formula, truth: np.ndarray, names: Sequence[str])
             r = (~ev(f.left) | ev(f.right)) & valid
         elif isinstance(f, S.Iff):
             r = ~(ev(f.left) ^ ev(f.right)) & valid
+        elif isinstance(f, S.Xor):
+            r = (ev(f.left) ^ ev(f.right)) & valid
         elif isinstance(f, S.Next):  # strong: false at the last position
             a = ev(f.operand)
             r = np.zeros((B, N, N), dtype=bool)
             r[..., :-1] = a[..., 1:]
+        elif isinstance(f, S.WeakNext):  # weak: true at the last position
+            a = ev(f.operand)
+            r = np.ones((B, N, N), dtype=bool)
+            r[..., :-1] = a[..., 1:] | ~valid[:, 1:]
+            r &= valid
         elif isinstance(f, S.Eventually):
             a = ev(f.operand)
             r = np.logical_or.accumulate(a[..., ::-1], axis=-1)[..., ::-1] & valid
@@ -65,6 +72,14 @@ def prefix_verdicts(formula: S.Formula, truth: np.ndarray, names: Sequence[str])
             nb = first_at_or_after(ev(f.right))
             nna = first_at_or_after(~ev(f.left) & valid)
             r = (nb < big) & (nb <= nna) & valid
+        elif isinstance(f, S.Release):   # !(!a U !b)
+            nnb = first_at_or_after(~ev(f.right) & valid)
+            na = first_at_or_after(ev(f.left))
+            r = ~((nnb < big) & (nnb <= na)) & valid
+        elif isinstance(f, S.WeakUntil):  # (a U b) | G a
+            nb = first_at_or_after(ev(f.right))
+            nna = first_at_or_after(~ev(f.left) & valid)
+            r = (((nb < big) & (nb <= nna)) | (nna >= big)) & valid
         elif isinstance(f, S.Then):
             # some a at t'' >= t and some b at t' > t'' (t' <= e): the first a before the last b
             fa = first_at_or_after(ev(f.left))

@@ -2,8 +2,9 @@
 
 Node kinds (``NNF.kind[i]``): TRUE, FALSE, LIT (atom index, polarity), AND/OR (sorted tuple
 of distinct children), X (strong next), N (weak next), F, G, U (until) and R (release).
-``a T b`` becomes ``F(a & X F b)``; negation is pushed to the atoms with the LTLf dualities
-``!X a = N !a``, ``!F a = G !a``, ``!(a U b) = !a R !b``.
+``a T b`` becomes ``F(a & X F b)``, ``a W b`` becomes ``(a U b) | G a``, ``a xor b`` becomes
+``!(a <-> b)``, ``WX`` is N and ``R`` is R; negation is pushed to the atoms with the LTLf
+dualities ``!X a = N !a``, ``!F a = G !a``, ``!(a U b) = !a R !b``.
 """
 
 from __future__ import annotations
@@ -125,20 +126,31 @@ class NNF:
             if pos:
                 return self.disj([self.of(f.left, False), self.of(f.right, True)])
             return self.conj([self.of(f.left, True), self.of(f.right, False)])
-        if isinstance(f, S.Iff):
+        if isinstance(f, (S.Iff, S.Xor)):
             a, na = self.of(f.left, True), self.of(f.left, False)
             b, nb = self.of(f.right, True), self.of(f.right, False)
-            if pos:
+            if pos == isinstance(f, S.Iff):
                 return self.conj([self.disj([na, b]), self.disj([a, nb])])
             return self.disj([self.conj([a, nb]), self.conj([na, b])])
         if isinstance(f, S.Next):
             return self.next_(self.of(f.operand, pos), strong=pos)
+        if isinstance(f, S.WeakNext):
+            return self.next_(self.of(f.operand, pos), strong=not pos)
         if isinstance(f, (S.Eventually, S.Always)):
             a = self.of(f.operand, pos)
             return self.eventually(a) if isinstance(f, S.Eventually) == pos else self.always(a)
         if isinstance(f, S.Until):
             a, b = self.of(f.left, pos), self.of(f.right, pos)
             return self.until(a, b) if pos else self.release(a, b)
+        if isinstance(f, S.Release):
+            a, b = self.of(f.left, pos), self.of(f.right, pos)
+            return self.release(a, b) if pos else self.until(a, b)
+        if isinstance(f, S.WeakUntil):
+            a, b = self.of(f.left, pos), self.of(f.right, pos)
+            if pos:  # (a U b) | G a
+                return self.disj([self.until(a, b), self.always(a)])
+            # !a R !b & F !a
+            return self.conj([self.release(a, b), self.eventually(a)])
         if isinstance(f, S.Then):
             if pos:  # F(a & X F b)
                 a, b = self.of(f.left, True), self.of(f.right, True)
@@ -151,14 +163,14 @@ class NNF:
 
 def empty_trace_value(f: S.Formula) -> bool:
     """Truth on the empty trace, as MONA's ltlf2dfa encoding decides it (docs/semantics.md):
-    atoms are false, ``X``/``F``/``U``/``T`` false, ``G`` true, and the Boolean connectives
-    as usual. Computed on the formula as written, since NNF simplifications such as
-    ``F true = true`` hold only on non-empty traces."""
+    atoms are false, ``X``/``F``/``U``/``T`` false, ``G``/``WX``/``R``/``W`` true, and the
+    Boolean connectives as usual. Computed on the formula as written, since NNF
+    simplifications such as ``F true = true`` hold only on non-empty traces."""
     if isinstance(f, S.Const):
         return f.value
     if isinstance(f, (S.Atom, S.Compare, S.Next, S.Eventually, S.Until, S.Then)):
         return False
-    if isinstance(f, S.Always):
+    if isinstance(f, (S.Always, S.WeakNext, S.Release, S.WeakUntil)):
         return True
     if isinstance(f, S.Not):
         return not empty_trace_value(f.operand)
@@ -169,6 +181,8 @@ def empty_trace_value(f: S.Formula) -> bool:
         return a or b
     if isinstance(f, S.Implies):
         return (not a) or b
+    if isinstance(f, S.Xor):
+        return a != b
     return a == b  # Iff
 
 

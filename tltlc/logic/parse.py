@@ -23,7 +23,8 @@ from . import parser_tables
 from . import syntax as S
 
 KEYWORDS = frozenset(
-    "spec true false not and or implies iff next eventually always until then X F G U T".split()
+    "spec true false not and or implies iff xor next wnext eventually always until then "
+    "release wuntil X WX F G U T R W".split()
 )
 
 _OPERAND_START = {
@@ -34,11 +35,13 @@ _OPERAND_START = {
     "FALSE",
     "NOT",
     "NEXT",
+    "WNEXT",
     "EVENTUALLY",
     "ALWAYS",
     "MINUS",
 }
-_BINARY_OPS = {"AND", "OR", "IMPLIES", "IFF", "UNTIL", "THEN", "CMP", "PLUS", "STAR"}
+_BINARY_OPS = {"AND", "OR", "IMPLIES", "IFF", "XOR", "UNTIL", "THEN", "RELEASE", "WUNTIL",
+               "CMP", "PLUS", "STAR"}
 _TOKEN_WORDS = {
     "AND": "'&'",
     "OR": "'|'",
@@ -46,6 +49,10 @@ _TOKEN_WORDS = {
     "IFF": "'<->'",
     "UNTIL": "'U'",
     "THEN": "'T'",
+    "RELEASE": "'R'",
+    "WUNTIL": "'W'",
+    "XOR": "'xor'",
+    "WNEXT": "'WX'",
     "CMP": "a comparison",
     "PLUS": "'+'",
     "MINUS": "'-'",
@@ -572,21 +579,26 @@ class _Builder:
         if data == "compare":
             op = {"≤": "<=", "≥": ">="}.get(str(ch[1]), str(ch[1]))
             return "formula", S.Compare(op, self.term(ch[0]), self.term(ch[2]), sp)
-        unary: dict[str, type[S.Not | S.Next | S.Eventually | S.Always]] = {
+        unary: dict[str, type[S.Not | S.Next | S.WeakNext | S.Eventually | S.Always]] = {
             "not_": S.Not,
             "next": S.Next,
+            "weak_next": S.WeakNext,
             "eventually": S.Eventually,
             "always": S.Always,
         }
         if data in unary:
             return "formula", unary[data](self.formula(ch[1]), sp)
-        binary: dict[str, type[S.And | S.Or | S.Implies | S.Iff | S.Until | S.Then]] = {
+        binary: dict[str, type[S.And | S.Or | S.Implies | S.Iff | S.Xor | S.Until | S.Then
+                               | S.Release | S.WeakUntil]] = {
             "and_": S.And,
             "or_": S.Or,
             "implies": S.Implies,
             "iff": S.Iff,
+            "xor": S.Xor,
             "until": S.Until,
             "then": S.Then,
+            "release": S.Release,
+            "weak_until": S.WeakUntil,
         }
         if data in binary:
             return "formula", binary[data](self.formula(ch[0]), self.formula(ch[2]), sp)

@@ -11,19 +11,24 @@ import functools
 from . import syntax as S
 
 # binding strength, loosest first
-_LEVEL = {S.Iff: 0, S.Implies: 1, S.Or: 2, S.And: 3, S.Until: 4, S.Then: 4}
+_LEVEL = {S.Iff: 0, S.Xor: 0, S.Implies: 1, S.Or: 2, S.And: 3, S.Until: 4, S.Then: 4,
+          S.Release: 4, S.WeakUntil: 4}
 _UNARY_LEVEL = 5
 _ATOM_LEVEL = 6
 
 ASCII = {
     S.Iff: "<->",
+    S.Xor: "xor",
     S.Implies: "->",
     S.Or: "|",
     S.And: "&",
     S.Until: "U",
     S.Then: "T",
+    S.Release: "R",
+    S.WeakUntil: "W",
     S.Not: "!",
     S.Next: "X ",
+    S.WeakNext: "WX ",
     S.Eventually: "F ",
     S.Always: "G ",
     True: "true",
@@ -31,13 +36,17 @@ ASCII = {
 }
 UNICODE = {
     S.Iff: "⇔",
+    S.Xor: "⊕",
     S.Implies: "⇒",
     S.Or: "∨",
     S.And: "∧",
     S.Until: "U",
     S.Then: "T",
+    S.Release: "R",
+    S.WeakUntil: "W",
     S.Not: "¬",
     S.Next: "○",
+    S.WeakNext: "WX ",
     S.Eventually: "◇",
     S.Always: "□",
     True: "⊤",
@@ -72,7 +81,7 @@ def _fmt(f: S.Formula, sym: dict) -> str:
             op = op.rstrip()
         return op + inner
     lvl = _LEVEL[type(f)]
-    right_assoc = isinstance(f, (S.Implies, S.Until, S.Then))
+    right_assoc = isinstance(f, (S.Implies, S.Until, S.Then, S.Release, S.WeakUntil))
     left_min = lvl + 1 if right_assoc else lvl
     right_min = lvl if right_assoc else lvl + 1
     left = _fmt(f.left, sym)

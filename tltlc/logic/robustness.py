@@ -85,11 +85,19 @@ def _eval(f: S.Formula, cols: _Columns, memo: dict) -> np.ndarray:
     elif isinstance(f, S.Iff):
         a, b = _eval(f.left, cols, memo), _eval(f.right, cols, memo)
         out = np.minimum(np.maximum(-a, b), np.maximum(-b, a))
+    elif isinstance(f, S.Xor):
+        a, b = _eval(f.left, cols, memo), _eval(f.right, cols, memo)
+        out = np.maximum(np.minimum(a, -b), np.minimum(-a, b))
     elif isinstance(f, S.Next):
         a = _eval(f.operand, cols, memo)
         out = np.empty_like(a)
         out[:, :-1] = a[:, 1:]
         out[:, -1] = -r
+    elif isinstance(f, S.WeakNext):
+        a = _eval(f.operand, cols, memo)
+        out = np.empty_like(a)
+        out[:, :-1] = a[:, 1:]
+        out[:, -1] = r
     elif isinstance(f, S.Eventually):
         a = _eval(f.operand, cols, memo)
         out = np.maximum.accumulate(a[:, ::-1], axis=1)[:, ::-1]
@@ -103,6 +111,19 @@ def _eval(f: S.Formula, cols: _Columns, memo: dict) -> np.ndarray:
         nxt = np.full(B, -r)
         for t in range(T - 1, -1, -1):
             nxt = np.maximum(b[:, t], np.minimum(a[:, t], nxt))
+            out[:, t] = nxt
+    elif isinstance(f, (S.Release, S.WeakUntil)):
+        # R(t) = min(b(t), max(a(t), R(t+1))),  W(t) = max(b(t), min(a(t), W(t+1))),
+        # R(n+1) = W(n+1) = +rho_max
+        a, b = _eval(f.left, cols, memo), _eval(f.right, cols, memo)
+        out = np.empty_like(a)
+        nxt = np.full(B, r)
+        release = isinstance(f, S.Release)
+        for t in range(T - 1, -1, -1):
+            if release:
+                nxt = np.minimum(b[:, t], np.maximum(a[:, t], nxt))
+            else:
+                nxt = np.maximum(b[:, t], np.minimum(a[:, t], nxt))
             out[:, t] = nxt
     elif isinstance(f, S.Then):
         # T(t) = max(min(a(t), Fb(t+1)), T(t+1)),  T(n+1) = Fb(n+1) = -rho_max

@@ -163,13 +163,52 @@ class Then:
     span: Span | None = _span()
 
 
+@dataclass(frozen=True, slots=True)
+class Xor:
+    """``a xor b``: exactly one of ``a`` and ``b`` holds, ``!(a <-> b)``."""
+
+    left: Formula
+    right: Formula
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class WeakNext:
+    """Weak next ``WX a``: ``a`` holds at the next position, or there is none (true at the
+    last position); ``WX a = !X !a``."""
+
+    operand: Formula
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class Release:
+    """``a R b``: ``b`` holds up to and including the first ``a``, or to the end of the
+    trace; the dual of until, ``a R b = !(!a U !b)``."""
+
+    left: Formula
+    right: Formula
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True, slots=True)
+class WeakUntil:
+    """``a W b``: ``a`` holds until ``b``, or to the end of the trace;
+    ``a W b = (a U b) | G a``."""
+
+    left: Formula
+    right: Formula
+    span: Span | None = _span()
+
+
 Formula = Union[
-    Const, Atom, Compare, Not, And, Or, Implies, Iff, Next, Eventually, Always, Until, Then
+    Const, Atom, Compare, Not, And, Or, Implies, Iff, Xor, Next, WeakNext, Eventually,
+    Always, Until, Then, Release, WeakUntil,
 ]
 Predicate = Union[Atom, Compare]
 
-UNARY = (Not, Next, Eventually, Always)
-BINARY = (And, Or, Implies, Iff, Until, Then)
+UNARY = (Not, Next, WeakNext, Eventually, Always)
+BINARY = (And, Or, Implies, Iff, Xor, Until, Then, Release, WeakUntil)
 
 
 @dataclass(frozen=True, slots=True)

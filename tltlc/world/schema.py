@@ -41,8 +41,8 @@ FORMAT = "tltlc.world"
 VERSION = 1
 # the keywords of the TLTL grammar (tltlc.logic.parse.KEYWORDS): names that a spec could
 # not use as a predicate argument
-KEYWORD_LIST = tuple("spec true false not and or implies iff next eventually always until then "
-                     "X F G U T".split())
+KEYWORD_LIST = tuple("spec true false not and or implies iff xor next wnext eventually always "
+                     "until then release wuntil X WX F G U T R W".split())
 KEYWORDS = frozenset(KEYWORD_LIST)
 NAME_PATTERN = "[A-Za-z_][A-Za-z0-9_]*"
 MAX_NAME = 64  # agent, request and vertex names (they appear in predicates and pictures)
