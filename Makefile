@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BASE := $(VENV)/.installed-base
 
-.PHONY: setup test demo docs-img bench reproduce suite lint clean
+.PHONY: setup test test-fast demo docs-img docs-api bench reproduce suite lint clean
 
 # the package alone (enough for the demo), then the development extras (tests, lint)
 $(BASE): pyproject.toml
@@ -22,6 +22,11 @@ setup: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# the quick subset (about a minute on 2 cores): leaves out the tests marked slow, the
+# modules and test functions listed in tests/slow_tests.txt (tests/conftest.py)
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow"
 
 PAPER := specs/paper
 OUT := build/paper
@@ -51,6 +56,9 @@ docs-img: $(BASE)
 	$(BIN)/tltlc render world $(PAPER)/world.yaml -o docs/img/world.png
 	$(BIN)/tltlc render world specs/warehouse/world.yaml -o docs/img/warehouse.png
 	$(BIN)/python -m tltlc.docs_cli > docs/cli.md
+
+docs-api: $(BASE)
+	$(BIN)/python -m tltlc.docs_api > docs/api.md
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/compile.py

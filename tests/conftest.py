@@ -35,3 +35,24 @@ def _private_user_dirs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Non
         os.environ.pop("XDG_CACHE_HOME", None)
     else:
         os.environ["XDG_CACHE_HOME"] = old
+
+
+SLOW_TESTS = Path(__file__).resolve().parent / "slow_tests.txt"
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "slow: left out by `make test-fast` "
+                            "(pytest -m 'not slow'); listed in tests/slow_tests.txt")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark `slow` the modules and test functions that tests/slow_tests.txt lists."""
+    names = {line.split("#")[0].strip() for line in SLOW_TESTS.read_text().splitlines()}
+    here = SLOW_TESTS.parent
+    for item in items:
+        try:
+            module = item.path.relative_to(here).as_posix()
+        except ValueError:
+            continue
+        if module in names or f"{module}::{getattr(item, 'originalname', item.name)}" in names:
+            item.add_marker(pytest.mark.slow)

@@ -32,9 +32,12 @@ EXIT_CODES = ("Exit codes: 0 success; 1 findings (check) or a task that is not r
               "70 internal error (a bug: one line naming a crash report; --debug or "
               "TLTLC_DEBUG=1 shows the traceback); 130 interrupted (Ctrl-C; train writes a "
               "checkpoint first); 141 the reader of stdout went away (| head), quietly. A "
-              "stdout or stderr that cannot be written (full, closed) is exit 2.")
+              "stdout or stderr that cannot be written (full, closed) is exit 2. With "
+              "--json, a failure also prints one JSON object on stdout: {\"error\": "
+              "{file, line, column, message, hint, exit_code}}.")
 
 _debug = [False]   # --debug of the current call (set by the main callback)
+_json = [False]    # --json of the current call: errors as one JSON object on stdout too
 
 
 class _Guarded(TyperGroup):
@@ -47,6 +50,7 @@ class _Guarded(TyperGroup):
 
         argv = list(sys.argv[1:] if args is None else args)
         _debug[0] = False
+        _json[0] = _json_asked(self, argv)
         if not kw.get("standalone_mode", True):   # a caller that wants the return value
             return self._run(argv, *rest, **kw)
         with guarded() as guard:   # stdout/stderr closed, full or cut: exit 2 or 141
@@ -71,6 +75,64 @@ class _Guarded(TyperGroup):
         except Exception as exc:
             raise SystemExit(_crash(exc, argv)) from None
 
+    def make_context(self, *args: Any, **kw: Any) -> Any:
+        try:
+            return super().make_context(*args, **kw)
+        except typer.TyperException as exc:   # a usage error of the top-level options
+            _usage_json(exc)
+            raise
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except typer.TyperException as exc:   # a usage error: unknown command, bad value
+            _usage_json(exc)
+            raise
+
+
+def _json_asked(group: TyperGroup, argv: list[str]) -> bool:
+    """Whether ``tltlc ARGV`` asks for JSON on stdout (``--json``; ``check --format json``),
+    read from the words before the command line is parsed, so that a usage error (a bad
+    option value) is a JSON object too. The command sets it again from its parsed options."""
+    words = argv[: argv.index("--")] if "--" in argv else argv
+    names = [w for w in words if not w.startswith("-")]
+    command = group.commands.get(names[0]) if names else None
+    if command is None or not any("--json" in getattr(p, "opts", ()) for p in command.params):
+        return False
+    if "--json" in words:
+        return True
+    return names[0] == "check" and ("--format=json" in words or any(
+        a == "--format" and b == "json" for a, b in zip(words, words[1:], strict=False)))
+
+
+def _json_error(message: str, *, exit_code: int, hint: str | None = None,
+                file: str | None = None, line: int | None = None,
+                column: int | None = None) -> None:
+    """Under ``--json``, a failure as one JSON object on stdout (docs/cli.md, "Scripts"):
+    ``{"error": {"file", "line", "column", "message", "hint", "exit_code"}}``, null where
+    unknown. A stdout that cannot be written keeps its own exit code (2 or 141)."""
+    from .streams import BrokenPipe, StreamError
+
+    if not _json[0]:
+        return
+    _json[0] = False   # one object per call
+    error = {"file": file, "line": line, "column": column, "message": message,
+             "hint": hint, "exit_code": exit_code}
+    try:
+        sys.stdout.write(json.dumps({"error": error}, indent=2, ensure_ascii=False) + "\n")
+        sys.stdout.flush()
+    except (BrokenPipe, StreamError):
+        pass
+
+
+def _usage_json(exc: typer.TyperException) -> None:
+    """A usage error that Click reports (unknown option, bad value, missing argument) as a
+    JSON object under ``--json``; Click still prints its own message on stderr."""
+    ctx = getattr(exc, "ctx", None)
+    path = getattr(ctx, "command_path", None)
+    _json_error(exc.format_message(), exit_code=int(getattr(exc, "exit_code", 2)),
+                hint=f"see `{path} --help`" if path else None)
+
 
 def _stdin() -> str:
     from .artifacts import read_stdin
@@ -79,9 +141,50 @@ def _stdin() -> str:
 
 
 def _crash(exc: BaseException, argv: list[str]) -> int:
-    from .crash import report_crash
+    from .crash import one_line, report_crash
 
-    return report_crash(exc, argv, debug=_debug[0])
+    code = report_crash(exc, argv, debug=_debug[0])
+    _json_error(f"internal error ({one_line(exc)})", exit_code=code,
+                hint="a bug in tltlc: the line on standard error names the crash report; "
+                "please report it with that file")
+    return code
+
+
+# the values that complete in a shell (tltlc --install-completion): written out here, as
+# reading them from the library would load numpy on every call (tests/test_cli_json.py
+# checks them against the library's own lists); what is accepted is the library's to say
+COMPILE_FORMATS = ("json", "dot", "hoa")
+CHECK_FORMATS = ("text", "json", "github")
+ALGOS = ("ppo", "gaps", "qlearning")
+REWARD_TERMS = ("original", "robustness", "rho", "J", "Jw", "phi", "togo")
+OBSERVATION_PARTS = ("services", "clock")
+EXECUTORS = ("local", "ray")
+STYLES = ("auto", "full", "summary")
+
+
+def _choices(values: Sequence[str]) -> Any:
+    """A completion callback offering ``values`` that start with what is typed."""
+    def complete(incomplete: str) -> list[str]:
+        return [v for v in values if v.startswith(incomplete)]
+    return complete
+
+
+def _terms(incomplete: str, first: Sequence[str], rest: Sequence[str]) -> list[str]:
+    """Completions of a ``+``-joined list: ``first`` for its first word, then ``rest``
+    less the words already written."""
+    head, _, word = incomplete.rpartition("+")
+    used = head.split("+") if head else []
+    pool = rest if head else first
+    return [f"{head}+{t}" if head else t for t in pool
+            if t.startswith(word) and t not in used]
+
+
+def _complete_reward(incomplete: str) -> list[str]:
+    return _terms(incomplete, REWARD_TERMS, REWARD_TERMS)
+
+
+def _complete_observation(incomplete: str) -> list[str]:
+    return _terms(incomplete, ("vertex",), OBSERVATION_PARTS)
 
 
 app = typer.Typer(
@@ -105,6 +208,11 @@ def _fail(err: TltlcError) -> typer.Exit:
             err.said = True
     except (BrokenPipe, StreamError):   # stderr itself failed: the exit code still says it
         pass
+    if not isinstance(err, StreamError):   # a failing stream: stdout may hold the result
+        loc = err.location
+        _json_error(err.message, exit_code=err.exit_code, hint=err.hint,
+                    file=loc.path if loc else None, line=loc.line if loc else None,
+                    column=loc.column if loc else None)
     return typer.Exit(err.exit_code)
 
 
@@ -192,7 +300,7 @@ def compile_cmd(
         Optional[str],
         typer.Option("--format", help="Make only one artifact, on stdout or in -o FILE: "
                      "json (fspa.json), dot (fspa.dot) or hoa (the automaton in HOA v1, "
-                     "docs/formats.md)."),
+                     "docs/formats.md).", autocompletion=_choices(COMPILE_FORMATS)),
     ] = None,
     json_out: Annotated[
         bool, typer.Option("--json", help="Print a JSON summary on stdout.")
@@ -228,6 +336,7 @@ def compile_cmd(
     from .compile import compile_artifact, compile_text
     from .resources import memory_budget
 
+    _json[0] = json_out
     to_stdout = fmt is not None and out in (None, "-")
     try:
         _compile_args(spec, formula, out, fmt, json_out and to_stdout)
@@ -307,6 +416,7 @@ def plan_cmd(
     from .resources import memory_budget
     from .task import load_task
 
+    _json[0] = json_out
     try:
         with memory_budget(max_memory):
             task = load_task(spec, world, stdin_text=_stdin() if spec == "-" else None)
@@ -327,7 +437,8 @@ def check_cmd(
     world: Annotated[str, typer.Option("--world", help="The world file (YAML).")],
     json_out: Annotated[bool, typer.Option("--json", help="Same as --format json.")] = False,
     fmt: Annotated[
-        str, typer.Option("--format", help="text, json or github (workflow annotations).")
+        str, typer.Option("--format", help="text, json or github (workflow annotations).",
+                          autocompletion=_choices(CHECK_FORMATS))
     ] = "text",
     strict: Annotated[bool, typer.Option("--strict", help="Warnings fail too (exit 1).")] = False,
     max_states: Annotated[
@@ -344,7 +455,8 @@ def check_cmd(
 
     if json_out:
         fmt = "json"
-    if fmt not in ("text", "json", "github"):
+    _json[0] = fmt == "json"
+    if fmt not in CHECK_FORMATS:
         raise _fail(TltlcError(f"unknown --format {fmt!r}", hint="use text, json or github"))
     try:
         with memory_budget(max_memory):
@@ -400,9 +512,10 @@ def train_cmd(
         Optional[str], typer.Option("--config", help="train.yaml; flags override it.")
     ] = None,
     algo: Annotated[Optional[str], typer.Option("--algo", help=_shown(
-        "ppo, gaps or qlearning.", _default("algo")))] = None,
+        "ppo, gaps or qlearning.", _default("algo")), autocompletion=_choices(ALGOS))] = None,
     reward: Annotated[Optional[str], typer.Option("--reward", help=_shown(
-        "A sum of terms, e.g. original+rho+J.", _default("reward")))] = None,
+        "A sum of terms, e.g. original+rho+J.", _default("reward")),
+        autocompletion=_complete_reward)] = None,
     episodes: Annotated[Optional[int], typer.Option("--episodes", min=1, help=_shown(
         "Training episodes per seed.", _default("episodes")))] = None,
     seeds: Annotated[Optional[int], typer.Option("--seeds", min=1, help=_shown(
@@ -422,7 +535,8 @@ def train_cmd(
         "PPO's cost per agent and step played (ppo only).", _default("step_cost")))] = None,
     observation: Annotated[Optional[str], typer.Option("--observation", help=_shown(
         "What each agent observes: vertex (the paper's), plus +services (its own finished "
-        "services) and/or +clock (the step).", _default("observation")))] = None,
+        "services) and/or +clock (the step).", _default("observation")),
+        autocompletion=_complete_observation)] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint "
                                                   "(a finished run: nothing changes).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar (no heartbeat "
@@ -476,7 +590,8 @@ def evaluate_cmd(
     episodes: Annotated[
         int, typer.Option("--episodes", min=1, help="Stochastic rollouts per seed.")
     ] = 100,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the reports as JSON.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON (one "
+                                           "run: an object; several: a list).")] = False,
     spec: Annotated[Optional[str], typer.Option("--spec", help=_shown(
         "The runs' spec file, moved elsewhere (checked by hash).", _RUN_PATH))] = None,
     world: Annotated[Optional[str], typer.Option("--world", help=_shown(
@@ -488,13 +603,15 @@ def evaluate_cmd(
     """Evaluate trained runs as deployed (own vertex and memory only) against the optimum."""
     from .learn.evaluate import evaluate_main
 
+    _json[0] = json_out
     try:
         reports, table = evaluate_main(runs, episodes, spec=spec, world=world,
                                        max_memory=max_memory)
     except TltlcError as err:
         raise _fail(err) from None
-    if json_out:
-        sys.stdout.write(json.dumps(reports, indent=2, ensure_ascii=False) + "\n")
+    if json_out:   # one run: its report; several: the list of their reports
+        shown: object = reports[0] if len(runs) == 1 else reports
+        sys.stdout.write(json.dumps(shown, indent=2, ensure_ascii=False) + "\n")
     else:
         sys.stdout.write(table + "\n")
 
@@ -506,7 +623,8 @@ def sweep_cmd(
         "(docs/scale.md).")],
     executor: Annotated[str, typer.Option("--executor", help=(
         "Where the units of work run: local (processes on this machine) or ray (a Ray "
-        "cluster; needs the ray extra of tltlc)."))] = "local",
+        "cluster; needs the ray extra of tltlc)."), autocompletion=_choices(EXECUTORS))
+    ] = "local",
     address: Annotated[Optional[str], typer.Option("--address", help=_shown(
         "With --executor ray: the cluster to join: auto (the head `ray start --head` "
         "started on this machine), HOST:PORT or ray://HOST:10001.",
@@ -575,7 +693,8 @@ def render_fspa_cmd(
     style: Annotated[
         str,
         typer.Option("--style", help="full (every guard), summary (no guards or self-loops, "
-                     "one arrow per pair of states) or auto: summary past 400 edges."),
+                     "one arrow per pair of states) or auto: summary past 400 edges.",
+                     autocompletion=_choices(STYLES)),
     ] = "auto",
     timeout: Annotated[
         float, typer.Option("--timeout", help="Seconds Graphviz may take.")
