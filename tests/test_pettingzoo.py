@@ -38,11 +38,26 @@ def test_spaces_state_and_infos() -> None:
     obs, infos = env.reset(seed=3)
     assert env.agents == ["r1", "r2"]
     assert obs == {"r1": 4, "r2": 18}
-    assert env.observation_space("r1").n == 25
+    # tltlc train's observation, vertex+services+clock: o = v + V * (own + 2^K * t) with
+    # V = 25 vertices, K = 2 services per agent and a horizon of 50 steps
+    assert env.observation_space("r1").n == 25 * 2**2 * 50
     # neighbors mode on a grid: 4 moves, ε, then the agent's services
     assert env.action_space("r1").n == 4 + 1 + 2
     assert infos["r1"]["q"] == env.state()[-1]
     assert list(env.state()[:2]) == [4, 18]
+    stay = 4  # ε: nothing served, so own = 0 and only the clock moves the code
+    obs = env.step({a: stay for a in env.agents})[0]
+    assert obs == {"r1": 4 + 25 * 4 * 1, "r2": 18 + 25 * 4 * 1}
+
+
+def test_the_paper_observation_on_request() -> None:
+    world = load_world(ROOT / "specs/paper/world.yaml")
+    spec = tltlc.parse_spec((ROOT / "specs/paper/spec.tltl").read_text())
+    fspa = tltlc.compile_formula(spec.formula)
+    env = parallel_env(world, fspa, observation="vertex")
+    env.reset(seed=0)
+    assert env.observation_space("r2").n == 25
+    assert env.step({a: 4 for a in env.agents})[0] == {"r1": 4, "r2": 18}
 
 
 def test_episode_truncates_at_horizon() -> None:
