@@ -121,21 +121,9 @@ def _remove_abandoned(path: Path) -> None:
     back on its next write. A live writer of the same target writes for seconds, not ten
     minutes; a run folder's own are removed at once by the holder of its lock
     (:func:`remove_stale_temporaries`)."""
-    pattern = re.compile(re.escape(f".{path.name}.") + r"[a-z0-9_]{8}" + re.escape(TMP_SUFFIX))
-    try:
-        entries = list(os.scandir(path.parent))
-    except OSError:   # no folder yet (mkdir follows), or one we cannot read
-        return
     old = time.time() - ABANDONED_SECONDS
-    for entry in entries:
-        if not pattern.fullmatch(entry.name):
-            continue
-        try:
-            st = entry.stat(follow_symlinks=False)
-            if stat.S_ISREG(st.st_mode) and st.st_uid == os.geteuid() and st.st_mtime < old:
-                os.unlink(entry.path)
-        except OSError:
-            continue
+    _remove_temporaries(path.parent, path.name, lambda st: st.st_uid == os.geteuid()
+                        and st.st_mtime < old)
 
 
 def remove_stale_temporaries(folder: Path) -> list[Path]:
@@ -144,11 +132,32 @@ def remove_stale_temporaries(folder: Path) -> list[Path]:
     through a link); returns them. Call it only while holding the folder's lock (a
     training's run folder, a sweep's output folder): another writer's live temporary file
     would go too."""
+    return _remove_temporaries(folder, None, lambda st: True)
+
+
+def _remove_temporaries(folder: Path, name: str | None,
+                        stale: Callable[[os.stat_result], bool]) -> list[Path]:
+    """Remove the regular files in ``folder`` named as :func:`write_atomic`'s temporary
+    files (of the target ``name``, or of any) for which ``stale`` holds; never through a
+    link, and a folder that cannot be read is left alone."""
+    pattern = _TMP_NAME if name is None else re.compile(
+        re.escape(f".{name}.") + r"[a-z0-9_]{8}" + re.escape(TMP_SUFFIX))
     removed: list[Path] = []
     try:
         entries = list(os.scandir(folder))
-    except OSError:
+    except OSError:   # no folder yet (write_atomic's mkdir follows), or one we cannot read
         return removed
+    for entry in entries:
+        if not pattern.fullmatch(entry.name):
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+            if stat.S_ISREG(st.st_mode) and stale(st):
+                os.unlink(entry.path)
+                removed.append(Path(entry.path))
+        except OSError:
+            continue
+    return removed
     for entry in entries:
         if not _TMP_NAME.fullmatch(entry.name):
             continue
