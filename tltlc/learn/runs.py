@@ -486,6 +486,13 @@ def load_npz(path: Path, fmt: str) -> dict[str, np.ndarray]:
                 raise missing_member(path, key)
     if meta is not None:
         _check_against(path, fmt, data, meta)
+    if v >= 2:
+        extra = sorted(set(data) - {str(x) for x in data["members"]} - {"members"})
+        if extra:
+            raise ArtifactError(f"{path}: unexpected member {clip(extra[0])!r} (not in its "
+                                "list of members)",
+                                hint="the file is damaged or not written by tltlc")
+    if meta is not None:
         if v >= 2 and _text_member(data["run_id"]) != meta["run_id"]:
             raise ArtifactError(
                 f"{path}: belongs to another run: its run_id is not the one in its folder's "
@@ -507,8 +514,9 @@ def _text_member(arr: np.ndarray | None) -> str | None:
 
 
 def _check_members(path: Path, fmt: str, data: dict[str, np.ndarray]) -> None:
-    """A file of run format 2 holds exactly the members it lists (``members``), and those
-    include every member of its format and its tie."""
+    """A file of run format 2 holds the members it lists (``members``), and those include
+    every member of its format and its tie (:func:`load_npz` refuses those it does not
+    list)."""
     listed = data.get("members")
     if listed is None:
         raise missing_member(path, "members")
@@ -519,11 +527,6 @@ def _check_members(path: Path, fmt: str, data: dict[str, np.ndarray]) -> None:
     for key in [*names, *_required(fmt)]:
         if key not in data:
             raise missing_member(path, key)
-    extra = sorted(set(data) - set(names) - {"members"})
-    if extra:
-        raise ArtifactError(f"{path}: unexpected member {clip(extra[0])!r} (not in its "
-                            "list of members)", hint="the file is damaged or not written by "
-                            "tltlc")
     for key in ("run_id", "tltlc_version"):
         if _text_member(data[key]) is None:
             raise ArtifactError(f"{path}: {key} has dtype {data[key].dtype} and shape "
