@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     task = {t["name"]: t for t in json.loads((REPO / "specs/suite/suite.json").read_text())
             }[args.task]
     S, E = args.seeds, args.episodes
-    cfg = resolve(TrainConfig(spec=str(REPO / task["spec"]), world=str(REPO / task["world"]),
+    cfg = resolve(TrainConfig.of(spec=str(REPO / task["spec"]), world=str(REPO / task["world"]),
                               seeds=S, episodes=E, checkpoint_every=0))
     rounds = episodes_per_round(cfg)
     chunk = rounds * max(1, WORKER_CHUNK // rounds)

@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     args.seeds = 16 if args.seeds is None else args.seeds
     args.episodes = 2000 if args.episodes is None else args.episodes
     tasks = suite_tasks(args.tasks.split(","))
-    cfgs = [TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
+    cfgs = [TrainConfig.of(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
                         seeds=args.seeds, episodes=args.episodes, checkpoint_every=0)
             for t in tasks]
     extra = {} if args.chunk_episodes is None else {"chunk_episodes": args.chunk_episodes}

@@ -107,9 +107,10 @@ def main(argv: list[str] | None = None) -> int:
         f"- machine: {cpu_name()} ({os.cpu_count()} CPUs), Python {platform.python_version()}, "
         f"numpy {np.__version__}",
         f"- game: specs/paper ({n} agents, {world.graph.num_vertices} vertices, horizon "
-        f"{world.horizon}, {game.fspa.num_states} FSPA states); reward `{cfg.reward}`",
-        f"- learner: `{cfg.algo}` (naive: gaps); M = {cfg.memory}, tau = {cfg.tau:g}, "
-        f"alpha = {cfg.alpha:g}, gamma = {cfg.gamma:g}; no checkpoints inside the clock",
+        f"{world.horizon}, {game.fspa.num_states} FSPA states); reward `{cfg.reward.terms}`",
+        f"- learner: `{cfg.algo}` (naive: gaps); M = {cfg.graph.memory}, "
+        f"tau = {cfg.graph.tau:g}, alpha = {cfg.learner.alpha:g}, "
+        f"gamma = {cfg.learner.gamma:g}; no checkpoints inside the clock",
     ]
     if cfg.algo != "gaps":
         lines.append(f"- NOTE: the vectorized trainer runs `{cfg.algo}`, the naive one GAPS: "
@@ -122,11 +123,12 @@ def main(argv: list[str] | None = None) -> int:
     vec_rate = res.agent_steps / res.seconds
 
     t0, c0 = time.perf_counter(), time.process_time()
-    _, naive_steps = naive_gaps(world, game.fspa, game.energy, game.energy_world, cfg.reward,
+    _, naive_steps = naive_gaps(world, game.fspa, game.energy, game.energy_world, cfg.reward.terms,
                                 seeds=args.naive_seeds, episodes=args.naive_episodes,
-                                memory=cfg.memory, tau=cfg.tau, alpha=cfg.alpha,
-                                gamma=cfg.gamma, C=cfg.C, kappa=cfg.kappa, phi_g=cfg.phi_g,
-                                phi_end=cfg.phi_end)
+                                memory=cfg.graph.memory, tau=cfg.graph.tau,
+                                alpha=cfg.learner.alpha, gamma=cfg.learner.gamma,
+                                C=cfg.reward.C, kappa=cfg.reward.kappa,
+                                phi_g=cfg.reward.phi_g, phi_end=cfg.reward.phi_end)
     naive_s, naive_cpu = time.perf_counter() - t0, time.process_time() - c0
     naive_se = args.naive_seeds * args.naive_episodes
     per_se, per_se_cpu = naive_s / naive_se, naive_cpu / naive_se

@@ -129,7 +129,7 @@ def _paper_env(**kwargs):
 
 def test_the_adapter_observes_what_train_observes() -> None:
     env = _paper_env()
-    assert env.vec.observation == tltlc.TrainConfig(spec="s", world="w").observation
+    assert env.vec.observation == tltlc.TrainConfig.of(spec="s", world="w").observation
     assert env.vec.observation == "vertex+services+clock"
     assert _paper_env(observation="vertex").vec.observation == "vertex"
 

@@ -43,7 +43,7 @@ def test_after_a_fetch_the_workers_get_tokens_not_arrays(tmp_path):
     from tltlc.learn.curves import Curves
 
     cfg = paper(algo="ppo", seeds=4, episodes=32, ppo_batch=4)
-    ranges = split_seeds(cfg.seeds, 2)
+    ranges = split_seeds(cfg.run.seeds, 2)
     engine = PoolShards(cfg, ranges, 0, None, None, [local_executor() for _ in ranges])
     try:
         game = load_game(cfg)

@@ -68,13 +68,13 @@ def runs(tmp_path_factory) -> tuple[Path, Path, Path]:
     copied elsewhere (the same content: no difference)."""
     base = tmp_path_factory.mktemp("habits")
     r1, r2, r3 = base / "r1", base / "r2", base / "r3"
-    train(TrainConfig(spec=SPEC, world=WORLD, seeds=2, episodes=16), r1, progress=False)
-    train(TrainConfig(spec=SPEC, world=WORLD, seeds=2, episodes=16, memory=8, seed=5), r2,
+    train(TrainConfig.of(spec=SPEC, world=WORLD, seeds=2, episodes=16), r1, progress=False)
+    train(TrainConfig.of(spec=SPEC, world=WORLD, seeds=2, episodes=16, memory=8, seed=5), r2,
           progress=False)
     copy = base / "elsewhere" / "spec.tltl"
     copy.parent.mkdir()
     copy.write_bytes(Path(SPEC).read_bytes())
-    train(TrainConfig(spec=str(copy), world=WORLD, seeds=2, episodes=16), r3, progress=False)
+    train(TrainConfig.of(spec=str(copy), world=WORLD, seeds=2, episodes=16), r3, progress=False)
     return r1, r2, r3
 
 

@@ -25,10 +25,6 @@ from tltlc.game.rewards import (
     RewardParams,
 )
 from tltlc.learn.config import TrainConfig
-from tltlc.learn.gaps import GapsConfig
-from tltlc.learn.policy_graph import GraphConfig
-from tltlc.learn.ppo import PpoConfig
-from tltlc.learn.qlearning import QConfig
 from tltlc.learn.runs import load_game
 
 REWARD_KNOBS = ("gamma", "kappa", "phi_g", "phi_end", "C", "robustness_scale",
@@ -76,7 +72,7 @@ def test_every_builder_has_the_default_reward(fn: Any) -> None:
 
 
 def test_train_config_reads_the_reward_defaults() -> None:
-    got = field_defaults(TrainConfig)
+    got = TrainConfig.of(spec="s.tltl", world="w.yaml").to_json()
     want = field_defaults(RewardParams)
     assert got["reward"] == DEFAULT_REWARD
     assert got["observation"] == DEFAULT_OBSERVATION
@@ -85,33 +81,18 @@ def test_train_config_reads_the_reward_defaults() -> None:
     assert got["q_gamma"] == want["gamma"]
 
 
-def test_train_config_reads_each_learners_defaults() -> None:
-    got = field_defaults(TrainConfig)
-    pairs = {("memory", GraphConfig, "memory"), ("tau", GraphConfig, "tau"),
-             ("alpha", GapsConfig, "alpha"), ("q_epsilon", QConfig, "epsilon"),
-             ("q_alpha", QConfig, "alpha"), ("step_cost", PpoConfig, "step_cost")}
-    pairs |= {(f"ppo_{f.name}", PpoConfig, f.name) for f in dataclasses.fields(PpoConfig)
-              if f.name not in ("step_cost", "lam")}
-    pairs.add(("ppo_lambda", PpoConfig, "lam"))
-    for flat, cls, name in sorted(pairs, key=lambda t: t[0]):
-        assert got[flat] == field_defaults(cls)[name], flat
-    # and the nested configs of a default TrainConfig are the learners' defaults
-    cfg = TrainConfig(spec="s.tltl", world="w.yaml")
-    assert cfg.graph() == GraphConfig() and cfg.gaps() == GapsConfig()
-    assert cfg.ppo() == PpoConfig() and cfg.qlearning() == QConfig()
-
-
 def test_tltlc_train_plays_the_default_env() -> None:
     """The env `tltlc train` builds from a default TrainConfig has the RewardParams of a
     VecEnv built with no arguments."""
-    cfg = TrainConfig(spec=str(PAPER / "spec.tltl"), world=str(PAPER / "world.yaml"))
+    cfg = TrainConfig.of(spec=str(PAPER / "spec.tltl"), world=str(PAPER / "world.yaml"))
     game = load_game(cfg)
     trained = game.env(cfg)
     plain = env_module.VecEnv(game.world, game.fspa, game.energy)
     # but the step cost: PPO charges it on top of the env's rewards and tells the env, for
     # the bound of the terminal reward K (docs/rewards.md); an env alone charges none
-    assert trained.params.step_cost == cfg.step_cost and plain.params.step_cost == 0.0
-    assert trained.params == dataclasses.replace(plain.params, step_cost=cfg.step_cost)
+    assert trained.params.step_cost == cfg.learner.step_cost and plain.params.step_cost == 0.0
+    assert trained.params == dataclasses.replace(plain.params, step_cost=cfg.learner.step_cost)
     assert trained.reward == plain.reward
-    with_cost = env_module.VecEnv(game.world, game.fspa, game.energy, step_cost=cfg.step_cost)
+    with_cost = env_module.VecEnv(game.world, game.fspa, game.energy,
+                                  step_cost=cfg.learner.step_cost)
     assert with_cost.fs.K == trained.fs.K

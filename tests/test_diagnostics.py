@@ -53,7 +53,7 @@ def paper(**kw) -> TrainConfig:
     if kw.get("algo") == "ppo":     # the default recipe
         del base["reward"], base["memory"], base["observation"]
     base.update(kw)
-    return TrainConfig(**base)
+    return TrainConfig.of(**base)
 
 
 def npz(path: Path) -> dict[str, np.ndarray]:
@@ -82,14 +82,14 @@ def plan_policy(cfg: TrainConfig, stops: list[int]) -> dict[str, np.ndarray]:
     """Policy graphs that follow the planner's optimal plan for the first ``stops[s]``
     steps (seed ``s``), then stay for ever: node t counts the steps (the last node keeps
     itself), node t takes the plan's action t (``stops[s] = 0``: always stay)."""
-    world = load_world(cfg.world)
+    world = load_world(cfg.inputs.world)
     game = load_game(cfg)
     p = plan(world, game.fspa)
-    n, M, V = len(world.agents), cfg.memory, world.graph.num_vertices
+    n, M, V = len(world.agents), cfg.graph.memory, world.graph.num_vertices
     A = int(game.num_actions.max())
     D = world.graph.max_degree                    # the stay action
-    ta = np.zeros((cfg.seeds, n, M, V, A))
-    tn = np.zeros((cfg.seeds, n, M, V, M))
+    ta = np.zeros((cfg.run.seeds, n, M, V, A))
+    tn = np.zeros((cfg.run.seeds, n, M, V, M))
     assert p.makespan is not None and p.makespan < M
     for i, ag in enumerate(p.agents):
         for t in range(M):
@@ -226,7 +226,7 @@ def test_curve_stats_hand_checkable(tmp_path: Path):
     assert (c["outcome"] == -1).any()
     assert np.isnan(c["loss"]).all()                       # GAPS: no loss
     game = load_game(resolve(cfg))
-    A, M = game.num_actions, cfg.memory
+    A, M = game.num_actions, cfg.graph.memory
     L = c["length"][0].astype(float)                       # [S]
     want = (L * np.log(A).sum() + (L - 1) * len(A) * math.log(M)) / (len(A) * (2 * L - 1))
     np.testing.assert_allclose(c["entropy"][0], want, rtol=1e-5)
@@ -452,7 +452,7 @@ def test_evaluate_shows_where_a_failing_run_stalls(tmp_path: Path):
     """The acceptance case of docs/learning.md's example: the paper's GAPS on
     sequence-hazard ends most episodes in the trap and never gets below J = 3."""
     run = tmp_path / "run"
-    cfg = TrainConfig(spec=str(HAZARD / "spec.tltl"), world=str(HAZARD / "world.yaml"),
+    cfg = TrainConfig.of(spec=str(HAZARD / "spec.tltl"), world=str(HAZARD / "world.yaml"),
                       algo="gaps", reward="original+rho+J", memory=10, seeds=4,
                       episodes=200, checkpoint_every=0, observation="vertex")
     train(cfg, run, progress=False)

@@ -72,7 +72,7 @@ def test_disk_full_while_writing_a_checkpoint(tmp_path):
     its size measured on a run of 200 episodes); writing the second one (through a
     temporary file next to the first) fills it."""
     probe = tmp_path / "probe"
-    train(TrainConfig(spec=SPEC, world=WORLD, seeds=2, episodes=200, checkpoint_every=200),
+    train(TrainConfig.of(spec=SPEC, world=WORLD, seeds=2, episodes=200, checkpoint_every=200),
           probe, progress=False)
     size = (probe / "checkpoint.npz").stat().st_size
     disk = tmp_path / "disk"
@@ -105,7 +105,7 @@ def test_disk_full_while_writing_a_checkpoint(tmp_path):
         assert resumed.returncode == 0, resumed.stderr
         assert (run / "config.json").read_bytes() == config_bytes
         ref = tmp_path / "elsewhere" / "ref"     # the same depth: the same config.json
-        train(TrainConfig(spec=SPEC, world=WORLD, seeds=2, episodes=1000,
+        train(TrainConfig.of(spec=SPEC, world=WORLD, seeds=2, episodes=1000,
                           checkpoint_every=200), ref, progress=False)
         same_files(run, ref)
     finally:
@@ -146,6 +146,6 @@ def test_sigkill_during_train_then_resume(tmp_path):
     assert f"took over the lock of pid {proc.pid}" in resumed.stderr
     assert not (run / LOCK_FILE).exists()
     ref = tmp_path / "b" / "ref"
-    train(TrainConfig(spec=SPEC, world=WORLD, seeds=2, episodes=episodes,
+    train(TrainConfig.of(spec=SPEC, world=WORLD, seeds=2, episodes=episodes,
                       checkpoint_every=every), ref, progress=False)
     same_files(run, ref)

@@ -83,7 +83,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     base = tmp_path_factory.mktemp("runs")
     out = {}
     for algo, kw in (("ppo", {"ppo_batch": 4}), ("qlearning", {})):
-        cfg = TrainConfig(spec=SPEC, world=WORLD, seeds=2, episodes=16, algo=algo, **kw)
+        cfg = TrainConfig.of(spec=SPEC, world=WORLD, seeds=2, episodes=16, algo=algo, **kw)
         train(cfg, base / algo, progress=False)
         out[algo] = base / algo
     return out

@@ -167,7 +167,7 @@ def test_huge_seed_is_a_config_error(tmp_path):
 
 
 def small(tmp_path: Path, **kw) -> TrainConfig:
-    return TrainConfig(spec=SPEC, world=WORLD, seeds=2, episodes=16, **kw)
+    return TrainConfig.of(spec=SPEC, world=WORLD, seeds=2, episodes=16, **kw)
 
 
 def snapshot(run: Path) -> dict[str, tuple[bytes, int]]:

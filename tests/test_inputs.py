@@ -29,7 +29,7 @@ def settings_in(folder: Path) -> dict:
     folder.mkdir()
     for name in ("spec.tltl", "world.yaml"):
         shutil.copy(PAPER / name, folder / name)
-    return TrainConfig(spec=str(folder / "spec.tltl"), world=str(folder / "world.yaml"),
+    return TrainConfig.of(spec=str(folder / "spec.tltl"), world=str(folder / "world.yaml"),
                        seeds=3, episodes=16).to_json()
 
 

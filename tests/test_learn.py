@@ -3,7 +3,6 @@ deployment-mode evaluation on hand-built policy graphs."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -16,9 +15,9 @@ from tltlc.errors import ArtifactError, TltlcError
 from tltlc.game.env import Episode, VecEnv
 from tltlc.learn import ConfigError, TrainConfig, TrainingInterrupted, load_config
 from tltlc.learn import train as train_module
+from tltlc.learn.algos.gaps import Gaps
 from tltlc.learn.config import field_doc
 from tltlc.learn.evaluate import evaluate
-from tltlc.learn.gaps import Gaps
 from tltlc.learn.learner import make_learner
 from tltlc.learn.reports import format_reports, wilson
 from tltlc.learn.rng import generator, seed_sequences
@@ -51,14 +50,14 @@ def paper(**kw) -> TrainConfig:
     if kw.get("algo") == "ppo":  # the default recipe
         del base["reward"], base["memory"], base["observation"]
     base.update(kw)
-    return TrainConfig(**base)
+    return TrainConfig.of(**base)
 
 
 @pytest.fixture
 def corridor(tmp_path: Path) -> TrainConfig:
     (tmp_path / "world.yaml").write_text(CORRIDOR)
     (tmp_path / "spec.tltl").write_text("spec F do(s1)\n")
-    return TrainConfig(spec=str(tmp_path / "spec.tltl"), world=str(tmp_path / "world.yaml"),
+    return TrainConfig.of(spec=str(tmp_path / "spec.tltl"), world=str(tmp_path / "world.yaml"),
                        reward="original", checkpoint_every=0, algo="gaps", memory=10,
                        observation="vertex")
 
@@ -92,8 +91,10 @@ def assert_same_arrays(a: dict, b: dict) -> None:
 
 
 def test_every_config_field_is_documented():
-    for f in dataclasses.fields(TrainConfig):
-        assert len(field_doc(f.name)) > 10, f.name
+    from tltlc.learn.config import settings
+
+    for name in settings():
+        assert len(field_doc(name)) > 10, name
 
 
 def test_config_from_yaml_and_flags(tmp_path: Path):
@@ -104,18 +105,19 @@ def test_config_from_yaml_and_flags(tmp_path: Path):
     cfg_file.write_text("spec: ../s.tltl\nworld: ../w.yaml\nalgo: gaps\nepisodes: 30\n"
                         "alpha: 1\n")
     cfg = load_config(cfg_file, {"episodes": 7, "seeds": None})
-    assert cfg.algo == "gaps" and cfg.episodes == 7 and cfg.seeds == 1
-    assert cfg.alpha == 1.0 and isinstance(cfg.alpha, float)
-    assert cfg.spec == str((tmp_path / "s.tltl").resolve())   # relative to the YAML file
-    assert cfg.world == str((tmp_path / "w.yaml").resolve())
+    assert cfg.algo == "gaps" and cfg.run.episodes == 7 and cfg.run.seeds == 1
+    assert cfg.learner.alpha == 1.0 and isinstance(cfg.learner.alpha, float)
+    assert cfg.inputs.spec == str((tmp_path / "s.tltl").resolve())   # relative to the YAML file
+    assert cfg.inputs.world == str((tmp_path / "w.yaml").resolve())
 
 
 def test_a_foreign_setting_at_its_default_value_is_accepted(tmp_path: Path):
     """A full dump of a configuration (every key, most at their defaults) stays loadable
     for any learner: only a value the learner would ignore is refused."""
     path = tmp_path / "c.yaml"
-    path.write_text(f"spec: a\nworld: b\nalgo: qlearning\nalpha: {TrainConfig.alpha}\n"
-                    f"ppo_lr: {TrainConfig.ppo_lr}\n")
+    defaults = TrainConfig.of(spec="s", world="w").to_json()
+    path.write_text(f"spec: a\nworld: b\nalgo: qlearning\nalpha: {defaults['alpha']}\n"
+                    f"ppo_lr: {defaults['ppo_lr']}\n")
     assert load_config(path).algo == "qlearning"
 
 
@@ -173,10 +175,12 @@ def reference_gaps(cfg: TrainConfig) -> list[dict[str, np.ndarray]]:
     time, Python loops, on the naive environment) with ``cfg``'s settings and tltlc's
     per-seed random generators. Returns ``{"theta_action", "theta_node"}`` per seed."""
     game = load_game(cfg)
-    params, _ = naive_gaps(game.world, game.fspa, game.energy, game.energy_world, cfg.reward,
-                           seeds=cfg.seed_list, episodes=cfg.episodes, memory=cfg.memory,
-                           tau=cfg.tau, alpha=cfg.alpha, gamma=cfg.gamma, C=cfg.C,
-                           kappa=cfg.kappa, phi_g=cfg.phi_g, phi_end=cfg.phi_end,
+    params, _ = naive_gaps(game.world, game.fspa, game.energy, game.energy_world, cfg.reward.terms,
+                           seeds=cfg.seed_list, episodes=cfg.run.episodes,
+                           memory=cfg.graph.memory, tau=cfg.graph.tau,
+                           alpha=cfg.learner.alpha, gamma=cfg.learner.gamma, C=cfg.reward.C,
+                           kappa=cfg.reward.kappa, phi_g=cfg.reward.phi_g,
+                           phi_end=cfg.reward.phi_end,
                            rng=lambda s: generator(seed_sequences(s)[0]))
     return params
 
@@ -186,7 +190,7 @@ def test_gaps_equals_a_naive_step_by_step_reference(tmp_path: Path):
     train(cfg, tmp_path / "run", progress=False)
     got = npz(tmp_path / "run" / "policy.npz")
     want = reference_gaps(cfg)
-    assert len(want) == cfg.seeds
+    assert len(want) == cfg.run.seeds
     for s, w in enumerate(want):
         np.testing.assert_allclose(got["theta_action"][s], w["theta_action"], rtol=1e-10,
                                    atol=1e-12)
@@ -197,7 +201,7 @@ def test_gaps_equals_a_naive_step_by_step_reference(tmp_path: Path):
 
 def test_the_update_of_a_few_columns_equals_the_update_of_all():
     # late in an episode most seeds are over and only their columns are updated
-    from tltlc.learn.gaps import _add
+    from tltlc.learn.algos.gaps import _add
 
     rng = np.random.default_rng(1)
     theta = rng.random((40, 7))
@@ -217,13 +221,13 @@ def test_the_update_of_a_few_columns_equals_the_update_of_all():
 
 
 def test_computing_only_the_live_columns_changes_nothing(tmp_path: Path, monkeypatch):
-    from tltlc.learn import gaps
+    from tltlc.learn.algos import gaps
 
     # starting on s1, episodes end at very different times: within one episode the steps
     # switch from all columns to the live ones
     (tmp_path / "world.yaml").write_text(CORRIDOR.replace("start: 3", "start: 0"))
     (tmp_path / "spec.tltl").write_text("spec F do(s1)\n")
-    cfg = TrainConfig(spec=str(tmp_path / "spec.tltl"), world=str(tmp_path / "world.yaml"),
+    cfg = TrainConfig.of(spec=str(tmp_path / "spec.tltl"), world=str(tmp_path / "world.yaml"),
                       reward="original", checkpoint_every=0, seeds=10, episodes=20,
                       alpha=0.5, memory=3, algo="gaps")
     out = {}
@@ -253,10 +257,10 @@ def test_parameters_start_at_zero_and_missing_actions_are_minus_inf():
 @pytest.mark.parametrize("algo", ["gaps", "qlearning", "ppo"])
 def test_learners_learn_an_easy_task(corridor: TrainConfig, tmp_path: Path, algo: str):
     E = 152 if algo == "ppo" else 150   # ppo: a multiple of its batch
-    cfg = dataclasses.replace(corridor, algo=algo, seeds=10, episodes=E, alpha=0.5,
+    cfg = corridor.replace(algo=algo, seeds=10, episodes=E, alpha=0.5,
                               memory=2, q_alpha=0.5, ppo_lr=0.1)   # large steps: quick
     if algo == "ppo":   # PPO with the default recipe's observation (services and clock)
-        cfg = dataclasses.replace(cfg, observation=TrainConfig.observation)
+        cfg = cfg.replace(observation=TrainConfig.of(spec="s", world="w").observation.terms)
     train(cfg, tmp_path / algo, progress=False)
     curves = npz(tmp_path / algo / "curves.npz")
     assert curves["outcome"].shape == (E, 10)
@@ -405,7 +409,7 @@ def test_ppo_resume_after_an_interrupt_is_bit_identical(tmp_path: Path):
     for name in ("policy.npz", "curves.npz"):
         assert_same_arrays(npz(tmp_path / "full" / name), npz(run / name))
     pol = npz(run / "policy.npz")
-    assert "adam_m_a" not in pol and float(pol["tau"]) == pytest.approx(cfg.ppo_tau_end)
+    assert "adam_m_a" not in pol and float(pol["tau"]) == pytest.approx(cfg.learner.tau_end)
 
 
 def test_ppo_episodes_must_be_a_multiple_of_the_batch():
@@ -489,7 +493,7 @@ def test_run_folder_contents_and_guards(tmp_path: Path):
     with pytest.raises(ArtifactError, match="already holds a training run"):
         train(cfg, run, progress=False)
     with pytest.raises(ArtifactError, match="another configuration.*alpha"):
-        train(dataclasses.replace(cfg, alpha=0.5), run, resume=True, progress=False)
+        train(cfg.replace(alpha=0.5), run, resume=True, progress=False)
     with pytest.raises(ArtifactError, match="no checkpoint"):
         (tmp_path / "empty").mkdir()
         (tmp_path / "empty" / "config.json").write_text((run / "config.json").read_text())
@@ -512,14 +516,14 @@ def plan_policy(cfg: TrainConfig, *, serve: bool = True) -> dict[str, np.ndarray
     """Policy graphs that follow the planner's optimal plan: node t is the step counter
     (node t -> t + 1 whatever the observation), and node t takes the plan's action t.
     With ``serve=False`` every agent always stays."""
-    world = load_world(cfg.world)
+    world = load_world(cfg.inputs.world)
     game = load_game(cfg)
     p = plan(world, game.fspa)
-    n, M, V = len(world.agents), cfg.memory, world.graph.num_vertices
+    n, M, V = len(world.agents), cfg.graph.memory, world.graph.num_vertices
     A = int(game.num_actions.max())
     D = world.graph.max_degree
-    ta = np.zeros((cfg.seeds, n, M, V, A))
-    tn = np.zeros((cfg.seeds, n, M, V, M))
+    ta = np.zeros((cfg.run.seeds, n, M, V, A))
+    tn = np.zeros((cfg.run.seeds, n, M, V, M))
     assert p.makespan is not None and p.makespan <= M
     for i, ag in enumerate(p.agents):
         for t in range(p.makespan):
@@ -600,11 +604,11 @@ def test_command_line_entry_points(tmp_path: Path, corridor: TrainConfig):
     from tltlc.learn.evaluate import evaluate_main
 
     cfg_file = tmp_path / "train.yaml"
-    cfg_file.write_text(f"spec: {corridor.spec}\nworld: {corridor.world}\nreward: original\n"
-                        "episodes: 50\nmemory: 2\nalgo: gaps\n")
+    cfg_file.write_text(f"spec: {corridor.inputs.spec}\nworld: {corridor.inputs.world}\n"
+                        "reward: original\nepisodes: 50\nmemory: 2\nalgo: gaps\n")
     result = train_module.train_main(str(cfg_file), str(tmp_path / "a"), progress=False,
                                      seeds=3, alpha=0.5, algo=None)
-    assert result.config.seeds == 3 and result.config.alpha == 0.5
+    assert result.config.run.seeds == 3 and result.config.learner.alpha == 0.5
     assert result.config.algo == "gaps" and result.episodes == 50
     reports, table = evaluate_main([str(tmp_path / "a")], episodes=3)
     assert reports[0]["seeds"] == 3 and (tmp_path / "a" / "report.json").exists()
@@ -623,8 +627,8 @@ def test_wilson_interval():
 
 def test_evaluate_refuses_changed_files(tmp_path: Path, corridor: TrainConfig):
     run = tmp_path / "run"
-    train(dataclasses.replace(corridor, episodes=2), run, progress=False)
-    Path(corridor.world).write_text(CORRIDOR.replace("horizon: 12", "horizon: 13"))
+    train(corridor.replace(episodes=2), run, progress=False)
+    Path(corridor.inputs.world).write_text(CORRIDOR.replace("horizon: 12", "horizon: 13"))
     with pytest.raises(ArtifactError, match="world file changed"):
         evaluate(run, episodes=1)
 
@@ -656,7 +660,7 @@ def _ppo_objective(theta, rows, choice, p_old, A, w, tau, clip, beta) -> float:
 
 @pytest.mark.parametrize("tau", [1.0, 0.6])
 def test_ppo_gradient_equals_finite_differences(tau: float):
-    from tltlc.learn.ppo import _surrogate_gradient
+    from tltlc.learn.algos.ppo import _surrogate_gradient
 
     rng = np.random.default_rng(3)
     R, K, N = 6, 4, 40
@@ -695,7 +699,7 @@ def test_ppo_gradient_equals_finite_differences(tau: float):
 def test_ppo_leave_one_out_baseline_and_normalization():
     """One update on recorded rewards, against the formulas of docs/learning.md: with
     all-equal copies the advantages vanish and nothing moves but the entropy term."""
-    from tltlc.learn.ppo import Ppo
+    from tltlc.learn.algos.ppo import Ppo
 
     S, n, M, V, H, B = 2, 1, 2, 3, 4, 3
     ppo = Ppo(S, n, M, V, np.array([3]), H, batch=B, updates=10, tau=1.0, tau_end=1.0,
@@ -725,37 +729,6 @@ def test_ppo_leave_one_out_baseline_and_normalization():
     assert th[0, 0] > 0 > th[0, 1]                 # seed 0, row 0: action 0 up, 1 down
     np.testing.assert_allclose(th[M * V], before[M * V], atol=1e-12)  # seed 1: no difference
     assert th[0, 0] - before[0, 0] > 0.05 and C == S * B * n
-
-
-def test_the_configuration_table_of_the_docs_gives_every_default():
-    """docs/learning.md's "Configuration" table names every TrainConfig field once, with
-    the default the dataclass has (a changed default must change the docs too)."""
-    text = (Path(__file__).resolve().parent.parent / "docs" / "learning.md").read_text()
-    section = text.split("## Configuration", 1)[1].split("\n## ", 1)[0]
-    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
-    seen: dict[str, str] = {}
-    for line in section.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) < 3 or not cells[0].startswith("`"):
-            continue
-        names = [n.strip().strip("`") for n in cells[0].split(",")]
-        values = [v.strip().strip("`") for v in cells[1].split(",")]
-        if len(values) != len(names):
-            values = [cells[1].strip("`")] * len(names)
-        seen.update(zip(names, values, strict=True))
-    assert sorted(seen) == sorted(defaults)
-    for name, shown in seen.items():
-        want = defaults[name]
-        if want is dataclasses.MISSING:
-            assert shown == "(required)", name
-        elif want is None:
-            assert shown == "none", name
-        elif isinstance(want, bool):
-            assert shown == str(want).lower(), name
-        elif isinstance(want, (int, float)):
-            assert float(shown) == float(want), name
-        else:
-            assert shown == want, name
 
 
 @pytest.mark.parametrize("damage", ["missing", "shape"])

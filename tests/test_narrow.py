@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tltlc.game.env import make_env
-from tltlc.learn.ppo import Ppo
+from tltlc.learn.algos.ppo import Ppo
 from tltlc.product.dynamics import GameError
 
 SUITE = Path(__file__).resolve().parent.parent / "specs" / "suite"

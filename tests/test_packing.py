@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from tests.test_learn import PAPER_SPEC, PAPER_WORLD, paper
 from tltlc.cli import app
+from tltlc.learn.algos import algorithm
 from tltlc.learn.curves import Curves
 from tltlc.learn.packing import MASK, ROWS, pack, slice_state, unpack
 from tltlc.learn.shards import Shard, merge_params
@@ -67,7 +68,7 @@ def test_a_packed_state_splits_and_merges_by_seeds():
         for k in alone:
             assert part[k].tobytes() == alone[k].tobytes() and part[k].shape == alone[k].shape
         parts.append(part)
-    merged = merge_params(parts, "ppo")
+    merged = merge_params(parts, algorithm("ppo").shared_keys)
     merged.pop("tau")
     whole.pop("tau")
     for k in whole:

@@ -66,7 +66,7 @@ def project(root: Path) -> Path:
 def interrupted_run(proj: Path) -> Path:
     """A run of 2 seeds x 32 episodes in ``proj/runs/a``, stopped after 16 episodes."""
     run = proj / "runs" / "a"
-    cfg = TrainConfig(spec=str(proj / "spec.tltl"), world=str(proj / "world.yaml"), seeds=2,
+    cfg = TrainConfig.of(spec=str(proj / "spec.tltl"), world=str(proj / "world.yaml"), seeds=2,
                       episodes=32, checkpoint_every=16)
 
     def stop(e: int) -> None:
@@ -198,7 +198,7 @@ def test_runs_from_before_the_observation_setting_keep_their_meaning(tmp_path):
     with (the vertex alone, Monte-Carlo advantages, dense Adam), not today's defaults."""
     proj = project(tmp_path / "p")
     run = proj / "runs" / "old"
-    cfg = TrainConfig(spec=str(proj / "spec.tltl"), world=str(proj / "world.yaml"), seeds=2,
+    cfg = TrainConfig.of(spec=str(proj / "spec.tltl"), world=str(proj / "world.yaml"), seeds=2,
                       episodes=16, reward="original+phi", memory=4, observation="vertex",
                       ppo_advantage="mc", ppo_lazy=False)
     train(cfg, run, progress=False)

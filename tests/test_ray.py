@@ -45,7 +45,7 @@ def small(**kw) -> TrainConfig:
     base = dict(spec=str(SUITE / "spec.tltl"), world=str(SUITE / "world.yaml"), seeds=8,
                 episodes=96, checkpoint_every=48)
     base.update(kw)
-    return TrainConfig(**base)
+    return TrainConfig.of(**base)
 
 
 # ----------------------------------------------------------- processes of this test

@@ -96,15 +96,15 @@ UNORDERED = [("ppo", "original+togo"), ("ppo", "togo"), ("gaps", "original+togo"
 def test_trap_is_worse_than_idling_which_is_worse_than_any_success(task: str) -> None:
     t = next(x for x in SUITE if x["name"] == task)
     seen_trap = False
-    default = TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]))
+    default = TrainConfig.of(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]))
     assert (default.algo, default.reward, default.order) == ("ppo", "original+togo", False)
     for algo, reward, order in ([(a, r, True) for a, r in COMBOS]
                                 + [(a, r, False) for a, r in UNORDERED]):
-        cfg = TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
+        cfg = TrainConfig.of(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
                           algo=algo, reward=reward, order=order)
         game = load_game(cfg)
         env = game.env(cfg)
-        cost = cfg.step_cost if algo == "ppo" else 0.0
+        cost = cfg.learner.step_cost if algo == "ppo" else 0.0
         G, outcome = returns(env, rows_for(game, 3), cfg.discount, cost)
         idle = G[0]
         assert outcome[0] == 0 and outcome[1] == 1 and outcome[2] == 1, (algo, reward)
@@ -122,10 +122,10 @@ def test_without_the_order_failure_is_the_best_choice_on_a_hazard_task() -> None
     PPO's step cost, walking into the trap returns more than idling on sequence-hazard
     (issue 11's finding, here measured)."""
     t = next(x for x in SUITE if x["name"] == "sequence-hazard")
-    cfg = TrainConfig(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
+    cfg = TrainConfig.of(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
                       reward="original+phi")   # the former recipe's reward
-    assert cfg.order is False
+    assert cfg.reward.order is False
     game = load_game(cfg)
-    G, outcome = returns(game.env(cfg), rows_for(game, 3), cfg.discount, cfg.step_cost)
+    G, outcome = returns(game.env(cfg), rows_for(game, 3), cfg.discount, cfg.learner.step_cost)
     trap = G[outcome == -1]
     assert len(trap) and (trap.max(axis=0) > G[0]).all()

@@ -47,7 +47,7 @@ def invoke(args: list) -> object:
 
 def small(algo: str = "ppo", **kw) -> TrainConfig:
     extra = {"ppo_batch": 4} if algo == "ppo" else {}
-    return TrainConfig(spec=SPEC, world=WORLD, seeds=2, episodes=16, algo=algo,
+    return TrainConfig.of(spec=SPEC, world=WORLD, seeds=2, episodes=16, algo=algo,
                        checkpoint_every=0, **{**extra, **kw})
 
 

@@ -214,12 +214,13 @@ def test_flags_are_checked_by_the_same_schema() -> None:
     with pytest.raises(ConfigError, match=r"gamma: expected a number, got 'x'"):
         load_config(None, {"spec": "a", "world": "b", "gamma": "x"})
     cfg = load_config(None, {"spec": "a", "world": "b", "gamma": 1, "weights": None})
-    assert cfg.gamma == 1.0 and isinstance(cfg.gamma, float) and cfg.weights is None
+    assert cfg.learner.gamma == 1.0 and isinstance(cfg.learner.gamma, float)
+    assert cfg.inputs.weights is None
 
 
 def test_train_config_schema_comes_from_the_real_type_hints() -> None:
     fields = CONFIG_SCHEMA.fields
-    assert set(fields) == {f.name for f in dataclasses.fields(TrainConfig)}
+    assert set(fields) == set(TrainConfig.of(spec="s", world="w").to_json())
     assert CONFIG_SCHEMA.required == ("spec", "world")
     assert fields["seeds"].type == Integer() and fields["gamma"].type == Number()
     assert fields["algo"].type == String(min_length=1)

@@ -67,7 +67,7 @@ def box(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Box]:
     driver.mkdir()
     for name in ("spec.tltl", "world.yaml"):
         shutil.copy(PAPER / name, driver / name)
-    plain = TrainConfig(spec=str(driver / "spec.tltl"), world=str(driver / "world.yaml"),
+    plain = TrainConfig.of(spec=str(driver / "spec.tltl"), world=str(driver / "world.yaml"),
                         seeds=2, episodes=8).to_json()
     world = (driver / "world.yaml").read_bytes()
     try:

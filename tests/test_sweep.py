@@ -123,8 +123,9 @@ def test_grid_expands_to_named_configs(tmp_path):
     assert names == [f"{c},memory={m},gamma={g}" for c in ("gaps", "ppo") for m in (2, 3)
                      for g in ("0.9", "0.99")]
     cfg = sw.train_config(sw.tasks[0], sw.configs[1])
-    assert (cfg.algo, cfg.memory, cfg.gamma, cfg.checkpoint_every) == ("gaps", 2, 0.99, 16)
-    assert (cfg.seeds, cfg.episodes, cfg.seed) == (4, 64, 0)
+    assert (cfg.algo, cfg.graph.memory, cfg.learner.gamma, cfg.run.checkpoint_every) == \
+        ("gaps", 2, 0.99, 16)
+    assert (cfg.run.seeds, cfg.run.episodes, cfg.run.seed) == (4, 64, 0)
     # a grid alone (configs left out) names its points only
     alone = sweep_text(tasks=("paper",)).split("configs:")[0] + \
         "grid: {memory: [2, 3]}\nseeds: {count: 4, first: 7}\nepisodes: 64\n"

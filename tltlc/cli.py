@@ -13,6 +13,7 @@ about 60 ms of a ~270 ms call, `python -X importtime`).
 from __future__ import annotations
 
 import contextlib
+import inspect
 import json
 import sys
 import warnings
@@ -26,6 +27,7 @@ from typer.core import TyperGroup
 from . import __version__
 from .errors import TltlcError
 from .limits import MAX_SWEEP_RUNS
+from .train_options import ALGOS
 
 EXIT_CODES = ("Exit codes: 0 success; 1 findings (check) or a task that is not realizable "
               "(plan); 2 bad input (one message with the file and the field, and a hint); "
@@ -155,7 +157,6 @@ def _crash(exc: BaseException, argv: list[str]) -> int:
 # checks them against the library's own lists); what is accepted is the library's to say
 COMPILE_FORMATS = ("json", "dot", "hoa")
 CHECK_FORMATS = ("text", "json", "github")
-ALGOS = ("ppo", "gaps", "qlearning")
 REWARD_TERMS = ("original", "robustness", "rho", "J", "Jw", "phi", "togo")
 OBSERVATION_PARTS = ("services", "clock")
 EXECUTORS = ("local", "ray")
@@ -476,18 +477,6 @@ def check_cmd(
     raise typer.Exit(exit_code(findings, strict))
 
 
-# the defaults of the training settings as `train --help` shows them: written out here, as
-# reading them from tltlc.learn.config would load numpy and the learners on every call
-# (tests/test_portable_cli.py checks them against TrainConfig)
-TRAIN_DEFAULTS = {"algo": "ppo", "reward": "original+togo", "episodes": "10000", "seeds": "1",
-                  "seed": "0", "memory": "1", "alpha": "0.01", "gamma": "0.995",
-                  "ppo_lr": "0.02", "step_cost": "0.2", "observation": "vertex+services+clock"}
-
-
-def _default(key: str) -> str:
-    return TRAIN_DEFAULTS[key]
-
-
 _RUN_PATH = "the path in RUN/config.json"
 
 
@@ -511,32 +500,6 @@ def train_cmd(
     config: Annotated[
         Optional[str], typer.Option("--config", help="train.yaml; flags override it.")
     ] = None,
-    algo: Annotated[Optional[str], typer.Option("--algo", help=_shown(
-        "ppo, gaps or qlearning.", _default("algo")), autocompletion=_choices(ALGOS))] = None,
-    reward: Annotated[Optional[str], typer.Option("--reward", help=_shown(
-        "A sum of terms, e.g. original+rho+J.", _default("reward")),
-        autocompletion=_complete_reward)] = None,
-    episodes: Annotated[Optional[int], typer.Option("--episodes", min=1, help=_shown(
-        "Training episodes per seed.", _default("episodes")))] = None,
-    seeds: Annotated[Optional[int], typer.Option("--seeds", min=1, help=_shown(
-        "How many seeds.", _default("seeds")))] = None,
-    seed: Annotated[Optional[int], typer.Option("--seed", help=_shown(
-        "The first seed.", _default("seed")))] = None,
-    memory: Annotated[Optional[int], typer.Option("--memory", min=1, help=_shown(
-        "Memory nodes M of the policy graphs (ppo, gaps).", _default("memory")))] = None,
-    alpha: Annotated[Optional[float], typer.Option("--alpha", help=_shown(
-        "GAPS learning rate (gaps only).", _default("alpha")))] = None,
-    gamma: Annotated[Optional[float], typer.Option("--gamma", help=_shown(
-        "Discount factor (ppo, gaps; qlearning: q_gamma in --config).",
-        _default("gamma")))] = None,
-    lr: Annotated[Optional[float], typer.Option("--lr", help=_shown(
-        "PPO's Adam step size, ppo_lr (ppo only).", _default("ppo_lr")))] = None,
-    step_cost: Annotated[Optional[float], typer.Option("--step-cost", help=_shown(
-        "PPO's cost per agent and step played (ppo only).", _default("step_cost")))] = None,
-    observation: Annotated[Optional[str], typer.Option("--observation", help=_shown(
-        "What each agent observes: vertex (the paper's), plus +services (its own finished "
-        "services) and/or +clock (the step).", _default("observation")),
-        autocompletion=_complete_observation)] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint "
                                                   "(a finished run: nothing changes).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar (no heartbeat "
@@ -547,6 +510,7 @@ def train_cmd(
     max_memory: Annotated[Optional[str], typer.Option("--max-memory", help=_shown(
         "Refuse settings whose estimated memory exceeds this, e.g. 4G "
         "(docs/learning.md, Resource preflight).", "the memory available"))] = None,
+    **settings: Any,
 ) -> None:
     """Train one finite policy graph per agent, all seeds in one vectorized batch.
 
@@ -565,23 +529,51 @@ def train_cmd(
             max_memory=max_memory,
             spec=spec,
             world=world,
-            algo=algo,
-            reward=reward,
-            episodes=episodes,
-            seeds=seeds,
-            seed=seed,
-            memory=memory,
-            alpha=alpha,
-            gamma=gamma,
-            ppo_lr=lr,
-            step_cost=step_cost,
-            observation=observation,
+            **{_TRAIN_SETTING[k]: v for k, v in settings.items()},
         )
     except TltlcError as err:
         raise _fail(err) from None
     if result.note is not None:   # resumed a finished run: says so, changes nothing
         _warn(result.note)
     sys.stdout.write(json.dumps(result.summary(), indent=2, ensure_ascii=False) + "\n")
+
+
+def _setting_options() -> tuple[list[inspect.Parameter], dict[str, str]]:
+    """The options of the settings with a flag (tltlc/train_options.py, generated from the
+    settings' declarations), and the setting of each option's parameter."""
+    from .train_options import OPTIONS
+
+    kinds: dict[str, type] = {"int": int, "float": float, "str": str}
+    completion = {"algo": _choices(ALGOS), "reward": _complete_reward,
+                  "observation": _complete_observation}
+    params, setting = [], {}
+    for flat, flag, kind, default, text, low, complete in OPTIONS:
+        extra: dict[str, Any] = {} if low is None else {"min": low}
+        if complete is not None:
+            extra["autocompletion"] = completion[complete]
+        name = flag.lstrip("-").replace("-", "_")
+        option = typer.Option(flag, help=_shown(text, default), **extra)
+        params.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                        annotation=Annotated[Optional[kinds[kind]], option]))
+        setting[name] = flat
+    return params, setting
+
+
+def _with_setting_options(command: Any) -> dict[str, str]:
+    """Give ``command`` (``train``, whose ``**settings`` receives them) the options of
+    :func:`_setting_options`, after ``--config``."""
+    params, setting = _setting_options()
+    sig = inspect.signature(command, eval_str=True)
+    fixed = [p for p in sig.parameters.values() if p.kind is not inspect.Parameter.VAR_KEYWORD]
+    at = [p.name for p in fixed].index("config") + 1
+    fixed = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in fixed]
+    command.__signature__ = sig.replace(parameters=fixed[:at] + params + fixed[at:])
+    command.__annotations__ = {**command.__annotations__,
+                               **{p.name: p.annotation for p in params}}
+    return setting
+
+
+_TRAIN_SETTING = _with_setting_options(train_cmd)
 
 
 @app.command("evaluate")

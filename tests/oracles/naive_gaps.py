@@ -1,6 +1,6 @@
 """A naive GAPS trainer: one seed, one episode, one step, one agent at a time, in plain Python.
 
-It is the test oracle of ``tltlc.learn.gaps`` (tests/test_learn.py compares tltlc's trained
+It is the test oracle of ``tltlc.learn.algos.gaps`` (tests/test_learn.py compares tltlc's trained
 parameters with it to 1e-10) and the baseline of ``benchmarks/train.py``: GAPS on policy graphs
 written the way research code usually is, on ``NaiveEnv`` (tests/oracles/naive_env.py, the
 project's plain-Python oracle of the game) and sharing no code with ``tltlc.learn`` or

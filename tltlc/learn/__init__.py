@@ -3,8 +3,10 @@
 - :mod:`tltlc.learn.config`: :class:`TrainConfig`, from YAML and flags;
 - :mod:`tltlc.learn.learner`: the learner protocol and :func:`make_learner`;
 - :mod:`tltlc.learn.policy_graph`: policy graphs as arrays, sampling tables, the rollout;
-- :mod:`tltlc.learn.gaps`, :mod:`tltlc.learn.ppo`: GAPS (the paper's learner) and PPO (the
-  default recipe) on policy graphs; :mod:`tltlc.learn.qlearning`: the paper's baseline;
+- :mod:`tltlc.learn.algos`: the learners, one module each, and their registry:
+  :mod:`~tltlc.learn.algos.gaps` and :mod:`~tltlc.learn.algos.ppo` (GAPS, the paper's
+  learner, and PPO, the default recipe, on policy graphs),
+  :mod:`~tltlc.learn.algos.qlearning` (the paper's baseline);
 - :mod:`tltlc.learn.rng`, :mod:`tltlc.learn.curves`, :mod:`tltlc.learn.runs`: random
   streams, learning curves, run folders;
 - :mod:`tltlc.learn.shards`: seed ranges as pure units of work, and their executors;

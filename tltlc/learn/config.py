@@ -14,35 +14,35 @@ duplicate keys and wrong types are :class:`ConfigError` located at the file and 
 
 from __future__ import annotations
 
-import ast
 import dataclasses
-import inspect
 import os
+import typing
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..errors import Location, TltlcError
-from ..game.rewards import (
-    DEFAULT_OBSERVATION,
-    DEFAULT_REWARD,
-    PHI_END,
-    PHI_PROGRESS,
-    RewardParams,
-    parse_observation,
-    parse_reward,
-)
 from ..positioned import Document, Problem, describe
-from ..schema import Mismatch, Record, record_of
-from .gaps import GapsConfig
-from .policy_graph import GraphConfig
-from .ppo import ADVANTAGES, PpoConfig
-from .qlearning import QConfig
+from ..schema import MISSING, Field, Mismatch, Record, of_hint
+from .algos.base import Algorithm, algorithm, algorithms, on_change
+from .groups import (
+    MAX_SEED,
+    GraphConfig,
+    Inputs,
+    ObservationSettings,
+    RewardSettings,
+    RunSettings,
+)
+from .knobs import UNSET, Knob, field_docs, knob_of
 
-ALGOS = ("gaps", "qlearning", "ppo")
-PATH_FIELDS = ("spec", "world", "weights")
-MAX_SEED = 2**63 - 1  # seeds are int64 in policy.npz and curves.npz
+__all__ = ["MAX_SEED", "PATH_FIELDS", "ConfigError", "Setting", "TrainConfig", "applies_to",
+           "before_values", "config_from_json", "field_doc", "load_config", "portable_config_json",
+           "recorded_settings", "required_settings", "resolve", "run_config", "schema",
+           "settings"]
+
+PATH_FIELDS = Inputs.PATHS
+ALGO = "algo"   # the flat name of the learner's name
 
 
 class ConfigError(TltlcError):
@@ -58,242 +58,306 @@ class ConfigError(TltlcError):
         self.line = line
 
 
+# the groups of TrainConfig that every learner has, in the order of the flat settings
+GROUPS: tuple[tuple[str, type], ...] = (("inputs", Inputs), ("run", RunSettings),
+                                        ("reward", RewardSettings),
+                                        ("observation", ObservationSettings),
+                                        ("graph", GraphConfig))
+
+
 @dataclass(frozen=True)
 class TrainConfig:
-    """Settings of one training run (docs/learning.md). Everything a run depends on is here."""
+    """Settings of one training run (docs/learning.md). Everything a run depends on is here,
+    in groups: the inputs, the run, the reward, the observation, the policy graphs, and
+    ``learner``, the ``Config`` of the chosen learner (a registered
+    :class:`~tltlc.learn.algos.base.Algorithm`; its name is ``algo``).
 
-    spec: str
-    """Path of the TLTL specification (``.tltl``)."""
-    world: str
-    """Path of the world file (YAML, docs/world.md)."""
-    algo: str = "ppo"
-    """Learner: ``ppo`` (policy graphs trained by clipped-surrogate policy gradient, our
-    default), ``gaps`` (policy graphs, the paper's method) or ``qlearning`` (independent
-    memoryless Q-learning, the paper's baseline)."""
-    reward: str = DEFAULT_REWARD
-    """Reward terms summed per agent and step (docs/rewards.md), e.g. ``original``,
-    ``original+rho``, ``original+rho+J`` (the paper's), ``original+phi`` (the former
-    default), ``original+togo`` (the default)."""
-    episodes: int = 10_000
-    """Training episodes per seed (the paper: 10 000)."""
-    seeds: int = 1
-    """Number of independent training runs S (the paper: 500); they advance together as one
-    vectorized batch."""
-    seed: int = 0
-    """First seed: the runs use the seeds ``seed, seed + 1, ..., seed + seeds - 1``. Seed s
-    gives the same result alone or in any batch."""
-    memory: int = GraphConfig.memory
-    """Memory nodes M of each agent's policy graph (the paper: 10; the default recipe: 4).
-    Node 0 is the first."""
-    tau: float = GraphConfig.tau
-    """Boltzmann temperature of the policy graphs: probabilities are softmax(theta / tau)
-    (the paper: 1)."""
-    alpha: float = GapsConfig.alpha
-    """GAPS learning rate (the paper: 0.01)."""
-    gamma: float = RewardParams.gamma
-    """GAPS and PPO discount factor (the paper: 0.995); also the gamma of the ``phi`` reward
-    term."""
-    C: float = RewardParams.C
-    """The constant C of the original reward, Eq. 1 (the paper: 1)."""
-    checkpoint_every: int = 1000
-    """Write ``checkpoint.npz`` every this many episodes (0: only at the end and on Ctrl-C)."""
-    q_epsilon: float = QConfig.epsilon
-    """Q-learning: probability of a uniformly random action (epsilon-greedy exploration)."""
-    q_alpha: float = QConfig.alpha
-    """Q-learning: learning rate."""
-    q_gamma: float = RewardParams.gamma
-    """Q-learning: discount factor; also the gamma of the ``phi`` reward term."""
-    weights: str | None = None
-    """Optional YAML file of FSPA edge weights for the energy J (docs/formats.md)."""
-    kappa: float = RewardParams.kappa
-    """Weight of the progress term g in the potential of the ``phi`` reward term,
-    ``Phi = -Jw(q) + kappa * g(x, q)`` (docs/rewards.md)."""
-    phi_g: str = RewardParams.phi_g
-    """The progress term g of the ``phi`` potential: ``go`` (the go(s) atoms of the next
-    downhill edges), ``go-mean`` (the same, a shared request counting its owners' mean
-    distance instead of the largest) or ``rho`` (the robustness of the exit guard)."""
-    phi_end: str = RewardParams.phi_end
-    """The potential of the ``phi`` reward term once an episode ends: ``zero`` (Ng et al.
-    1999; the shaped return then differs from the unshaped one by the constant -Phi(s_0))
-    or ``hold`` (the potential of the state the episode ends in, so that the progress
-    made by the end is paid for; docs/rewards.md)."""
-    ppo_batch: int = PpoConfig.batch
-    """PPO: episodes per seed in one update (the leave-one-out baseline compares them);
-    ``episodes`` must be a multiple of it."""
-    ppo_epochs: int = PpoConfig.epochs
-    """PPO: Adam steps on each batch."""
-    ppo_lr: float = PpoConfig.lr
-    """PPO: Adam step size."""
-    ppo_clip: float = PpoConfig.clip
-    """PPO: the clipping range eps of the probability ratio."""
-    ppo_entropy: float = PpoConfig.entropy
-    """PPO: entropy bonus weight at the start (decays linearly to ``ppo_entropy_end`` over
-    ``ppo_anneal`` episodes)."""
-    ppo_entropy_end: float = PpoConfig.entropy_end
-    """PPO: entropy bonus weight once ``ppo_anneal`` episodes are done."""
-    ppo_tau_end: float = PpoConfig.tau_end
-    """PPO: temperature once ``ppo_anneal`` episodes are done (annealed geometrically from
-    ``tau``); the policy file stores the temperature the run ended at."""
-    ppo_anneal: int = PpoConfig.anneal
-    """PPO: episodes per seed over which the temperature and the entropy weight anneal
-    (absolute, whatever ``episodes`` is: a run of E episodes is the prefix of a longer
-    run with the same settings); constant after."""
-    ppo_select_every: int = PpoConfig.select_every
-    """PPO: every this many updates (and after the last), roll out each seed's greedy
-    policy, as ``tltlc evaluate`` deploys it, and keep the parameters of its fastest
-    success so far; ``policy.npz`` holds those (0: the last parameters)."""
-    ppo_advantage: str = PpoConfig.advantage
-    """PPO: the advantage of a decision: ``mc`` (its discounted return minus the mean of
-    the batch's other copies of the seed, leave-one-out), ``td`` (lambda-returns of the
-    shaped reward, whose potential acts as the critic; docs/learning.md) or ``auto``
-    (``td`` when the reward has the ``togo`` potential, else ``mc``)."""
-    ppo_lambda: float = PpoConfig.lam
-    """PPO: lambda of ``ppo_advantage: td`` (0: each step's own shaped reward)."""
-    ppo_lazy: bool = PpoConfig.lazy
-    """PPO: Adam updates only the table rows the batch visited (lazy Adam), for large
-    observation tables."""
-    observation: str = DEFAULT_OBSERVATION
-    """What each agent observes at deployment and in training: ``vertex`` (the paper's
-    O_i = V_i), plus ``+services`` (its own finished services) and/or ``+clock`` (the step
-    number); docs/learning.md, "Observations"."""
-    step_cost: float = PpoConfig.step_cost
-    """PPO: a cost subtracted from each agent's reward on every step it plays (a time
-    preference on top of the discount)."""
-    order: bool = RewardParams.order
-    """Keep the order of outcomes (docs/rewards.md): when the reward has a shaping term of
-    ours (``phi``, ``Jw``, ``robustness``) or the learner a step cost, the ``original``
-    term pays ``+K_s`` / ``-K_t`` instead of ``+-C`` (derived from C, the step cost, the
-    horizon, the discount and the other terms' bounds), so that entering the trap is worse
-    than idling to the horizon and any success better. Off by default for now: on the paper
-    task it lowers the default recipe from 91 % to 77 % optimal (docs/learning.md). The
-    paper's rewards without a step cost always pay C."""
+    train.yaml, sweep files, config.json and the command line name the settings flat
+    (``episodes``, ``ppo_lr``; :func:`settings`): :meth:`of` builds a configuration from
+    flat settings, :meth:`to_json` gives them back, :meth:`replace` changes some."""
 
-    def to_json(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    # the nested settings each learner module owns (tltlc.learn.learner)
-    def graph(self) -> GraphConfig:
-        return GraphConfig(memory=self.memory, tau=self.tau)
-
-    def gaps(self) -> GapsConfig:
-        return GapsConfig(alpha=self.alpha)
-
-    def ppo(self) -> PpoConfig:
-        return PpoConfig(batch=self.ppo_batch, epochs=self.ppo_epochs, lr=self.ppo_lr,
-                         clip=self.ppo_clip, entropy=self.ppo_entropy,
-                         entropy_end=self.ppo_entropy_end, tau_end=self.ppo_tau_end,
-                         select_every=self.ppo_select_every, step_cost=self.step_cost,
-                         anneal=self.ppo_anneal, advantage=self.ppo_advantage,
-                         lam=self.ppo_lambda, lazy=self.ppo_lazy)
-
-    def qlearning(self) -> QConfig:
-        return QConfig(epsilon=self.q_epsilon, alpha=self.q_alpha)
+    inputs: Inputs
+    learner: Any
+    run: RunSettings = field(default_factory=RunSettings)
+    reward: RewardSettings = field(default_factory=RewardSettings)
+    observation: ObservationSettings = field(default_factory=ObservationSettings)
+    graph: GraphConfig = field(default_factory=GraphConfig)
 
     @property
-    def seed_list(self) -> list[int]:
-        return list(range(self.seed, self.seed + self.seeds))
+    def algo(self) -> str:
+        """The learner's name."""
+        return str(self.learner.name)
+
+    @property
+    def algorithm(self) -> Algorithm:
+        """The learner's descriptor in the registry."""
+        alg = algorithm(self.algo)
+        if alg is None:
+            raise ConfigError(f"unknown learner {self.algo!r}", key=ALGO,
+                              hint="algo is one of: " + ", ".join(algorithms()))
+        return alg
 
     @property
     def discount(self) -> float:
         """The discount of the chosen learner."""
-        return self.q_gamma if self.algo == "qlearning" else self.gamma
+        return self.algorithm.discount(self)
+
+    @property
+    def seed_list(self) -> list[int]:
+        return self.run.seed_list
+
+    @classmethod
+    def of(cls, **flat: Any) -> TrainConfig:
+        """A configuration from flat settings (``spec``, ``world``, ``episodes``, ``ppo_lr``,
+        ...; the rest default). Settings of other learners than ``algo`` are not held (the
+        learner does not read them; as the former flat class, which kept and ignored them):
+        files and flags refuse them instead (:func:`load_config`). Bounds are checked by
+        :func:`resolve` (``train`` calls it)."""
+        return from_flat(flat, strict=False)
+
+    def to_json(self) -> dict[str, Any]:
+        """The flat settings, as train.yaml names them and config.json records them: every
+        setting of the learner and of every group, and the settings (their defaults) of the
+        learners that every run records (:func:`recorded_settings`)."""
+        own = _table().owned.get(self.algo, set())
+        out: dict[str, Any] = {}
+        for s in _table().entries.values():
+            if s.group is None:
+                out[s.flat] = self.algo
+            elif s.group != "learner":
+                out[s.flat] = getattr(getattr(self, s.group), s.attr)
+            elif s.flat in own:
+                out[s.flat] = getattr(self.learner, s.attrs[self.algo])
+            elif s.recorded:
+                out[s.flat] = s.default
+        return out
+
+    def replace(self, **flat: Any) -> TrainConfig:
+        """This configuration with some flat settings changed (as :meth:`of`)."""
+        return from_flat({**self.to_json(), **flat}, strict=False)
 
 
-FIELD_DOCS: dict[str, str] = {}  # filled below from the attribute docstrings
+@dataclass(frozen=True)
+class Setting:
+    """One flat setting: where it lives in :class:`TrainConfig` (``group``: ``inputs``,
+    ``run``, ..., ``learner``; None for ``algo``), its type hint, default, declaration and
+    documentation, and ``owners``: the learners it applies to (None: every learner).
+    ``attrs`` maps each owning learner to its field name (``lr`` for ``ppo_lr``)."""
+
+    flat: str
+    group: str | None
+    attr: str
+    hint: Any
+    default: Any
+    knob: Knob
+    doc: str
+    owners: tuple[str, ...] | None
+    attrs: dict[str, str]
+    recorded: bool = True
+
+    @property
+    def required(self) -> bool:
+        return self.default is MISSING
+
+    def applies(self, algo: str) -> bool:
+        """Whether the learner ``algo`` reads this setting."""
+        return self.owners is None or algo in self.owners
 
 
-def _field_docs() -> dict[str, str]:
-    """The docstring under each field, read from this module's source."""
-    tree = ast.parse(inspect.getsource(TrainConfig))
-    body = tree.body[0].body  # type: ignore[attr-defined]
-    out: dict[str, str] = {}
-    for a, b in zip(body, body[1:], strict=False):
-        if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
-                and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)):
-            out[a.target.id] = " ".join(str(b.value.value).split())
+class _Table:
+    """The flat settings derived from the groups and the registered learners."""
+
+    def __init__(self) -> None:
+        reg = algorithms()
+        entries: dict[str, Setting] = {}
+        first = next(iter(reg), "")
+        entries_inputs = _group_settings("inputs", Inputs, None)
+        entries.update(entries_inputs)
+        entries[ALGO] = Setting(ALGO, None, ALGO, str, first, Knob(
+            flag="--algo", complete="algo"),
+            "The learner: " + ", ".join(f"``{n}`` ({a.title})" for n, a in reg.items())
+            + " (docs/learning.md; the first is the default).",
+            None, {})
+        for name, cls in GROUPS[1:]:
+            readers = None
+            if name not in ("run", "reward", "observation"):
+                readers = tuple(n for n, a in reg.items() if name in a.reads)
+            entries.update(_group_settings(name, cls, readers))
+        self.owned: dict[str, set[str]] = {}
+        for name, alg in reg.items():
+            cfg_cls = alg.Config
+            hints = typing.get_type_hints(cfg_cls)
+            docs = field_docs(cfg_cls)
+            for f in dataclasses.fields(cfg_cls):
+                k = knob_of(f)
+                flat = k.flat or alg.prefix + f.name
+                have = entries.get(flat)
+                if have is not None:
+                    if have.group != "learner" or have.default != f.default \
+                            or have.hint != hints[f.name]:
+                        raise TypeError(f"{name}'s setting {flat} clashes with another "
+                                        "setting of that name (type, default or group)")
+                    assert have.owners is not None
+                    entries[flat] = dataclasses.replace(
+                        have, owners=(*have.owners, name), attrs={**have.attrs, name: f.name},
+                        recorded=have.recorded or alg.recorded_always)
+                else:
+                    entries[flat] = Setting(flat, "learner", f.name, hints[f.name], f.default,
+                                            k, docs.get(f.name, ""), (name,), {name: f.name},
+                                            alg.recorded_always)
+                self.owned.setdefault(name, set()).add(flat)
+        self.entries = entries
+        fields_: dict[str, Field] = {}
+        for s in entries.values():
+            fields_[s.flat] = Field(of_hint(s.hint), required=s.required, default=s.default)
+        self.schema = Record(fields_)
+
+
+def _group_settings(group: str, cls: type, owners: tuple[str, ...] | None
+                    ) -> dict[str, Setting]:
+    hints = typing.get_type_hints(cls)
+    docs = field_docs(cls)
+    out: dict[str, Setting] = {}
+    for f in dataclasses.fields(cls):
+        k = knob_of(f)
+        flat = k.flat or f.name
+        default = f.default if f.default is not dataclasses.MISSING else MISSING
+        out[flat] = Setting(flat, group, f.name, hints[f.name], default, k,
+                            docs.get(f.name, ""), owners, {})
     return out
 
 
+_TABLE: list[_Table] = []
+
+
+def _table() -> _Table:
+    if not _TABLE:
+        _TABLE.append(_Table())
+    return _TABLE[0]
+
+
+on_change(_TABLE.clear)   # a learner registered later (a plug-in, a test's toy learner)
+
+
+def settings() -> dict[str, Setting]:
+    """Every flat setting, in the order of the documentation and of config.json."""
+    return dict(_table().entries)
+
+
+def schema() -> Record:
+    """The schema of a configuration's flat settings (:mod:`tltlc.schema`): one field per
+    setting, typed from its real type hint, required when it has no default."""
+    return _table().schema
+
+
+def __getattr__(name: str) -> Any:   # SCHEMA: rebuilt when the registry changes
+    if name == "SCHEMA":
+        return schema()
+    raise AttributeError(name)
+
+
 def field_doc(name: str) -> str:
-    """The documentation of one field (for command-line help)."""
-    if not FIELD_DOCS:
-        FIELD_DOCS.update(_field_docs())
-    return FIELD_DOCS.get(name, "")
+    """The documentation of one flat setting (for command-line help)."""
+    s = _table().entries.get(name)
+    return s.doc if s is not None else ""
 
 
-# the schema of a configuration: one field per TrainConfig field, typed from its real type
-# hints (int, float, str, str | None), required when it has no default (tltlc.schema)
-SCHEMA: Record = record_of(TrainConfig)
-_REQUIRED = SCHEMA.required
+def applies_to(key: str) -> tuple[str, ...] | None:
+    """The learners a flat setting applies to (``None``: all of them)."""
+    s = _table().entries.get(key)
+    return None if s is None else s.owners
+
+
+def recorded_settings(algo: str) -> tuple[str, ...]:
+    """The flat settings a run of ``algo`` records in its config.json (:meth:`to_json`)."""
+    own = _table().owned.get(algo, set())
+    return tuple(s.flat for s in _table().entries.values()
+                 if s.group != "learner" or s.flat in own or s.recorded)
+
+
+def required_settings(algo: str) -> tuple[str, ...]:
+    """The settings a config.json of run format 2 must hold: those it records, except the
+    ones added since, which runs before them lack (:func:`before_values`)."""
+    before = before_values()
+    return tuple(k for k in recorded_settings(algo) if k not in before)
+
+
+def before_values() -> dict[str, Any]:
+    """Settings that runs written before them do not record, with the value those runs used
+    (not today's default): a run folder keeps meaning what it meant when it was trained."""
+    return {s.flat: s.knob.before for s in _table().entries.values()
+            if s.knob.before is not UNSET}
+
+
+def from_flat(values: Mapping[str, Any], where_of: Any = None, *, strict: bool = True
+              ) -> TrainConfig:
+    """A :class:`TrainConfig` from flat settings (types already conformed; missing ones
+    default). ``where_of(key)`` locates a setting for errors (a file and line), if given.
+    A setting of another learner must have its default (``strict``; else it is dropped);
+    bounds are checked by :func:`check`."""
+    table = _table()
+    loc: Any = where_of or (lambda _key: {})
+    for key in values:
+        if key not in table.entries:
+            raise ConfigError("unknown setting", key=key,
+                              hint="settings: " + ", ".join(sorted(table.entries)))
+    name = values.get(ALGO, table.entries[ALGO].default)
+    alg = algorithm(name)
+    if alg is None:
+        raise ConfigError(f"unknown learner {name!r}", key=ALGO,
+                          hint="algo is one of: " + ", ".join(algorithms()), **loc(ALGO))
+    groups: dict[str, dict[str, Any]] = {g: {} for g, _ in GROUPS}
+    own: dict[str, Any] = {}
+    for key, value in values.items():
+        s = table.entries[key]
+        if s.group is None:
+            continue
+        if s.group != "learner":
+            groups[s.group][s.attr] = value
+        elif name in (s.owners or ()):
+            own[s.attrs[name]] = value
+        elif strict and value != s.default:
+            owners = s.owners or ()
+            raise ConfigError(f"applies to {' and '.join(owners)}, not to {name}: the "
+                              f"{name} learner would ignore it", key=key,
+                              hint=f"remove it, or set algo: {owners[0]} (docs/learning.md "
+                              "lists each learner's settings)", **loc(key))
+    missing = [k for k in ("spec", "world") if k not in groups["inputs"]]
+    if missing:
+        raise ConfigError("required, give it in the configuration file or as a flag",
+                          key=missing[0])
+    return TrainConfig(inputs=Inputs(**groups["inputs"]), learner=alg.Config(**own),
+                       run=RunSettings(**groups["run"]),
+                       reward=RewardSettings(**groups["reward"]),
+                       observation=ObservationSettings(**groups["observation"]),
+                       graph=GraphConfig(**groups["graph"]))
 
 
 def _check_type(key: str, value: Any, where: dict) -> Any:
     """A value given in Python (a flag, a field of a built TrainConfig), checked and
-    converted by the field's schema type."""
+    converted by the setting's schema type."""
     try:
-        return SCHEMA.fields[key].conform(value)
+        return schema().fields[key].conform(value)
     except Mismatch as m:
         raise ConfigError(m.message, key=key, hint=m.hint, **where) from None
 
 
-def _check_values(cfg: TrainConfig, where_of) -> None:
-    def bad(key: str, message: str, hint: str | None = None) -> ConfigError:
-        return ConfigError(message, key=key, hint=hint, **where_of(key))
-
-    if cfg.algo not in ALGOS:
-        raise bad("algo", f"unknown learner {cfg.algo!r}", "algo is one of: " + ", ".join(ALGOS))
-    try:
-        parse_reward(cfg.reward)
-    except TltlcError as exc:
-        raise bad("reward", exc.message, exc.hint) from None
-    for key in ("episodes", "seeds", "memory"):
-        if getattr(cfg, key) < 1:
-            raise bad(key, f"must be at least 1, got {getattr(cfg, key)}")
-    if cfg.seed < 0:
-        raise bad("seed", f"must be >= 0, got {cfg.seed}")
-    if cfg.seed + cfg.seeds - 1 > MAX_SEED:
-        raise bad("seed", f"the last seed, seed + seeds - 1 = {cfg.seed + cfg.seeds - 1}, "
-                  f"is beyond {MAX_SEED} (2^63 - 1: run files store seeds as int64)",
-                  f"choose a first seed of at most {MAX_SEED - cfg.seeds + 1} for "
-                  f"{cfg.seeds} seeds")
-    if cfg.checkpoint_every < 0:
-        raise bad("checkpoint_every", f"must be >= 0, got {cfg.checkpoint_every}")
-    if cfg.phi_g not in PHI_PROGRESS:
-        raise bad("phi_g", f"unknown progress term {cfg.phi_g!r}",
-                  "phi_g is one of " + ", ".join(PHI_PROGRESS))
-    if cfg.ppo_advantage not in ADVANTAGES:
-        raise bad("ppo_advantage", f"unknown advantage {cfg.ppo_advantage!r}",
-                  "ppo_advantage is one of " + ", ".join(ADVANTAGES))
-    if not 0 <= cfg.ppo_lambda <= 1:
-        raise bad("ppo_lambda", f"must lie in [0, 1], got {cfg.ppo_lambda}")
-    try:
-        parse_observation(cfg.observation)
-    except TltlcError as exc:
-        raise bad("observation", exc.message, exc.hint) from None
-    if cfg.phi_end not in PHI_END:
-        raise bad("phi_end", f"unknown convention {cfg.phi_end!r}",
-                  "phi_end is one of " + ", ".join(PHI_END))
-    for key in ("ppo_batch", "ppo_epochs", "ppo_anneal"):
-        if getattr(cfg, key) < 1:
-            raise bad(key, f"must be at least 1, got {getattr(cfg, key)}")
-    if cfg.ppo_select_every < 0:
-        raise bad("ppo_select_every", f"must be >= 0, got {cfg.ppo_select_every}")
-    if cfg.algo == "ppo" and cfg.episodes % cfg.ppo_batch:
-        raise bad("episodes", f"{cfg.episodes} is not a multiple of ppo_batch = {cfg.ppo_batch}",
-                  "PPO trains in batches of ppo_batch episodes per seed")
-    for key in ("ppo_clip", "ppo_entropy", "ppo_entropy_end", "step_cost", "kappa"):
-        if not getattr(cfg, key) >= 0:
-            raise bad(key, f"must be >= 0, got {getattr(cfg, key)}")
-    for key in ("tau", "alpha", "q_alpha", "ppo_lr", "ppo_tau_end"):
-        if not getattr(cfg, key) > 0:
-            raise bad(key, f"must be > 0, got {getattr(cfg, key)}")
-    for key in ("gamma", "q_gamma"):
-        if not 0 < getattr(cfg, key) <= 1:
-            raise bad(key, f"must lie in (0, 1], got {getattr(cfg, key)}")
-    if not 0 <= cfg.q_epsilon <= 1:
-        raise bad("q_epsilon", f"must lie in [0, 1], got {cfg.q_epsilon}")
-    if cfg.C < 0:
-        raise bad("C", f"must be >= 0, got {cfg.C}")
+def check(cfg: TrainConfig, where_of: Any) -> None:
+    """Every setting within its declared bounds, then the groups' and the learner's own
+    rules (:meth:`~tltlc.learn.algos.base.Algorithm.problems`)."""
+    flat = cfg.to_json()
+    own = _table().owned.get(cfg.algo, set())
+    for s in _table().entries.values():
+        if s.group == "learner" and s.flat not in own:
+            continue
+        value = flat[s.flat]
+        if value is None:
+            continue
+        problem = s.knob.problem(s.flat, value)
+        if problem is not None:
+            raise ConfigError(problem[0], key=s.flat, hint=problem[1], **where_of(s.flat))
+    for key, message, hint in (*cfg.run.problems(), *cfg.algorithm.problems(cfg)):
+        raise ConfigError(message, key=key, hint=hint, **where_of(key))
 
 
 def _config_error(p: Problem) -> ConfigError:
@@ -302,29 +366,53 @@ def _config_error(p: Problem) -> ConfigError:
 
 
 def _read_yaml(path: Path) -> tuple[dict[str, Any], dict[str, int]]:
-    """The settings of a YAML file, checked against :data:`SCHEMA`, and the line of each."""
+    """The settings of a YAML file, checked against :func:`schema`, and the line of each."""
     doc = Document.from_file(path, _config_error, noun="configuration file",
                              docs="docs/learning.md")
     root = doc.root()
     if root is None:
         return {}, {}
-    nodes = SCHEMA.keys(doc, root, "a configuration file of settings", "`episodes: 1000`",
+    record = schema()
+    nodes = record.keys(doc, root, "a configuration file of settings", "`episodes: 1000`",
                         required=False)  # required settings may come as flags
     values: dict[str, Any] = {}
     for key, node in nodes.items():
         if node.kind != "scalar":
             raise doc.fail_at(node, f"expected a single value, not {describe(node)}",
                               f"write {key}: VALUE on one line")
-        values[key] = SCHEMA.fields[key].check(doc, node)
+        values[key] = record.fields[key].check(doc, node)
     return values, dict(root.key_lines)
 
 
-def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
-                ) -> TrainConfig:
+def foreign_flag(algo: str, key: str) -> ConfigError | None:
+    """The error for the flag of setting ``key`` given to a learner that would ignore it,
+    naming the flags it takes (None: it reads the setting)."""
+    table = _table().entries
+    s = table.get(key)
+    if s is None or s.owners is None or algo in s.owners:
+        return None
+    flag = s.knob.flag or key
+    takes = [t.knob.flag for t in table.values()
+             if t.knob.flag and t.owners is not None and algo in t.owners]
+    own = [t.flat for t in table.values() if t.group == "learner" and t.owners is not None
+           and algo in t.owners]
+    shown = ", ".join(own[:-1]) + " and " + own[-1] if len(own) > 1 else "".join(own)
+    return ConfigError(f"{flag} applies to {' and '.join(s.owners)}, not to {algo}",
+                       hint=(f"{algo} takes " + ", ".join(takes)
+                             + " (its other settings: docs/learning.md)") if takes
+                       else f"{algo} takes none of these flags; set {shown} in a --config "
+                       "file (docs/learning.md)")
+
+
+def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
+                *, flags: bool = False) -> TrainConfig:
     """Defaults < the YAML file at ``path`` < ``overrides`` (``None`` values are ignored).
 
     Returns the resolved configuration (absolute paths). Every problem is a
-    :class:`ConfigError` that names the key (and, for the file, its path and line)."""
+    :class:`ConfigError` that names the key (and, for the file, its path and line). A
+    setting that the learner would ignore is refused unless it has its default; with
+    ``flags`` (the overrides are the command line's flags) such an override is refused
+    whatever its value, naming the flags the learner takes (:func:`foreign_flag`)."""
     merged: dict[str, Any] = {}
     origin: dict[str, dict] = {}
     base: dict[str, Path] = {}
@@ -335,7 +423,8 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
             origin[key] = {"path": str(p), "line": lines[key]}
             merged[key] = value  # checked against the schema by _read_yaml
             base[key] = p.parent
-    known = {f.name for f in fields(TrainConfig)}
+    known = _table().entries
+    given: list[str] = []
     for key, value in (overrides or {}).items():
         if key not in known:
             raise ConfigError("unknown setting", key=key,
@@ -347,89 +436,70 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
         origin[key] = {}
         merged[key] = _check_type(key, value, {})
         base[key] = Path.cwd()
-    missing = [k for k in _REQUIRED if k not in merged]
+        given.append(key)
+    missing = [k for k in schema().required if k not in merged]
     if missing:
         raise ConfigError("required, give it in the configuration file or as a flag",
                           key=missing[0], path=str(path) if path is not None else None)
     for key in PATH_FIELDS:
         if merged.get(key) is not None:
             merged[key] = str((base[key] / merged[key]).resolve())
-    cfg = TrainConfig(**merged)
-    _check_values(cfg, lambda key: origin.get(key, {}))
-    # (flags the learner would ignore are refused by the CLI, naming the flags it takes)
-    _check_applicable(cfg, [k for k in merged if origin.get(k)], lambda key: origin[key])
-    return cfg
-
-
-def applies_to(key: str) -> tuple[str, ...] | None:
-    """The learners a setting applies to (``None``: all of them)."""
-    if key.startswith("ppo_") or key == "step_cost":
-        return ("ppo",)
-    if key.startswith("q_"):
-        return ("qlearning",)
-    return LEARNER_SETTINGS.get(key)
-
-
-LEARNER_SETTINGS: dict[str, tuple[str, ...]] = {
-    "alpha": ("gaps",), "memory": ("ppo", "gaps"), "tau": ("ppo", "gaps"),
-    "gamma": ("ppo", "gaps"),
-}
-
-
-def _check_applicable(cfg: TrainConfig, given: list[str], where_of) -> None:
-    """A setting of the configuration file with a value other than its default for a
-    learner that does not read it is refused: it would be ignored silently."""
-    defaults = TrainConfig(spec="", world="")
-    for key in given:
-        algos = applies_to(key)
-        if algos is None or cfg.algo in algos or getattr(cfg, key) == getattr(defaults, key):
-            continue
-        raise ConfigError(f"applies to {' and '.join(algos)}, not to {cfg.algo}: the "
-                          f"{cfg.algo} learner would ignore it", key=key,
-                          hint=f"remove it, or set algo: {algos[0]} (docs/learning.md lists "
-                          "each learner's settings)", **where_of(key))
+    name = merged.get(ALGO, known[ALGO].default)
+    if flags and algorithm(name) is not None:
+        for key in given:
+            err = foreign_flag(name, key)
+            if err is not None:
+                raise err
+    where_of = lambda key: origin.get(key, {})  # noqa: E731
+    # the bounds of the learner's own settings first, then the foreign ones
+    check(from_flat({k: v for k, v in merged.items()
+                     if known[k].applies(name)}, where_of),
+          where_of)
+    return from_flat(merged, where_of)
 
 
 def resolve(cfg: TrainConfig) -> TrainConfig:
     """``cfg`` with absolute paths (relative ones against the working directory), checked."""
-    changes: dict[str, Any] = {k: str(Path(getattr(cfg, k)).resolve()) for k in PATH_FIELDS
-                               if getattr(cfg, k) is not None}
-    out = dataclasses.replace(cfg, **changes)
-    for key in SCHEMA.fields:
-        _check_type(key, getattr(out, key), {})
-    _check_values(out, lambda key: {})
+    changes: dict[str, Any] = {k: str(Path(getattr(cfg.inputs, k)).resolve())
+                               for k in PATH_FIELDS if getattr(cfg.inputs, k) is not None}
+    out = dataclasses.replace(cfg, inputs=dataclasses.replace(cfg.inputs, **changes))
+    flat = out.to_json()
+    for key in schema().fields:
+        if key in flat:
+            _check_type(key, flat[key], {})
+    check(out, lambda key: {})
     return out
-
-
-# Settings that runs written before them do not record, with the value those runs used
-# (not today's default): a run folder keeps meaning what it meant when it was trained.
-BEFORE: dict[str, Any] = {"observation": "vertex", "ppo_advantage": "mc", "ppo_lambda": 0.0,
-                          "ppo_lazy": False}
 
 
 def config_from_json(obj: Mapping[str, Any], where: str) -> TrainConfig:
     """A :class:`TrainConfig` from the ``config`` object of a run's ``config.json``
     (``where``): its relative paths are relative to the run folder, the folder of
-    ``where``, and come back absolute (older runs stored absolute paths, kept as they are)."""
-    known = {f.name for f in fields(TrainConfig)}
-    unknown = sorted(set(obj) - known)
+    ``where``, and come back absolute (older runs stored absolute paths, kept as they are).
+    A setting the run does not record takes the value runs before it were trained with
+    (:func:`before_values`); settings of another learner than the run's are not read."""
+    known = _table().entries
+    unknown = sorted(set(obj) - set(known))
     if unknown:
         raise ConfigError("unknown setting in a run's configuration", key=unknown[0],
                           path=where, hint="the run was written by another tltlc version")
-    values = {**{k: v for k, v in BEFORE.items() if k not in obj}, **obj}
+    values = {**{k: v for k, v in before_values().items() if k not in obj}, **obj}
     base = Path(where).parent
     for key in PATH_FIELDS:
         if isinstance(values.get(key), str):
             values[key] = str((base / values[key]).resolve())
     where_of = {"path": where}
     for key, value in list(values.items()):
-        if value is not None or key in ("weights",):
-            values[key] = _check_type(key, value, where_of) if value is not None else None
-    try:
-        cfg = TrainConfig(**values)
-    except TypeError as exc:
-        raise ConfigError(f"incomplete configuration ({exc})", path=where) from None
-    _check_values(cfg, lambda _key: where_of)   # a hand-edited algo "dqn", gamma 2, ...
+        values[key] = _check_type(key, value, where_of) if value is not None else None
+    name = values.get(ALGO)
+    if not isinstance(name, str) or algorithm(name) is None:
+        raise ConfigError(f"unknown learner {name!r}", key=ALGO, path=where,
+                          hint="algo is one of: " + ", ".join(algorithms()))
+    values = {k: v for k, v in values.items() if known[k].applies(name)}
+    missing = [k for k in ("spec", "world") if values.get(k) is None]
+    if missing:
+        raise ConfigError(f"incomplete configuration ({missing[0]} is missing)", path=where)
+    cfg = from_flat(values, lambda _key: where_of)
+    check(cfg, lambda _key: where_of)   # a hand-edited algo "dqn", gamma 2, ...
     return cfg
 
 
@@ -466,4 +536,4 @@ def run_config(run: str | Path, meta: Mapping[str, Any], *, spec: str | Path | N
         if given is not None:
             check_given_input(what, given, meta.get("sha256", {}), str(run))
             changes[what] = str(Path(given).resolve())
-    return dataclasses.replace(cfg, **changes) if changes else cfg
+    return cfg.replace(**changes) if changes else cfg

@@ -19,11 +19,15 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import TltlcError
-from ..game.rewards import OURS, parse_reward
+from ..game.rewards import DEFAULT_OBSERVATION, OURS, parse_reward
+
+if TYPE_CHECKING:
+    from .config import TrainConfig
 
 METRICS_FILE = "metrics.csv"
 METRICS_EVERY = 100           # episodes per row of metrics.csv (the last row may hold fewer)
@@ -162,12 +166,13 @@ def metrics_header(energy_name: str) -> list[str]:
             "mean_shaped_return", "mean_entropy", "loss"]
 
 
-def metrics_rows(curves: Mapping[str, np.ndarray], energy: np.ndarray, algo: str,
+def metrics_rows(curves: Mapping[str, np.ndarray], energy: np.ndarray, per_update: bool,
                  every: int = METRICS_EVERY) -> list[list[float | int | None]]:
     """One row per ``every`` episodes (the last one up to the last episode recorded), over
     all seeds: episode (the window's last, 1-based), success rate, trap share, mean energy
-    at the episode's end, mean shaped return, mean entropy, loss (PPO: the last update of
-    the window; Q-learning: the window's mean; GAPS: none). A key that ``curves`` lacks
+    at the episode's end, mean shaped return, mean entropy, loss (``per_update``, a
+    loss per update as PPO's: the window's last update; else the window's mean, as
+    Q-learning's; GAPS has none). A key that ``curves`` lacks
     (a run older than the diagnostics) gives empty cells."""
     outcome, last_q = curves["outcome"], curves["last_q"]
     E = outcome.shape[0]
@@ -179,7 +184,7 @@ def metrics_rows(curves: Mapping[str, np.ndarray], energy: np.ndarray, algo: str
     for lo in range(0, E, every):
         hi = min(E, lo + every)
         o = outcome[lo:hi]
-        win_loss = loss[hi - 1] if algo == "ppo" else loss[lo:hi]
+        win_loss = loss[hi - 1] if per_update else loss[lo:hi]
         rows.append([hi, float((o == 1).mean()), float((o == -1).mean()),
                      float(energy[last_q[lo:hi]].mean()), _mean(ret[lo:hi]),
                      _mean(ent[lo:hi]), _mean(win_loss)])
@@ -187,11 +192,11 @@ def metrics_rows(curves: Mapping[str, np.ndarray], energy: np.ndarray, algo: str
 
 
 def metrics_csv(curves: Mapping[str, np.ndarray], energy: np.ndarray, energy_name: str,
-                algo: str, every: int = METRICS_EVERY) -> bytes:
+                per_update: bool, every: int = METRICS_EVERY) -> bytes:
     """``metrics.csv``'s bytes (:func:`metrics_rows`; floats with 6 significant digits,
     empty cells where a number is absent, ``\\n`` line ends)."""
     lines = [",".join(metrics_header(energy_name))]
-    for row in metrics_rows(curves, energy, algo, every):
+    for row in metrics_rows(curves, energy, per_update, every):
         lines.append(",".join([str(row[0])] + [_cell(x) for x in row[1:]]))
     return ("\n".join(lines) + "\n").encode("ascii")
 
@@ -206,7 +211,7 @@ class StallWatch:
     that of the first ``w`` by at least ``STALL_MIN_RISE`` and ``STALL_Z`` standard errors
     (a two-proportion z-test over all seeds), :meth:`check` returns one line, once."""
 
-    def __init__(self, E: int, S: int, cfg) -> None:
+    def __init__(self, E: int, S: int, cfg: TrainConfig) -> None:
         self.E, self.S, self.cfg = E, S, cfg
         self.w = max(1, math.ceil(E / 20))
         self.start = max(2 * self.w, math.ceil(STALL_AFTER * E))
@@ -238,29 +243,32 @@ class StallWatch:
         return stall_message(self.cfg, e, self.E, self.S, w, p1, p2)
 
 
-def stall_message(cfg, e: int, E: int, S: int, w: int, p1: float, p2: float) -> str:
+def stall_message(cfg: TrainConfig, e: int, E: int, S: int, w: int, p1: float, p2: float
+                  ) -> str:
     """The warning's one line: what was seen, and what to try for this configuration."""
+    from .algos import algorithms
+
     tries = []
-    terms = parse_reward(cfg.reward)
-    step_cost = cfg.algo == "ppo" and cfg.step_cost > 0
+    terms = parse_reward(cfg.reward.terms)
+    cost = cfg.algorithm.step_cost(cfg)
     togo = "togo" in terms   # its dead value keeps the trap below idling by itself
-    if not togo and not getattr(cfg, "order", True) and (step_cost or
-                                                          any(t in OURS for t in terms)):
+    if not togo and not cfg.reward.order and (cost > 0 or any(t in OURS for t in terms)):
         tries.append("order: true in train.yaml (the trap then pays less than idling, "
                      "docs/rewards.md)")
-    if step_cost and not togo:
-        tries.append(f"a smaller step_cost in train.yaml (now {cfg.step_cost:g}: ending in "
+    if cost > 0 and not togo:
+        tries.append(f"a smaller step_cost in train.yaml (now {cost:g}: ending in "
                      "the trap early saves step costs)")
     if not togo:
         tries.append("the planner's time-to-go as the potential (--reward original+togo)")
-    if cfg.algo != "ppo":
-        tries.append("our PPO (--algo ppo)")
-    observation = getattr(cfg, "observation", "vertex")
-    if observation != "vertex+services+clock":
+    default = next(iter(algorithms().values()))
+    if cfg.algo != default.name:
+        tries.append(f"our {default.title} (--algo {default.name})")
+    observation = cfg.observation.terms
+    if observation != DEFAULT_OBSERVATION:
         tries.append("each agent observing its own services and the step (--observation "
-                     f"vertex+services+clock, now {observation})")
-    if cfg.algo != "qlearning" and "clock" not in observation:
-        tries.append(f"more memory (--memory, now {cfg.memory})")
+                     f"{DEFAULT_OBSERVATION}, now {observation})")
+    if "graph" in cfg.algorithm.reads and "clock" not in observation:
+        tries.append(f"more memory (--memory, now {cfg.graph.memory})")
     tries.append("`tltlc evaluate RUN` and RUN/metrics.csv to see where episodes end")
     seeds = "the seed" if S == 1 else f"any of the {S} seeds"
     return (f"warning: no episode of {seeds} has succeeded in {e} of {E} episodes and the "

@@ -61,13 +61,14 @@ MAX_BATCH_ROWS = 20_000   # episodes stepped together in the stochastic rollouts
 
 
 def controllers_of(policy: dict[str, np.ndarray]) -> Controllers:
-    algo = str(policy["algo"])
-    if algo in ("gaps", "ppo"):
-        return Controllers.from_policy_graphs(policy["theta_action"], policy["theta_node"],
-                                              float(policy["tau"]))
-    if algo == "qlearning":
-        return Controllers.from_q(policy["q"], policy["num_actions"], float(policy["epsilon"]))
-    raise ArtifactError(f"unknown learner {algo!r} in a policy file")
+    """The deployed controllers of a policy.npz (its learner's algorithm reads it)."""
+    from .algos import algorithm
+
+    name = str(policy["algo"])
+    alg = algorithm(name)
+    if alg is None:
+        raise ArtifactError(f"unknown learner {name!r} in a policy file")
+    return alg.controllers(policy)
 
 
 def rollout(ctrl: Controllers, env, seed_index: np.ndarray, u: np.ndarray | None = None,
@@ -127,7 +128,7 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
     makespan = best.makespan if best.realizable else None
 
     env = VecEnv(game.world, game.fspa, game.energy, "original", None,
-                 predicates=game.predicates, observation=cfg.observation)
+                 predicates=game.predicates, observation=cfg.observation.terms)
     info = state_info(game)
     tables = {k: v for k, v in (("J", info.J_array()), ("Jw", info.Jw_array()))
               if v is not None}
@@ -165,9 +166,9 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
         "tltlc_version": __version__,
         "files": files,
         "algo": cfg.algo,
-        "reward": cfg.reward,
+        "reward": cfg.reward.terms,
         "seeds": S,
-        "episodes_trained": cfg.episodes,
+        "episodes_trained": cfg.run.episodes,
         "evaluation_episodes": K,
         "optimal_makespan": makespan,
         "horizon": game.world.horizon,

@@ -9,11 +9,9 @@ run rather than one per seed (``shared_keys``: they are not split between seed r
 whether it changes its parameters while acting (``online``: then an interrupted round has
 no consistent state).
 
-Each learner module owns its settings as a frozen dataclass with the only defaults
-(:class:`~tltlc.learn.gaps.GapsConfig`, :class:`~tltlc.learn.ppo.PpoConfig`,
-:class:`~tltlc.learn.qlearning.QConfig`, and :class:`~tltlc.learn.policy_graph.GraphConfig`
-for the policy graphs); :class:`~tltlc.learn.config.TrainConfig` reads its defaults from
-them.
+Each learner is one module of :mod:`tltlc.learn.algos` with its settings (its ``Config``)
+and its :class:`~tltlc.learn.algos.base.Algorithm`, which builds it
+(:func:`make_learner`).
 """
 
 from __future__ import annotations
@@ -23,9 +21,6 @@ from typing import Any, Protocol
 import numpy as np
 
 from .config import TrainConfig
-from .gaps import Gaps
-from .ppo import Ppo
-from .qlearning import QLearning
 
 
 class Learner(Protocol):
@@ -57,33 +52,18 @@ class Learner(Protocol):
     def load(self, arrays: dict[str, np.ndarray]) -> None:
         """Continue from :meth:`checkpoint_arrays` of a learner with the same settings."""
 
-    @staticmethod
-    def rounds(cfg: TrainConfig) -> int:
-        """``episodes_per_round`` of the learner ``cfg`` builds, before building it."""
-
-
-LEARNERS: dict[str, Any] = {"gaps": Gaps, "ppo": Ppo, "qlearning": QLearning}
+    def attach(self, env: Any) -> None:
+        """The environment the learner may roll out on outside a round (PPO's final greedy
+        selection); called once the learner is built or restored."""
 
 
 def episodes_per_round(cfg: TrainConfig) -> int:
     """Episodes per seed that the learner of ``cfg`` plays between two updates."""
-    return int(LEARNERS[cfg.algo].rounds(cfg))
-
-
-def shared_keys(algo: str) -> tuple[str, ...]:
-    return tuple(LEARNERS[algo].shared_keys)
+    return int(cfg.algorithm.rounds(cfg))
 
 
 def make_learner(cfg: TrainConfig, num_actions: np.ndarray, num_vertices: int, horizon: int,
                  final: np.ndarray, period: int = 0) -> Learner:
-    """The learner of ``cfg`` for its ``cfg.seeds`` seeds (``num_vertices``: the number of
-    observations; ``period``: with a clock in them, the observations per step, else 0)."""
-    n = len(num_actions)
-    if cfg.algo == "qlearning":
-        return LEARNERS[cfg.algo].build(cfg.seeds, n, num_vertices, num_actions, horizon,
-                                        config=cfg.qlearning(), gamma=cfg.q_gamma)
-    own = cfg.ppo() if cfg.algo == "ppo" else cfg.gaps()
-    return LEARNERS[cfg.algo].build(cfg.seeds, n, num_vertices, num_actions, horizon,
-                                    graph=cfg.graph(), config=own, gamma=cfg.gamma,
-                                    episodes=cfg.episodes, final=final, period=period,
-                                    reward=cfg.reward)
+    """The learner of ``cfg`` for its seeds (``num_vertices``: the number of observations;
+    ``period``: with a clock in them, the observations per step, else 0)."""
+    return cfg.algorithm.build(cfg, num_actions, num_vertices, horizon, final, period)

@@ -12,6 +12,8 @@ of ``plan``, ``check`` and ``compile`` are in :mod:`tltlc.resources`.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from ..game.env import MAX_JOINT_ENTRIES, num_observations
 from ..limits import count_text
 from ..product.dynamics import num_actions
@@ -27,8 +29,9 @@ from ..resources import (
 from ..world.model import World
 from .config import TrainConfig
 
-__all__ = ["BASE_BYTES", "Part", "ResourceError", "available_memory", "check_evaluate",
-           "check_train", "parse_size", "train_parts"]
+__all__ = ["BASE_BYTES", "FLOAT", "Part", "ResourceError", "Sizes", "available_memory",
+           "check_evaluate", "check_train", "parse_size", "policy_tables_part", "train_parts",
+           "traces_part"]
 
 FLOAT = 8
 
@@ -58,7 +61,7 @@ def _togo_parts(cfg: TrainConfig, world: World, Q: int) -> list[Part]:
     the agents' action counts). Products over the agents are exact integers, shown by
     :func:`~tltlc.limits.count_text` and sized by ``size_text`` without a float: 3000
     agents make numbers of thousands of digits, which crashed the message (issue 27)."""
-    if "togo" not in cfg.reward.split("+"):
+    if "togo" not in cfg.reward.terms.split("+"):
         return []
     tuples, outcomes = 1, 1
     for i, a in enumerate(world.agents):
@@ -74,40 +77,56 @@ def _togo_parts(cfg: TrainConfig, world: World, Q: int) -> list[Part]:
                  "world")]
 
 
+@dataclass(frozen=True)
+class Sizes:
+    """The sizes a training's arrays are made of: ``n`` agents, ``V`` observations, ``A``
+    actions (the most of any agent), horizon ``H``, ``S`` seeds, memory ``M``, ``E``
+    episodes."""
+
+    n: int
+    V: int
+    A: int
+    H: int
+    S: int
+    M: int
+    E: int
+
+
+def policy_tables_part(z: Sizes) -> Part:
+    """The policy graphs' tables (parameters, Adam's moments, the best seen)."""
+    return Part("the policy tables", 5 * FLOAT * z.S * z.n * z.M * z.V * (z.A + z.M),
+                f"40 bytes x seeds {z.S} x {z.n} agents x memory {z.M} x {z.V} observations "
+                f"x ({z.A} actions + memory {z.M})", "--memory, --seeds or the "
+                "observation", "memory" if z.M >= 10 else "seeds")
+
+
+def traces_part(z: Sizes, name: str, batch: int, batch_field: str | None, change: str,
+                batch_default: int = 1) -> Part:
+    """The traces of one batch of ``batch`` episodes per seed (``batch_field``: the setting
+    that sets it, if any, with its ordinary size ``batch_default``), named ``name``."""
+    rows = z.S * batch
+    shown = f"{batch_field} {batch} x " if batch_field else ""
+    # the field named first: the largest factor against its ordinary size
+    ratios = {"seeds": z.S / 100, "horizon": z.H / 100, "memory": z.M / 10}
+    if batch_field:
+        ratios[batch_field] = batch / batch_default
+    return Part(f"{name} traces of a batch of episodes",
+                2 * FLOAT * z.H * rows * z.n * (z.A + z.M + 32),
+                f"16 bytes x horizon {z.H} x seeds {z.S} x {shown}{z.n} agents x "
+                f"({z.A} actions + memory {z.M} + 32)", change,
+                max(ratios, key=lambda key: ratios[key]))
+
+
 def train_parts(cfg: TrainConfig, world: World, Q: int, k: int) -> list[Part]:
     """The big arrays of a training of ``cfg`` in ``world`` with an FSPA of ``Q`` states
-    over ``k`` predicates, each with the formula of its size."""
+    over ``k`` predicates, each with the formula of its size (the learner's own:
+    :meth:`~tltlc.learn.algos.base.Algorithm.memory_parts`)."""
     n, V, A, H = _sizes(world)
-    V = num_observations(world, cfg.observation)
-    S, M, E = cfg.seeds, cfg.memory, cfg.episodes
-    seeds = f"seeds {S}"
-    parts = [Part("the curves", 17 * E * S, f"17 bytes x episodes {E} x {seeds}",
+    V = num_observations(world, cfg.observation.terms)
+    S, M, E = cfg.run.seeds, cfg.graph.memory, cfg.run.episodes
+    parts = [Part("the curves", 17 * E * S, f"17 bytes x episodes {E} x seeds {S}",
                   "--episodes or --seeds", "episodes" if E >= S else "seeds")]
-    if cfg.algo == "qlearning":
-        parts.append(Part("the Q tables", 3 * FLOAT * S * n * V * A,
-                          f"24 bytes x {seeds} x {n} agents x {V} observations x {A} actions",
-                          "--seeds or the observation", "seeds"))
-        B = 1
-    else:
-        parts.append(Part("the policy tables", 5 * FLOAT * S * n * M * V * (A + M),
-                          f"40 bytes x {seeds} x {n} agents x memory {M} x {V} observations "
-                          f"x ({A} actions + memory {M})", "--memory, --seeds or the "
-                          "observation", "memory" if M >= 10 else "seeds"))
-        B = cfg.ppo_batch if cfg.algo == "ppo" else 1
-    rows = S * B
-    batch = f"ppo_batch {B} x " if cfg.algo == "ppo" else ""
-    name = {"ppo": "PPO's", "gaps": "GAPS's", "qlearning": "Q-learning's"}[cfg.algo]
-    change = ("--seeds, ppo_batch, the world's horizon or --memory" if cfg.algo == "ppo"
-              else "--seeds, the world's horizon or --memory")
-    # the field named first: the largest factor against its ordinary size
-    ratios = {"seeds": S / 100, "horizon": H / 100, "memory": M / 10}
-    if cfg.algo == "ppo":
-        ratios["ppo_batch"] = B / 8
-    parts.append(Part(f"{name} traces of a batch of episodes",
-                      2 * FLOAT * H * rows * n * (A + M + 32),
-                      f"16 bytes x horizon {H} x {seeds} x {batch}{n} agents x "
-                      f"({A} actions + memory {M} + 32)", change,
-                      max(ratios, key=lambda key: ratios[key])))
+    parts += cfg.algorithm.memory_parts(cfg, Sizes(n, V, A, H, S, M, E))
     parts.append(Part("the joint tables", _joint_bytes(world, Q, k), "the world's size",
                       "the world's agents or requests", "world"))
     return parts + _togo_parts(cfg, world, Q)
@@ -124,8 +143,8 @@ def check_evaluate(cfg: TrainConfig, world: World, episodes: int, batch_rows: in
     """Refuse an evaluation of ``episodes`` rollouts per seed whose estimated memory
     exceeds the limit; ``batch_rows`` is how many rollouts evaluate steps together."""
     n, V, A, H = _sizes(world)
-    V = num_observations(world, cfg.observation)
-    S, M, K = cfg.seeds, cfg.memory, episodes
+    V = num_observations(world, cfg.observation.terms)
+    S, M, K = cfg.run.seeds, cfg.graph.memory, episodes
     rows = min(S, max(1, batch_rows // K)) * K if K else 0
     parts = [
         Part("the stochastic rollouts", rows * (4 * FLOAT * H * n + 40 * FLOAT),

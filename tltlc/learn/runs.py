@@ -29,7 +29,6 @@ its format.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import platform
 import re
@@ -62,7 +61,8 @@ from ..limits import (
 from ..logic.syntax import Spec
 from ..task import Task, changed_inputs, load_task
 from ..world.model import World
-from .config import PATH_FIELDS, TrainConfig, config_from_json
+from .algos import algorithm
+from .config import PATH_FIELDS, TrainConfig, config_from_json, required_settings
 from .lock import LOCK_FILE, RunLock, close_inherited_locks  # noqa: F401 (re-exported)
 from .packing import MASK, ROWS
 
@@ -162,23 +162,25 @@ class Game:
         return dict(self.task.world_energy().J)
 
     def env(self, cfg: TrainConfig) -> VecEnv:
-        return VecEnv(self.world, self.fspa, self.energy, cfg.reward, self.energy_world,
-                      gamma=cfg.discount, C=cfg.C, kappa=cfg.kappa, phi_g=cfg.phi_g,
-                      phi_end=cfg.phi_end, predicates=self.predicates,
-                      step_cost=cfg.step_cost if cfg.algo == "ppo" else 0.0, order=cfg.order,
-                      observation=cfg.observation)
+        r = cfg.reward
+        return VecEnv(self.world, self.fspa, self.energy, r.terms, self.energy_world,
+                      gamma=cfg.discount, C=r.C, kappa=r.kappa, phi_g=r.phi_g,
+                      phi_end=r.phi_end, predicates=self.predicates,
+                      step_cost=cfg.algorithm.step_cost(cfg), order=r.order,
+                      observation=cfg.observation.terms)
 
 
 def load_game(cfg: TrainConfig) -> Game:
     """The task of ``cfg`` (:func:`tltlc.task.load_task`)."""
-    return Game(load_task(cfg.spec, cfg.world, cfg.weights), cfg.reward)
+    i = cfg.inputs
+    return Game(load_task(i.spec, i.world, i.weights), cfg.reward.terms)
 
 
 def load_run_game(run: Path, meta: dict, cfg: TrainConfig) -> Game:
     """:func:`load_game` for a trained run, refusing inputs that changed since it was
     trained (its ``config.json`` keeps their hashes; :func:`tltlc.task.changed_inputs`)."""
     for what in ("spec", "world", "weights"):
-        path = getattr(cfg, what, None)
+        path = getattr(cfg.inputs, what)
         if path is not None and not Path(path).exists():   # e.g. a project moved without it
             raise ArtifactError(f"{run}: the run's {what} file {path} is missing (config.json "
                                 "records it relative to the run folder)",
@@ -252,7 +254,7 @@ def run_metadata(cfg: TrainConfig, game: Game) -> dict:
             "formula": game.fspa.formula,
             "agents": [a.name for a in w.agents],
             "num_actions": [int(k) for k in game.num_actions],
-            "observations": num_observations(w, cfg.observation),
+            "observations": num_observations(w, cfg.observation.terms),
             "horizon": w.horizon,
             "fspa_states": game.fspa.num_states,
         },
@@ -312,11 +314,13 @@ _POLICY_COMMON: dict[str, tuple[str, str]] = {
     "format": ("U", ""), "version": ("iu", ""), "algo": ("U", ""), "seeds": ("iu", "S"),
     "agents": ("U", "n"), "num_actions": ("iu", "n"), "tau": ("f", ""), "epsilon": ("f", ""),
 }
-_POLICY_PARAMS: dict[str, dict[str, tuple[str, str]]] = {
-    "qlearning": {"q": ("f", "SnVA")},
-    "ppo": {"theta_action": ("f", "SnMVA"), "theta_node": ("f", "SnMVM")},
-    "gaps": {"theta_action": ("f", "SnMVA"), "theta_node": ("f", "SnMVM")},
-}
+
+
+def _policy_params(algo: Any) -> dict[str, tuple[str, str]]:
+    """The learner's parameters in its policy.npz (its algorithm's ``policy_members``)."""
+    alg = algorithm(algo) if isinstance(algo, str) else None
+    return dict(alg.policy_members) if alg is not None else {}
+
 _CURVES: dict[str, tuple[str, str]] = {
     "format": ("U", ""), "version": ("iu", ""), "seeds": ("iu", "S"),
     "outcome": ("iuf", "eS"), "length": ("iuf", "eS"), "last_q": ("iu", "eS"),
@@ -346,7 +350,7 @@ def _sizes(meta: dict) -> dict[str, int]:
 
 def _expected(meta: dict, fmt: str) -> dict[str, tuple[str, str]]:
     algo = meta["config"]["algo"]
-    params = _POLICY_PARAMS.get(algo, {})
+    params = _policy_params(algo)
     if fmt == POLICY_FORMAT:
         return {**_POLICY_COMMON, **params, **_TIE}
     if fmt == CURVES_FORMAT:
@@ -555,7 +559,7 @@ def _check_against(path: Path, fmt: str, data: dict[str, np.ndarray], meta: dict
                                 f"says {_shape_text(want, sizes)}",
                                 hint="the file is damaged, or from another run")
     if fmt != CURVES_FORMAT:
-        for key in _POLICY_PARAMS.get(meta["config"]["algo"], {}):
+        for key in _policy_params(meta["config"]["algo"]):
             packed = prefix + MASK + key in data and prefix + ROWS + key in data
             if prefix + key not in data and not (fmt == CHECKPOINT_FORMAT and packed):
                 raise missing_member(path, prefix + key)
@@ -594,7 +598,6 @@ RUN_KEYS = ("format", "version", "run_id", "config", "tltlc_version", "numpy_ver
 GAME_KEYS = ("world", "formula", "agents", "num_actions", "observations", "horizon",
              "fspa_states")
 INPUT_HASHES = ("spec", "world", "fspa")   # every run has them (format 1 too)
-SETTINGS = tuple(f.name for f in dataclasses.fields(TrainConfig))
 
 
 def read_run(run_dir: Path) -> dict:
@@ -641,7 +644,9 @@ def _check_keys(path: Path, obj: dict) -> None:
     for key in RUN_KEYS:
         if key not in obj:
             raise missing(key)
-    for key, names in (("config", SETTINGS), ("game", GAME_KEYS)):
+    algo = obj["config"].get("algo") if isinstance(obj["config"], dict) else None
+    settings = required_settings(algo if isinstance(algo, str) and algorithm(algo) else "")
+    for key, names in (("config", settings), ("game", GAME_KEYS)):
         if isinstance(obj[key], dict):
             for name in names:
                 if name not in obj[key]:

@@ -56,7 +56,7 @@ from ..errors import ArtifactError, TltlcError
 from .config import TrainConfig
 from .curves import ENTROPY_EVERY, Curves
 from .inputs import resolved, with_inputs
-from .learner import episodes_per_round, make_learner, shared_keys
+from .learner import episodes_per_round, make_learner
 from .packing import slice_state
 from .rng import UniformStream, generator, seed_sequences
 from .runs import Game, close_inherited_locks, load_game
@@ -79,22 +79,23 @@ def split_seeds(S: int, workers: int) -> list[tuple[int, int]]:
     return [(edges[k], edges[k + 1]) for k in range(w)]
 
 
-def merge_params(parts: list[dict[str, np.ndarray]], algo: str) -> dict[str, np.ndarray]:
-    """The arrays of consecutive shards as one run's (shared keys from the first)."""
-    shared = shared_keys(algo)
+def merge_params(parts: list[dict[str, np.ndarray]], shared: tuple[str, ...]
+                 ) -> dict[str, np.ndarray]:
+    """The arrays of consecutive shards as one run's (``shared`` keys from the first)."""
     return {k: (parts[0][k] if k in shared else np.concatenate([p[k] for p in parts]))
             for k in parts[0]}
 
 
-def slice_params(params: dict[str, np.ndarray], lo: int, hi: int, algo: str
+def slice_params(params: dict[str, np.ndarray], lo: int, hi: int, shared: tuple[str, ...]
                  ) -> dict[str, np.ndarray]:
-    """The arrays of seeds ``lo .. hi - 1`` of a run's."""
-    return slice_state(params, lo, hi, shared_keys(algo))
+    """The arrays of seeds ``lo .. hi - 1`` of a run's (``shared`` ones whole)."""
+    return slice_state(params, lo, hi, shared)
 
 
 def shard_config(cfg: TrainConfig, lo: int, hi: int) -> TrainConfig:
     """The configuration of the run's seeds ``lo .. hi - 1`` (indices into its seed list)."""
-    return dataclasses.replace(cfg, seed=cfg.seed + lo, seeds=hi - lo)
+    run = dataclasses.replace(cfg.run, seed=cfg.run.seed + lo, seeds=hi - lo)
+    return dataclasses.replace(cfg, run=run)
 
 
 _STATE_HINT = "the file is damaged or from other settings; remove it to train from the start"
@@ -114,7 +115,7 @@ class Shard:
         w = game.world
         self.learner = make_learner(cfg, game.num_actions, self.env.num_observations, w.horizon,
                                     game.final, period=self.env.observation_period)
-        self.S, self.n, self.H = cfg.seeds, self.env.n, self.env.horizon
+        self.S, self.n, self.H = cfg.run.seeds, self.env.n, self.env.horizon
         gens = [generator(seed_sequences(s)[0]) for s in cfg.seed_list]
         if params is not None:
             try:    # a checkpoint's learner state that does not fit these settings
@@ -125,9 +126,7 @@ class Shard:
             except ValueError as exc:
                 raise ArtifactError("checkpoint.npz: the learner's state does not fit these "
                                     f"settings ({exc})", hint=_STATE_HINT) from None
-        attach = getattr(self.learner, "attach", None)
-        if attach is not None:   # PPO's final greedy selection, even with no rollout left
-            attach(self.env)
+        self.learner.attach(self.env)   # PPO's final greedy selection, even with no rollout left
         if rng_states is not None:
             for g, st in zip(gens, rng_states, strict=True):
                 g.bit_generator.state = st  # type: ignore[assignment]
@@ -195,7 +194,7 @@ class UnitResult:
 def _game_and_env(settings_key: str) -> tuple[Game, Any]:
     """The compiled task and environment of a run's settings, once per process (the env
     holds no state between rounds: every rollout resets it)."""
-    cfg = TrainConfig(**json.loads(settings_key))
+    cfg = TrainConfig.of(**json.loads(settings_key))
     game = load_game(cfg)
     return game, game.env(cfg)
 
@@ -225,7 +224,7 @@ def _shard_for(settings: dict, lo: int, hi: int, state: ShardState) -> tuple[tup
         return key, live[1]
     if not state.full:
         raise StateLost(f"no live shard {lo}-{hi} with token {state.token}")
-    cfg = shard_config(TrainConfig(**settings), lo, hi)
+    cfg = shard_config(TrainConfig.of(**settings), lo, hi)
     game, env = _game_and_env(key[0])
     return key, Shard(cfg, state.episode, state.params, state.rng_states, game, env)
 
@@ -448,7 +447,8 @@ class PoolShards:
         self._spill_dir: str | None = None   # where workers hand states over (_fetch)
         self.states = [ShardState(start,
                                   None if params is None else
-                                  slice_params(params, lo, hi, cfg.algo),
+                                  slice_params(params, lo, hi,
+                                               cfg.algorithm.shared_keys),
                                   None if rng_states is None else rng_states[lo:hi])
                        for lo, hi in ranges]
         # start the worker processes now (fork before the caller starts any thread)
@@ -499,13 +499,13 @@ class PoolShards:
         states = self.states
         if not all(st.full for st in states):          # fetch the live states' arrays
             states = self._fetch()
-        algo = self.cfg.algo
+        shared = self.cfg.algorithm.shared_keys
         return lambda: (merge_params([st.params for st in states if st.params is not None],
-                                     algo),
+                                     shared),
                         [r for st in states for r in (st.rng_states or [])])
 
     def policy(self) -> dict[str, np.ndarray]:
-        return merge_params(self._each(policy_unit), self.cfg.algo)
+        return merge_params(self._each(policy_unit), self.cfg.algorithm.shared_keys)
 
     def _fetch(self) -> list[ShardState]:
         """The full states of the live shards. A stateful executor's worker is on this

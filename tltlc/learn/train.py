@@ -17,7 +17,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
@@ -29,11 +29,11 @@ from ..errors import ArtifactError, PlanError, TaskError, TltlcError
 from ..filenames import path_under, safe_filename
 from ..product.plan import start_verdict
 from .config import (
-    BEFORE,
     PATH_FIELDS,
     RUN_INPUTS,
     ConfigError,
     TrainConfig,
+    before_values,
     load_config,
     portable_config_json,
     resolve,
@@ -101,11 +101,11 @@ class RunResult:
         done = (f"wrote its missing {', '.join(self.completed)} from the checkpoint"
                 if self.completed else "nothing was changed")
         return (f"{self.out_dir}: the run is already finished ({self.episodes} of "
-                f"{self.config.episodes} episodes); {done}")
+                f"{self.config.run.episodes} episodes); {done}")
 
     def summary(self) -> dict:
         return {"run": str(self.out_dir), "algo": self.config.algo,
-                "reward": self.config.reward, "seeds": self.config.seeds,
+                "reward": self.config.reward.terms, "seeds": self.config.run.seeds,
                 "episodes": self.episodes, "resumed_from": self.resumed_from,
                 "workers": self.workers,
                 "seconds": round(self.seconds, 3),
@@ -351,16 +351,16 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
            warn: Callable[[str], None] | None, given: list[str],
            executors: Callable[[int], list[Any]] | None = None) -> RunResult:
     """:func:`train` with the run folder's lock held."""
-    E = cfg.episodes
-    curves = Curves.empty(E, cfg.seeds, game.world.horizon, game.fspa.num_states)
+    E = cfg.run.episodes
+    curves = Curves.empty(E, cfg.run.seeds, game.world.horizon, game.fspa.num_states)
     ck_path = out / "checkpoint.npz"
     start, params, rng_states, meta = _starting_state(out, meta, ck_path, resume, curves)
     if resume and start == E and (out / "policy.npz").exists():
         return _finished(cfg, out, game, meta, curves, given)
     if resume:   # --spec/--world elsewhere (checked by hash): config.json records them
         _record_paths(out, meta)
-    W = auto_workers(cfg.seeds) if workers is None else max(1, int(workers))
-    ranges = split_seeds(cfg.seeds, W)
+    W = auto_workers(cfg.run.seeds) if workers is None else max(1, int(workers))
+    ranges = split_seeds(cfg.run.seeds, W)
     engine: InlineShards | PoolShards
     if executors is not None:
         engine = PoolShards(cfg, ranges, start, params, rng_states, executors(len(ranges)))
@@ -381,7 +381,8 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
 
     def write_metrics(e: int) -> None:
         table, name = end_energy()
-        write_atomic(out / METRICS_FILE, metrics_csv(curves.arrays(e), table, name, cfg.algo))
+        write_atomic(out / METRICS_FILE, metrics_csv(curves.arrays(e), table, name,
+                                                     cfg.algorithm.loss_per_update))
 
     writes = _Background()
 
@@ -404,7 +405,7 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
             write()
 
     bar = _Progress(progress, E, start)
-    watch = StallWatch(E, cfg.seeds, cfg)
+    watch = StallWatch(E, cfg.run.seeds, cfg)
 
     def emit(msg: str) -> None:
         given.append(msg)
@@ -419,12 +420,13 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
     try:
         with _Sigint() as sigint:
             while e < E:
-                end = _chunk_end(e, E, engine.chunk, engine.rounds, cfg.checkpoint_every)
+                end = _chunk_end(e, E, engine.chunk, engine.rounds,
+                                 cfg.run.checkpoint_every)
                 steps += engine.run(e, end - e, curves)
                 before, e = e, end
                 if on_episode is not None:
                     on_episode(e)
-                ce = cfg.checkpoint_every
+                ce = cfg.run.checkpoint_every
                 if ce and e // ce > before // ce and e < E:
                     checkpoint(e, background=True)
                 msg = watch.check(curves, e)
@@ -472,7 +474,7 @@ def _finished(cfg: TrainConfig, out: Path, game: Game, meta: dict, curves: Curve
     """Resuming a finished run (its checkpoint at the last episode, its policy.npz written):
     nothing is trained and nothing rewritten; only files that a training stopped after its
     policy.npz did not write (curves.npz, metrics.csv) are written, from the checkpoint."""
-    E = cfg.episodes
+    E = cfg.run.episodes
     missing = tuple(f for f in ("curves.npz", METRICS_FILE) if not (out / f).exists())
     if missing:
         table, name = state_info(game).end_energy()
@@ -481,7 +483,8 @@ def _finished(cfg: TrainConfig, out: Path, game: Game, meta: dict, curves: Curve
                             {"end_energy": table, "end_energy_name": np.array(name)})
         if METRICS_FILE in missing:
             write_atomic(out / METRICS_FILE,
-                         metrics_csv(curves.arrays(E), table, name, cfg.algo))
+                         metrics_csv(curves.arrays(E), table, name,
+                                     cfg.algorithm.loss_per_update))
     files = {k: out / f for k, f in zip(FINISHED_KEYS, FINISHED_FILES, strict=True)}
     return RunResult(out, cfg, E, 0.0, 0.0, 0, 0, success_rate(curves, E), E, files, 0,
                      tuple(given), already_finished=True, completed=missing)
@@ -497,7 +500,7 @@ def refuse_decided(game: Game, cfg: TrainConfig) -> None:
     if verdict is None:
         return
     world = f"world {game.world.name!r}"
-    check = f"`tltlc check {cfg.spec} --world {cfg.world}` says more"
+    check = f"`tltlc check {cfg.inputs.spec} --world {cfg.inputs.world}` says more"
     if verdict.kind == "unsatisfiable":
         what = "the task is unsatisfiable (no trace reaches a final state of its automaton)"
         hint = f"fix the spec; {check}"
@@ -509,7 +512,7 @@ def refuse_decided(game: Game, cfg: TrainConfig) -> None:
         what = (f"the task is already satisfied in {world}: its first state x_0 drives the "
                 "automaton into a final state, so every episode succeeds before a step")
         hint = f"fix the spec or the agents' starts; {check}"
-    raise TaskError(f"{cfg.spec}: nothing to train: {what}", hint=hint)
+    raise TaskError(f"{cfg.inputs.spec}: nothing to train: {what}", hint=hint)
 
 
 def _starting_state(out: Path, meta: dict, ck_path: Path, resume: bool, curves: Curves
@@ -607,8 +610,8 @@ def _record_paths(out: Path, meta: dict) -> None:
 def _settings(conf: dict) -> dict:
     """A stored configuration as resuming compares it: the input paths only as given or
     not (their files are compared by hash), and the settings an older run did not record
-    with the values it was trained with (:data:`~tltlc.learn.config.BEFORE`)."""
-    full = {**{k: v for k, v in BEFORE.items() if k not in conf}, **conf}
+    with the values it was trained with (:func:`~tltlc.learn.config.before_values`)."""
+    full = {**{k: v for k, v in before_values().items() if k not in conf}, **conf}
     return {k: (v is not None if k in PATH_FIELDS else v) for k, v in full.items()}
 
 
@@ -617,34 +620,11 @@ def _settings(conf: dict) -> dict:
 
 def default_run_dir(cfg: TrainConfig) -> Path:
     """``runs/<world file stem>-<algo>-<reward>``, made safe (:mod:`tltlc.filenames`)."""
-    world = Path(cfg.world).stem if cfg.world else "world"
-    name = safe_filename(f"{world}-{cfg.algo}-{cfg.reward.replace('+', '_')}",
+    world = Path(cfg.inputs.world).stem if cfg.inputs.world else "world"
+    name = safe_filename(f"{world}-{cfg.algo}-{cfg.reward.terms.replace('+', '_')}",
                          what="the run's default folder name",
                          hint="pass the run folder with --out DIR")
     return path_under("runs", name)
-
-
-# the flags of `tltlc train` that set a learner's own setting, and the learners they apply to
-LEARNER_FLAGS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "memory": ("--memory", ("ppo", "gaps")),
-    "gamma": ("--gamma", ("ppo", "gaps")),
-    "alpha": ("--alpha", ("gaps",)),
-    "ppo_lr": ("--lr", ("ppo",)),
-    "step_cost": ("--step-cost", ("ppo",)),
-}
-
-
-def refuse_foreign_flags(algo: str, given: Mapping[str, Any]) -> None:
-    """Refuse a flag of :data:`LEARNER_FLAGS` that the learner ``algo`` would ignore,
-    naming the ones it takes."""
-    for key, (flag, algos) in LEARNER_FLAGS.items():
-        if key in given and algo not in algos:
-            takes = [f for f, a in LEARNER_FLAGS.values() if algo in a]
-            raise ConfigError(f"{flag} applies to {' and '.join(algos)}, not to {algo}",
-                              hint=(f"{algo} takes " + ", ".join(takes)
-                                    + " (its other settings: docs/learning.md)") if takes
-                              else f"{algo} takes none of these flags; set q_alpha, q_gamma "
-                              "and q_epsilon in a --config file (docs/learning.md)")
 
 
 def train_main(config_path: str | None = None, out: str | None = None, *,
@@ -665,8 +645,7 @@ def train_main(config_path: str | None = None, out: str | None = None, *,
     if resume and out is not None and config_path is None and set(given) <= set(RUN_INPUTS):
         cfg = run_config(out, read_run(Path(out)), **given)
     else:
-        cfg = load_config(config_path, given)
-    refuse_foreign_flags(cfg.algo, given)
+        cfg = load_config(config_path, given, flags=True)
     run_dir = Path(out) if out is not None else default_run_dir(cfg)
     return train(cfg, run_dir, resume=resume, progress=progress, workers=workers, warn=warn,
                  max_memory=max_memory)

@@ -78,7 +78,7 @@ def greedy_trajectory(run_dir: str | Path, seed: int | None = None, *,
     game = load_run_game(run, meta, cfg)
     ctrl = controllers_of(policy)
     env = VecEnv(game.world, game.fspa, game.energy, "original", None,
-                 predicates=game.predicates, observation=cfg.observation)
+                 predicates=game.predicates, observation=cfg.observation.terms)
     j = seeds.index(seed)
     q, steps, (pos, fin) = rollout(ctrl, env, np.array([j]), record=True)
     T = int(steps[0])
@@ -89,7 +89,7 @@ def greedy_trajectory(run_dir: str | Path, seed: int | None = None, *,
             for i in game.world.requests[int(r)].owners:
                 services.append((t, int(i), int(r)))
     best = plan(game.world, game.fspa)
-    return Trajectory(str(run), seed, cfg.algo, cfg.reward, pos[0, :T + 1].copy(),
+    return Trajectory(str(run), seed, cfg.algo, cfg.reward.terms, pos[0, :T + 1].copy(),
                       tuple(services), T, bool(game.final[q[0]]), bool(game.trap[q[0]]),
                       best.makespan if best.realizable else None)
 

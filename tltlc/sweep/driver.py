@@ -265,8 +265,8 @@ class _Driver:
                           f"{why}; evaluating the run again")
             return None
         ok = (report.get("evaluation_episodes") == self.sw.eval_episodes
-              and report.get("episodes_trained") == cfg.episodes
-              and report.get("seeds") == cfg.seeds)
+              and report.get("episodes_trained") == cfg.run.episodes
+              and report.get("seeds") == cfg.run.seeds)
         return report if ok else None
 
     # -- timing.json

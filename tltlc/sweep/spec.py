@@ -51,8 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import TltlcError
-from ..learn.config import SCHEMA as SETTINGS
-from ..learn.config import ConfigError, TrainConfig, applies_to, load_config
+from ..learn.config import ConfigError, TrainConfig, load_config, schema
 from ..limits import MAX_SWEEP_RUNS, clip, file_kind
 from ..positioned import Document, Node, Problem, child, describe
 from ..schema import Const, Field, Integer, Number, Record, String, check_keys
@@ -303,8 +302,7 @@ class _Reader:
                       shards, evaluate, lines, report)
         for task in sweep.tasks:          # every run's settings, as `tltlc train` checks them
             for conf in sweep.configs:
-                cfg = sweep.train_config(task, conf)
-                _check_applicable(sweep, cfg, conf)
+                sweep.train_config(task, conf)
         return sweep
 
     # -- the number of runs
@@ -475,7 +473,7 @@ class _Reader:
         doc = self.doc
         if y.is_null:
             return {}
-        allowed = tuple(SETTINGS.fields)
+        allowed = tuple(schema().fields)
         keys = check_keys(doc, y, (), allowed, f"the settings of {ypath_what}",
                           "{algo: gaps, memory: 10}")
         out: dict[str, tuple[Any, Node]] = {}
@@ -484,7 +482,7 @@ class _Reader:
             if node.kind != "scalar":
                 raise self.fail(node, f"expected a single value, not {describe(node)}",
                                 f"write {key}: VALUE (a grid of values goes under `grid:`)")
-            out[key] = (SETTINGS.fields[key].check(doc, node), node)
+            out[key] = (schema().fields[key].check(doc, node), node)
         return out
 
     def not_sweep_key(self, y: Node, key: str) -> None:
@@ -548,7 +546,7 @@ class _Reader:
     def grid(self, y: Node) -> list[list[tuple[str, tuple[Any, Node]]]]:
         """The grid's points: the product of its lists, in the file's order."""
         doc = self.doc
-        keys = check_keys(doc, y, (), tuple(SETTINGS.fields), "the grid",
+        keys = check_keys(doc, y, (), tuple(schema().fields), "the grid",
                           "grid: {memory: [4, 10]}")
         if not keys:
             raise self.fail(y, "an empty grid", "list values of settings, e.g. grid: "
@@ -565,7 +563,7 @@ class _Reader:
                 if item.kind != "scalar":
                     raise self.fail(item, f"expected a single value, not {describe(item)}",
                                     f"write {key}: [A, B]")
-                value = SETTINGS.fields[key].check(doc, item)
+                value = schema().fields[key].check(doc, item)
                 if value in seen:
                     raise self.fail(item, f"the value {clip(item.raw or '')} is listed "
                                     "twice", "list each value once")
@@ -584,20 +582,3 @@ class _Reader:
             first = SEEDS.fields["first"].check(doc, keys["first"])
             lines["seeds.first"] = keys["first"].line
         return count, first
-
-
-def _check_applicable(sweep: Sweep, cfg: TrainConfig, conf: Config) -> None:
-    """A setting that the configuration's learner would ignore is refused (as in
-    train.yaml), at the line that set it."""
-    defaults = TrainConfig(spec="", world="")
-    for key in conf.settings:
-        algos = applies_to(key)
-        if algos is None or cfg.algo in algos or getattr(cfg, key) == getattr(defaults, key):
-            continue
-        ypath, line = conf.where[key]
-        raise ConfigError(f"applies to {' and '.join(algos)}, not to {cfg.algo}: the "
-                          f"{cfg.algo} learner of configuration {conf.name!r} would ignore it",
-                          key=ypath, path=str(sweep.path), line=line,
-                          hint=f"remove it, or set algo: {algos[0]} (docs/learning.md lists "
-                          "each learner's settings)")
-

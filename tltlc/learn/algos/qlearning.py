@@ -15,20 +15,35 @@ All seeds step together; within one step the updated cells belong to distinct
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from .curves import seq_sum
+from ...game.rewards import RewardParams
+from ..curves import seq_sum
+from ..knobs import knob
+from ..policy_graph import Controllers
+from .base import Algorithm, register
+
+if TYPE_CHECKING:
+    from ..config import TrainConfig
+    from ..learner import Learner
+    from ..preflight import Part, Sizes
 
 
 @dataclass(frozen=True)
 class QConfig:
-    """Q-learning's settings (TrainConfig's ``q_epsilon``, ``q_alpha``; its discount is
-    ``q_gamma``). The defaults here are the only ones (tests/test_defaults.py)."""
+    """Q-learning's settings (train.yaml's ``q_epsilon``, ``q_alpha``, ``q_gamma``). The
+    defaults here are the only ones (tests/test_defaults.py)."""
 
-    epsilon: float = 0.1  # probability of a uniformly random action
-    alpha: float = 0.1    # learning rate
+    name: ClassVar[str] = "qlearning"
+
+    epsilon: float = knob(0.1, ge=0, le=1)
+    """Q-learning: probability of a uniformly random action (epsilon-greedy exploration)."""
+    alpha: float = knob(0.1, gt=0)
+    """Q-learning: learning rate."""
+    gamma: float = knob(RewardParams.gamma, gt=0, le=1)
+    """Q-learning: discount factor; also the gamma of the ``phi`` reward term."""
 
 
 class QLearning:
@@ -38,16 +53,8 @@ class QLearning:
     episodes_per_round = 1
     shared_keys: tuple[str, ...] = ()
 
-    @staticmethod
-    def rounds(cfg: Any) -> int:
-        """Episodes per seed between two updates, from a TrainConfig."""
-        return 1
-
-    @classmethod
-    def build(cls, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,
-              config: QConfig, gamma: float, **_: object) -> QLearning:
-        return cls(S, n, V, num_actions, horizon, epsilon=config.epsilon,
-                   alpha=config.alpha, gamma=gamma)
+    def attach(self, env) -> None:
+        """(No rollout outside a round.)"""
 
     def __init__(self, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,
                  epsilon: float, alpha: float, gamma: float):
@@ -153,3 +160,37 @@ def _greedy(q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     rank = np.cumsum(best, axis=1)                       # 1-based rank among the ties
     k = (u * rank[:, -1]).astype(np.int64)               # 0 .. ties - 1
     return (rank <= k[:, None]).sum(axis=1), rank[:, -1]
+
+
+class QAlgorithm(Algorithm):
+    """Q-learning in the registry (:mod:`tltlc.learn.algos.base`)."""
+
+    name = "qlearning"
+    title = "Q-learning"
+    Config = QConfig
+    prefix = "q_"
+    policy_members = {"q": ("f", "SnVA")}
+    shared_keys = QLearning.shared_keys
+    recorded_always = True
+
+    def build(self, cfg: TrainConfig, num_actions: np.ndarray, num_observations: int,
+              horizon: int, final: np.ndarray, period: int) -> Learner:
+        c: QConfig = cfg.learner
+        return QLearning(cfg.run.seeds, len(num_actions), num_observations, num_actions,
+                         horizon, epsilon=c.epsilon, alpha=c.alpha, gamma=c.gamma)
+
+    def controllers(self, policy: dict[str, np.ndarray]) -> Controllers:
+        return Controllers.from_q(policy["q"], policy["num_actions"], float(policy["epsilon"]))
+
+    def memory_parts(self, cfg: TrainConfig, sizes: Sizes) -> list[Part]:
+        from ..preflight import FLOAT, Part, traces_part
+
+        z = sizes
+        return [Part("the Q tables", 3 * FLOAT * z.S * z.n * z.V * z.A,
+                     f"24 bytes x seeds {z.S} x {z.n} agents x {z.V} observations x {z.A} "
+                     "actions", "--seeds or the observation", "seeds"),
+                traces_part(sizes, "Q-learning's", 1, None,
+                            "--seeds, the world's horizon or --memory")]
+
+
+ALGORITHM = register(QAlgorithm())

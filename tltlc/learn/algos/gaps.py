@@ -16,21 +16,37 @@ the order of ``t``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs, boltzmann
+from ...game.rewards import RewardParams
+from ..knobs import knob
+from ..policy_graph import Controllers, EpisodeTraces, PolicyGraphs, boltzmann
+from .base import Algorithm, register
+
+if TYPE_CHECKING:
+    from ..config import TrainConfig
+    from ..learner import Learner
+    from ..preflight import Part, Sizes
 
 COMPACT_BELOW = 0.5  # below this share of live columns, compute only the live ones
 
 
 @dataclass(frozen=True)
 class GapsConfig:
-    """GAPS's own settings (TrainConfig's ``alpha``); with :class:`GraphConfig` and the
-    discount. The defaults here are the only ones (tests/test_defaults.py)."""
+    """GAPS's own settings (train.yaml's ``alpha`` and ``gamma``); with the policy graphs'
+    (:class:`~tltlc.learn.groups.GraphConfig`). The defaults here are the only ones
+    (tests/test_defaults.py)."""
 
-    alpha: float = 0.01  # learning rate (the paper: 0.01)
+    name: ClassVar[str] = "gaps"
+
+    gamma: float = knob(RewardParams.gamma, flat="gamma", gt=0, le=1, flag="--gamma",
+                        help="Discount factor")
+    """GAPS and PPO discount factor (the paper: 0.995); also the gamma of the ``phi`` reward
+    term."""
+    alpha: float = knob(0.01, gt=0, flag="--alpha", help="GAPS learning rate")
+    """GAPS learning rate (the paper: 0.01)."""
 
 
 class Gaps(EpisodeTraces):
@@ -46,17 +62,6 @@ class Gaps(EpisodeTraces):
     episodes_per_round = 1
     shared_keys: tuple[str, ...] = ()
 
-    @staticmethod
-    def rounds(cfg: Any) -> int:
-        """Episodes per seed between two updates, from a TrainConfig."""
-        return 1
-
-    @classmethod
-    def build(cls, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,
-              graph: GraphConfig, config: GapsConfig, gamma: float, **_: object) -> Gaps:
-        return cls(S, n, graph.memory, V, num_actions, horizon, tau=graph.tau,
-                   alpha=config.alpha, gamma=gamma)
-
     def __init__(self, S: int, n: int, M: int, V: int, num_actions: np.ndarray, horizon: int,
                  *, tau: float, alpha: float, gamma: float):
         self.pg = PolicyGraphs(S, n, M, V, num_actions)
@@ -66,6 +71,9 @@ class Gaps(EpisodeTraces):
         self._init_traces(H, SN, self.pg.A, M)
         self.disc = self.gamma ** np.arange(H, dtype=np.float64)
         self._cols = np.arange(SN)
+
+    def attach(self, env) -> None:
+        """(No rollout outside a round.)"""
 
     # ------------------------------------------------------------------ state
 
@@ -176,3 +184,34 @@ def _add(theta: np.ndarray, rows: np.ndarray, weights: np.ndarray, total: np.nda
     block = theta.take(rows, axis=0)
     block += g.T
     theta[rows] = block
+
+
+class GapsAlgorithm(Algorithm):
+    """GAPS in the registry (:mod:`tltlc.learn.algos.base`)."""
+
+    name = "gaps"
+    title = "GAPS"
+    Config = GapsConfig
+    reads = ("graph",)
+    policy_members = {"theta_action": ("f", "SnMVA"), "theta_node": ("f", "SnMVM")}
+    shared_keys = Gaps.shared_keys
+    recorded_always = True
+
+    def build(self, cfg: TrainConfig, num_actions: np.ndarray, num_observations: int,
+              horizon: int, final: np.ndarray, period: int) -> Learner:
+        c: GapsConfig = cfg.learner
+        return Gaps(cfg.run.seeds, len(num_actions), cfg.graph.memory, num_observations,
+                    num_actions, horizon, tau=cfg.graph.tau, alpha=c.alpha, gamma=c.gamma)
+
+    def controllers(self, policy: dict[str, np.ndarray]) -> Controllers:
+        return Controllers.from_policy_graphs(policy["theta_action"], policy["theta_node"],
+                                              float(policy["tau"]))
+
+    def memory_parts(self, cfg: TrainConfig, sizes: Sizes) -> list[Part]:
+        from ..preflight import policy_tables_part, traces_part
+
+        return [policy_tables_part(sizes),
+                traces_part(sizes, "GAPS's", 1, None, "--seeds, the world's horizon or --memory")]
+
+
+ALGORITHM = register(GapsAlgorithm())

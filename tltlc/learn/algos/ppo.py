@@ -29,13 +29,20 @@ Everything is row-wise or per seed, so seed ``s`` alone equals seed ``s`` in a b
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from ..game.rewards import DEFAULT_STEP_COST
-from .packing import pack, unpack
-from .policy_graph import EpisodeTraces, GraphConfig, PolicyGraphs, run_policy_graphs
+from ...game.rewards import DEFAULT_STEP_COST, RewardParams
+from ..knobs import knob
+from ..packing import pack, unpack
+from ..policy_graph import Controllers, EpisodeTraces, PolicyGraphs, run_policy_graphs
+from .base import Algorithm, register
+
+if TYPE_CHECKING:
+    from ..config import TrainConfig
+    from ..learner import Learner
+    from ..preflight import Part, Sizes
 
 ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
 LOG_FLOOR = -1e30   # log 0 as a finite number, so that 0 * log 0 = 0
@@ -44,24 +51,55 @@ ADVANTAGES = ("auto", "mc", "td")
 
 @dataclass(frozen=True)
 class PpoConfig:
-    """PPO's own settings (TrainConfig's ``ppo_*`` and ``step_cost``); with
-    :class:`GraphConfig` and the discount. The defaults here are the only ones, those of the
-    default recipe (docs/learning.md; tests/test_defaults.py)."""
+    """PPO's own settings (train.yaml's ``gamma``, ``ppo_*`` and ``step_cost``); with the
+    policy graphs' (:class:`~tltlc.learn.groups.GraphConfig`). The defaults here are the
+    only ones, those of the default recipe (docs/learning.md; tests/test_defaults.py)."""
 
-    batch: int = 8              # episodes per seed in one update
-    epochs: int = 2             # Adam steps on each batch
-    lr: float = 0.02            # Adam step size (the former recipe: 0.01)
-    clip: float = 0.2           # clipping range eps of the probability ratio
-    entropy: float = 0.05       # entropy bonus weight at the start (linear decay)
-    entropy_end: float = 0.01   # ... at the last update
-    tau_end: float = 0.3        # temperature at the last update (geometric anneal from tau)
-    select_every: int = 25      # greedy selection every this many updates (0: off)
-    step_cost: float = DEFAULT_STEP_COST   # cost subtracted from each agent's reward per step
-    anneal: int = 10_000        # episodes per seed over which tau and beta anneal
-    advantage: str = "auto"     # "mc": leave-one-out Monte-Carlo; "td": lambda-returns;
-    #                             "auto": "td" when the reward has the togo potential
-    lam: float = 0.0            # lambda of "td" (0: the step's own shaped reward)
-    lazy: bool = True           # Adam on the batch's rows only (lazy Adam)
+    name: ClassVar[str] = "ppo"
+
+    gamma: float = knob(RewardParams.gamma, flat="gamma", gt=0, le=1, flag="--gamma",
+                        help="Discount factor")
+    """GAPS and PPO discount factor (the paper: 0.995); also the gamma of the ``phi`` reward
+    term."""
+    batch: int = knob(8, ge=1)
+    """PPO: episodes per seed in one update (the leave-one-out baseline compares them);
+    ``episodes`` must be a multiple of it."""
+    epochs: int = knob(2, ge=1)
+    """PPO: Adam steps on each batch."""
+    lr: float = knob(0.02, gt=0, flag="--lr", help="PPO's Adam step size, ppo_lr")
+    """PPO: Adam step size."""
+    clip: float = knob(0.2, ge=0)
+    """PPO: the clipping range eps of the probability ratio."""
+    entropy: float = knob(0.05, ge=0)
+    """PPO: entropy bonus weight at the start (decays linearly to ``ppo_entropy_end`` over
+    ``ppo_anneal`` episodes)."""
+    entropy_end: float = knob(0.01, ge=0)
+    """PPO: entropy bonus weight once ``ppo_anneal`` episodes are done."""
+    tau_end: float = knob(0.3, gt=0)
+    """PPO: temperature once ``ppo_anneal`` episodes are done (annealed geometrically from
+    ``tau``); the policy file stores the temperature the run ended at."""
+    anneal: int = knob(10_000, ge=1)
+    """PPO: episodes per seed over which the temperature and the entropy weight anneal
+    (absolute, whatever ``episodes`` is: a run of E episodes is the prefix of a longer
+    run with the same settings); constant after."""
+    select_every: int = knob(25, ge=0)
+    """PPO: every this many updates (and after the last), roll out each seed's greedy
+    policy, as ``tltlc evaluate`` deploys it, and keep the parameters of its fastest
+    success so far; ``policy.npz`` holds those (0: the last parameters)."""
+    advantage: str = knob("auto", choices=ADVANTAGES, noun="advantage", before="mc")
+    """PPO: the advantage of a decision: ``mc`` (its discounted return minus the mean of
+    the batch's other copies of the seed, leave-one-out), ``td`` (lambda-returns of the
+    shaped reward, whose potential acts as the critic; docs/learning.md) or ``auto``
+    (``td`` when the reward has the ``togo`` potential, else ``mc``)."""
+    lam: float = knob(0.0, flat="ppo_lambda", ge=0, le=1, before=0.0)
+    """PPO: lambda of ``ppo_advantage: td`` (0: each step's own shaped reward)."""
+    lazy: bool = knob(True, before=False)
+    """PPO: Adam updates only the table rows the batch visited (lazy Adam), for large
+    observation tables."""
+    step_cost: float = knob(DEFAULT_STEP_COST, flat="step_cost", ge=0, flag="--step-cost",
+                            help="PPO's cost per agent and step played")
+    """PPO: a cost subtracted from each agent's reward on every step it plays (a time
+    preference on top of the discount)."""
 
 
 class Ppo(EpisodeTraces):
@@ -70,28 +108,7 @@ class Ppo(EpisodeTraces):
     name = "ppo"
     online = False
     uniforms_per_step = 2
-    shared_keys = ("tau", "updates_done", "checked")   # state that is not per seed
-
-    @staticmethod
-    def rounds(cfg: Any) -> int:
-        """Episodes per seed between two updates, from a TrainConfig."""
-        return int(cfg.ppo_batch)
-
-    @classmethod
-    def build(cls, S: int, n: int, V: int, num_actions: np.ndarray, horizon: int, *,
-              graph: GraphConfig, config: PpoConfig, gamma: float, episodes: int,
-              final: np.ndarray | None = None, period: int = 0, reward: str = "",
-              **_: object) -> Ppo:
-        c = config
-        advantage = c.advantage
-        if advantage == "auto":   # the togo potential's shaped reward is the step's advantage
-            advantage = "td" if "togo" in reward.split("+") else "mc"
-        return cls(S, n, graph.memory, V, num_actions, horizon, batch=c.batch,
-                   updates=max(1, c.anneal // c.batch), tau=graph.tau, tau_end=c.tau_end, lr=c.lr,
-                   gamma=gamma, clip=c.clip, epochs=c.epochs, entropy=c.entropy,
-                   entropy_end=c.entropy_end, step_cost=c.step_cost,
-                   select_every=c.select_every, final=final, advantage=advantage,
-                   lam=c.lam, lazy=c.lazy, period=period)
+    shared_keys: tuple[str, ...] = ("tau", "updates_done", "checked")   # state that is not per seed
 
     def __init__(self, S: int, n: int, M: int, V: int, num_actions: np.ndarray, horizon: int,
                  *, batch: int, updates: int, tau: float, tau_end: float, lr: float,
@@ -565,3 +582,59 @@ def _row_gradient(g: np.ndarray, rows: np.ndarray, R: int) -> np.ndarray:
     idx = rows[None, :] * K + np.arange(K)[:, None]                      # [K, N]
     return np.bincount(idx.reshape(-1), weights=g.reshape(-1), minlength=R * K
                        ).reshape(R, K)
+
+
+class PpoAlgorithm(Algorithm):
+    """PPO in the registry (:mod:`tltlc.learn.algos.base`)."""
+
+    name = "ppo"
+    title = "PPO"
+    Config = PpoConfig
+    prefix = "ppo_"
+    reads = ("graph",)
+    policy_members = {"theta_action": ("f", "SnMVA"), "theta_node": ("f", "SnMVM")}
+    shared_keys = Ppo.shared_keys
+    loss_per_update = True
+    recorded_always = True
+    default = True
+
+    def build(self, cfg: TrainConfig, num_actions: np.ndarray, num_observations: int,
+              horizon: int, final: np.ndarray, period: int) -> Learner:
+        c: PpoConfig = cfg.learner
+        advantage = c.advantage
+        if advantage == "auto":   # the togo potential's shaped reward is the step's advantage
+            advantage = "td" if "togo" in cfg.reward.terms.split("+") else "mc"
+        return Ppo(cfg.run.seeds, len(num_actions), cfg.graph.memory, num_observations,
+                   num_actions, horizon, batch=c.batch, updates=max(1, c.anneal // c.batch),
+                   tau=cfg.graph.tau, tau_end=c.tau_end, lr=c.lr, gamma=c.gamma, clip=c.clip,
+                   epochs=c.epochs, entropy=c.entropy, entropy_end=c.entropy_end,
+                   step_cost=c.step_cost, select_every=c.select_every, final=final,
+                   advantage=advantage, lam=c.lam, lazy=c.lazy, period=period)
+
+    def rounds(self, cfg: TrainConfig) -> int:
+        return int(cfg.learner.batch)
+
+    def step_cost(self, cfg: TrainConfig) -> float:
+        return float(cfg.learner.step_cost)
+
+    def problems(self, cfg: TrainConfig) -> list[tuple[str, str, str | None]]:
+        batch = cfg.learner.batch
+        if cfg.run.episodes % batch:
+            return [("episodes", f"{cfg.run.episodes} is not a multiple of ppo_batch = {batch}",
+                     "PPO trains in batches of ppo_batch episodes per seed")]
+        return []
+
+    def controllers(self, policy: dict[str, np.ndarray]) -> Controllers:
+        return Controllers.from_policy_graphs(policy["theta_action"], policy["theta_node"],
+                                              float(policy["tau"]))
+
+    def memory_parts(self, cfg: TrainConfig, sizes: Sizes) -> list[Part]:
+        from ..preflight import policy_tables_part, traces_part
+
+        return [policy_tables_part(sizes),
+                traces_part(sizes, "PPO's", cfg.learner.batch, "ppo_batch",
+                            "--seeds, ppo_batch, the world's horizon or --memory",
+                            PpoConfig.batch)]
+
+
+ALGORITHM = register(PpoAlgorithm())

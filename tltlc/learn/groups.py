@@ -1,0 +1,126 @@
+"""The setting groups that every learner shares: the inputs, the run, the reward, the
+observation and the policy graphs (:class:`~tltlc.learn.config.TrainConfig` holds one of
+each and the learner's own ``Config``). Each field is declared once, with its bound and
+flat name (:func:`~tltlc.learn.knobs.knob`) and its documentation (the string under it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from ..game.rewards import (
+    DEFAULT_OBSERVATION,
+    DEFAULT_REWARD,
+    PHI_END,
+    PHI_PROGRESS,
+    RewardParams,
+    parse_observation,
+    parse_reward,
+)
+from .knobs import knob
+
+MAX_SEED = 2**63 - 1  # seeds are int64 in policy.npz and curves.npz
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """The files a run is trained on (paths; absolute once resolved)."""
+
+    spec: str
+    """Path of the TLTL specification (``.tltl``)."""
+    world: str
+    """Path of the world file (YAML, docs/world.md)."""
+    weights: str | None = None
+    """Optional YAML file of FSPA edge weights for the energy J (docs/formats.md)."""
+
+    PATHS: ClassVar[tuple[str, ...]] = ("spec", "world", "weights")
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How long, how many seeds, and how often to checkpoint."""
+
+    episodes: int = knob(10_000, ge=1, flag="--episodes", help="Training episodes per seed")
+    """Training episodes per seed (the paper: 10 000)."""
+    seeds: int = knob(1, ge=1, flag="--seeds", help="How many seeds")
+    """Number of independent training runs S (the paper: 500); they advance together as one
+    vectorized batch."""
+    seed: int = knob(0, ge=0, flag="--seed", help="The first seed")
+    """First seed: the runs use the seeds ``seed, seed + 1, ..., seed + seeds - 1``. Seed s
+    gives the same result alone or in any batch."""
+    checkpoint_every: int = knob(1000, ge=0)
+    """Write ``checkpoint.npz`` every this many episodes (0: only at the end and on Ctrl-C)."""
+
+    def problems(self) -> list[tuple[str, str, str | None]]:
+        last = self.seed + self.seeds - 1
+        if self.seed >= 0 and self.seeds >= 1 and last > MAX_SEED:
+            return [("seed", f"the last seed, seed + seeds - 1 = {last}, is beyond {MAX_SEED} "
+                     "(2^63 - 1: run files store seeds as int64)",
+                     f"choose a first seed of at most {MAX_SEED - self.seeds + 1} for "
+                     f"{self.seeds} seeds")]
+        return []
+
+    @property
+    def seed_list(self) -> list[int]:
+        return list(range(self.seed, self.seed + self.seeds))
+
+
+@dataclass(frozen=True)
+class RewardSettings:
+    """The reward terms and their constants (docs/rewards.md)."""
+
+    terms: str = knob(DEFAULT_REWARD, flat="reward", parse=parse_reward, flag="--reward",
+                      help="A sum of terms, e.g. original+rho+J", complete="reward")
+    """Reward terms summed per agent and step (docs/rewards.md), e.g. ``original``,
+    ``original+rho``, ``original+rho+J`` (the paper's), ``original+phi`` (the former
+    default), ``original+togo`` (the default)."""
+    C: float = knob(RewardParams.C, ge=0)
+    """The constant C of the original reward, Eq. 1 (the paper: 1)."""
+    kappa: float = knob(RewardParams.kappa, ge=0)
+    """Weight of the progress term g in the potential of the ``phi`` reward term,
+    ``Phi = -Jw(q) + kappa * g(x, q)`` (docs/rewards.md)."""
+    phi_g: str = knob(RewardParams.phi_g, choices=PHI_PROGRESS, noun="progress term")
+    """The progress term g of the ``phi`` potential: ``go`` (the go(s) atoms of the next
+    downhill edges), ``go-mean`` (the same, a shared request counting its owners' mean
+    distance instead of the largest) or ``rho`` (the robustness of the exit guard)."""
+    phi_end: str = knob(RewardParams.phi_end, choices=PHI_END, noun="convention")
+    """The potential of the ``phi`` reward term once an episode ends: ``zero`` (Ng et al.
+    1999; the shaped return then differs from the unshaped one by the constant -Phi(s_0))
+    or ``hold`` (the potential of the state the episode ends in, so that the progress
+    made by the end is paid for; docs/rewards.md)."""
+    order: bool = knob(RewardParams.order)
+    """Keep the order of outcomes (docs/rewards.md): when the reward has a shaping term of
+    ours (``phi``, ``Jw``, ``robustness``) or the learner a step cost, the ``original``
+    term pays ``+K_s`` / ``-K_t`` instead of ``+-C`` (derived from C, the step cost, the
+    horizon, the discount and the other terms' bounds), so that entering the trap is worse
+    than idling to the horizon and any success better. Off by default for now: on the paper
+    task it lowers the default recipe from 91 % to 77 % optimal (docs/learning.md). The
+    paper's rewards without a step cost always pay C."""
+
+
+@dataclass(frozen=True)
+class ObservationSettings:
+    """What each agent observes."""
+
+    terms: str = knob(DEFAULT_OBSERVATION, flat="observation", parse=parse_observation,
+                      before="vertex", flag="--observation",
+                      help="What each agent observes: vertex (the paper's), plus +services "
+                      "(its own finished services) and/or +clock (the step)",
+                      complete="observation")
+    """What each agent observes at deployment and in training: ``vertex`` (the paper's
+    O_i = V_i), plus ``+services`` (its own finished services) and/or ``+clock`` (the step
+    number); docs/learning.md, "Observations"."""
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """The policy graphs of the learners that read them (GAPS, PPO). The defaults here are
+    the only ones (tests/test_defaults.py)."""
+
+    memory: int = knob(1, ge=1, flag="--memory", help="Memory nodes M of the policy graphs")
+    """Memory nodes M of each agent's policy graph (the paper: 10; the default recipe: 1,
+    its observation has a clock). Node 0 is the first."""
+    tau: float = knob(1.0, gt=0)
+    """Boltzmann temperature of the policy graphs: probabilities are softmax(theta / tau)
+    (the paper: 1)."""

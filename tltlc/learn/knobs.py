@@ -1,0 +1,148 @@
+"""Settings declared once: a dataclass field with its bound, its flat name and its flag.
+
+Every training setting is a field of a frozen dataclass, the group it belongs to (the run,
+the reward, the observation, the policy graphs, one learner's ``Config``), written as
+
+    lr: float = knob(0.02, gt=0, flag="--lr", help="PPO's Adam step size")
+    \"\"\"PPO: Adam step size.\"\"\"
+
+The string under the field is its documentation (:func:`field_docs`). :func:`knob` records
+what the rest of tltlc derives from the field (:mod:`tltlc.learn.config` builds the flat
+settings of train.yaml, sweep files and config.json, their schema, the checks, the
+``tltlc train`` options and the documentation table from these declarations):
+
+- ``flat``: its name in the flat files (default: the group's prefix and the field's name);
+- bounds ``ge``, ``gt``, ``le``, ``lt``, or ``choices`` (with the ``noun`` an unknown value
+  is named by), or ``parse``, a function that raises :class:`~tltlc.errors.TltlcError`
+  for a text it refuses;
+- ``flag`` (and ``help``, its short help): an option of ``tltlc train``;
+- ``before``: the value that runs written before the setting existed were trained with
+  (their config.json lacks it, and reading them gives this value, never today's default).
+
+This module imports nothing heavy: the command line reads it.
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import inspect
+import textwrap
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+KNOB = "tltlc.knob"
+
+
+class _Unset:
+    def __repr__(self) -> str:
+        return "UNSET"
+
+
+UNSET: Any = _Unset()
+
+
+@dataclass(frozen=True)
+class Knob:
+    """What a setting declares beyond its type and default (module docstring)."""
+
+    flat: str | None = None
+    flag: str | None = None
+    help: str | None = None
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+    choices: tuple[str, ...] = ()
+    noun: str = "value"
+    parse: Callable[[str], Any] | None = None
+    before: Any = UNSET
+    complete: str | None = None   # the command line's completion: "reward", "observation"
+
+    def problem(self, name: str, value: Any) -> tuple[str, str | None] | None:
+        """``(message, hint)`` when ``value`` of the setting ``name`` is out of bounds."""
+        if self.choices and value not in self.choices:
+            return (f"unknown {self.noun} {value!r}",
+                    f"{name} is one of " + ", ".join(self.choices))
+        if self.parse is not None:
+            from ..errors import TltlcError
+
+            try:
+                self.parse(value)
+            except TltlcError as exc:
+                return exc.message, exc.hint
+        lo, hi = self._interval()
+        if lo is not None and hi is not None:
+            if not (_above(value, self.ge, self.gt) and _below(value, self.le, self.lt)):
+                return f"must lie in {lo}{self._num(self.ge, self.gt)}, " \
+                       f"{self._num(self.le, self.lt)}{hi}, got {value}", None
+            return None
+        if self.ge is not None and not value >= self.ge:
+            if self.ge == 1:
+                return f"must be at least 1, got {value}", None
+            return f"must be >= {self._num(self.ge, None)}, got {value}", None
+        if self.gt is not None and not value > self.gt:
+            return f"must be > {self._num(self.gt, None)}, got {value}", None
+        if self.le is not None and not value <= self.le:
+            return f"must be <= {self._num(self.le, None)}, got {value}", None
+        if self.lt is not None and not value < self.lt:
+            return f"must be < {self._num(self.lt, None)}, got {value}", None
+        return None
+
+    def _interval(self) -> tuple[str | None, str | None]:
+        lo = "[" if self.ge is not None else "(" if self.gt is not None else None
+        hi = "]" if self.le is not None else ")" if self.lt is not None else None
+        return lo, hi
+
+    @staticmethod
+    def _num(a: float | None, b: float | None) -> str:
+        x = a if a is not None else b
+        return f"{x:g}" if isinstance(x, float) else str(x)
+
+    def bounds_text(self) -> str:
+        """The bound in words, for the documentation table (``> 0``, ``[0, 1]``)."""
+        if self.choices:
+            return ", ".join(f"`{c}`" for c in self.choices)
+        lo, hi = self._interval()
+        if lo is not None and hi is not None:
+            return (f"{lo}{self._num(self.ge, self.gt)}, {self._num(self.le, self.lt)}{hi}")
+        for sign, v in ((">=", self.ge), (">", self.gt), ("<=", self.le), ("<", self.lt)):
+            if v is not None:
+                return f"{sign} {self._num(v, None)}"
+        return ""
+
+
+def _above(v: Any, ge: float | None, gt: float | None) -> bool:
+    return bool(v >= ge) if ge is not None else bool(v > gt)
+
+
+def _below(v: Any, le: float | None, lt: float | None) -> bool:
+    return bool(v <= le) if le is not None else bool(v < lt)
+
+
+def knob(default: Any, **declared: Any) -> Any:
+    """A dataclass field with its default and its :class:`Knob`."""
+    return dataclasses.field(default=default, metadata={KNOB: Knob(**declared)})
+
+
+def knob_of(f: dataclasses.Field) -> Knob:
+    """The :class:`Knob` of a field (an empty one for a field declared without)."""
+    return f.metadata.get(KNOB) or Knob()
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The attribute docstrings of a dataclass (a string right after ``name: type = ...``),
+    whitespace folded."""
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    except (OSError, TypeError, SyntaxError):  # pragma: no cover - no source
+        return {}
+    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+    out: dict[str, str] = {}
+    for a, b in zip(body, body[1:], strict=False):
+        if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
+                and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)
+                and isinstance(b.value.value, str)):
+            out[a.target.id] = " ".join(b.value.value.split())
+    return out
