@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BASE := $(VENV)/.installed-base
 
-.PHONY: setup test test-fast demo docs-img docs-api bench reproduce suite lint clean
+.PHONY: setup test test-fast demo docs-img docs-api generate identity bench reproduce suite lint clean
 
 # the package alone (enough for the demo), then the development extras (tests, lint)
 $(BASE): pyproject.toml
@@ -59,6 +59,17 @@ docs-img: $(BASE)
 
 docs-api: $(BASE)
 	$(BIN)/python -m tltlc.docs_api > docs/api.md
+
+# the files derived from the settings' declarations (tltlc/train_options.py, the settings
+# table of docs/learning.md), and the API reference that documents them
+generate: $(BASE)
+	$(BIN)/python -m tltlc.learn.generate
+	$(BIN)/python -m tltlc.docs_api > docs/api.md
+
+# the eight check configurations and their resumed twins, hashed (benchmarks/identity.py);
+# IDENTITY=FILE compares with the hashes of another tree
+identity: $(BASE)
+	$(BIN)/python benchmarks/identity.py $(if $(IDENTITY),--compare $(IDENTITY),)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/compile.py

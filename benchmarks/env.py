@@ -108,10 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     ]
     print("\n".join(lines), flush=True)
     for B in BATCHES:
-        joint = time_vec(VecEnv(world, fspa, en, args.reward, tables="joint",
-                                auto_reset=True), B, args.seconds, args.repeats)
-        direct = time_vec(VecEnv(world, fspa, en, args.reward, tables="direct",
-                                 auto_reset=True), B, args.seconds, args.repeats)
+        joint = time_vec(VecEnv.of(world, fspa, en, args.reward, tables="joint",
+                                   auto_reset=True), B, args.seconds, args.repeats)
+        direct = time_vec(VecEnv.of(world, fspa, en, args.reward, tables="direct",
+                                    auto_reset=True), B, args.seconds, args.repeats)
         naive = time_naive(lambda: NaiveEnv(world, fspa, en, args.reward), B, args.seconds,
                            args.repeats)
         row = (f"| {B} | {joint:,.0f} | {direct:,.0f} | {naive:,.0f} | "
@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\n".join(head), flush=True)
     lines += head
     for B in BATCHES:
-        vec = time_vec(VecEnv(wh, wh_fspa, wh_en, args.reward, auto_reset=True), B,
+        vec = time_vec(VecEnv.of(wh, wh_fspa, wh_en, args.reward, auto_reset=True), B,
                        args.seconds, args.repeats)
         naive = time_naive(lambda: NaiveEnv(wh, wh_fspa, wh_en, args.reward), B, args.seconds,
                            args.repeats)

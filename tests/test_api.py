@@ -86,7 +86,7 @@ def test_api_reference_documents_every_name() -> None:
     # a signature and a docstring, from the objects themselves
     assert "load_task(spec: str | Path, world: str | Path | None = None" in text
     assert "The task of the spec file ``spec``" in text
-    assert "| `observation` | `str` | `'vertex+services+clock'` |" in text
+    assert "| `observation` | `ObservationSettings` | (built) | What each agent observes" in text
     assert "```python" not in text  # tests/test_docs.py would run such blocks
 
 
@@ -129,7 +129,7 @@ def _paper_env(**kwargs):
 
 def test_the_adapter_observes_what_train_observes() -> None:
     env = _paper_env()
-    assert env.vec.observation == tltlc.TrainConfig.of(spec="s", world="w").observation
+    assert env.vec.observation == tltlc.TrainConfig.of(spec="s", world="w").observation.terms
     assert env.vec.observation == "vertex+services+clock"
     assert _paper_env(observation="vertex").vec.observation == "vertex"
 

@@ -180,12 +180,12 @@ def test_completed_values_are_the_librarys_own():
     """cli.py writes the lists out (no numpy at start-up): they must be what is accepted."""
     from tltlc.compile import FORMATS
     from tltlc.game.rewards import OBSERVATION_PARTS, TERMS, parse_observation, parse_reward
-    from tltlc.learn.config import ALGOS
+    from tltlc.learn.algos import algorithms
     from tltlc.render.fspa import STYLES
     from tltlc.sweep.executors import EXECUTORS
 
     assert set(cli.COMPILE_FORMATS) == set(FORMATS)
-    assert set(cli.ALGOS) == set(ALGOS)
+    assert cli.ALGOS == tuple(algorithms())   # (generated: tltlc/train_options.py)
     assert cli.REWARD_TERMS == TERMS and cli.OBSERVATION_PARTS == OBSERVATION_PARTS
     assert set(cli.STYLES) == set(STYLES) and set(cli.EXECUTORS) == set(EXECUTORS)
     for text in complete("train", "--reward", "original+"):

@@ -22,7 +22,9 @@ from tltlc.game.rewards import (
     DEFAULT_OBSERVATION,
     DEFAULT_REWARD,
     ENV_OBSERVATION,
+    Observation,
     RewardParams,
+    Rewards,
 )
 from tltlc.learn.config import TrainConfig
 from tltlc.learn.runs import load_game
@@ -51,7 +53,7 @@ def test_the_reward_defaults_are_the_default_recipes() -> None:
 
 @pytest.mark.parametrize("entry", ["VecEnv", "NaiveEnv"])
 def test_envs_take_every_reward_default_from_reward_params(entry: str) -> None:
-    fn = {"VecEnv": env_module.VecEnv.__init__, "NaiveEnv": NaiveEnv.__init__}[entry]
+    fn = {"VecEnv": env_module.VecEnv.of, "NaiveEnv": NaiveEnv.__init__}[entry]
     got = defaults(fn)
     want = field_defaults(RewardParams)
     for knob in REWARD_KNOBS:
@@ -59,6 +61,16 @@ def test_envs_take_every_reward_default_from_reward_params(entry: str) -> None:
     assert got["reward"] == DEFAULT_REWARD
     # the env's observation is the paper's O_i = V_i; TrainConfig's is the recipe's
     assert got["observation"] == ENV_OBSERVATION == "vertex"
+
+
+def test_the_env_parts_default_to_the_same_game() -> None:
+    """VecEnv's own defaults (its typed parts) are VecEnv.of's: the default reward with
+    RewardParams' constants, the paper's observation."""
+    got = defaults(env_module.VecEnv.__init__)
+    assert got["rewards"] == Rewards() == Rewards.parse(DEFAULT_REWARD)
+    assert Rewards().params == RewardParams() and Rewards().text == DEFAULT_REWARD
+    assert got["observation"] == Observation() == Observation.parse(ENV_OBSERVATION)
+    assert Observation().text == ENV_OBSERVATION
 
 
 @pytest.mark.parametrize("fn", [env_module.Episode.__init__, env_module.make_env,
@@ -93,6 +105,6 @@ def test_tltlc_train_plays_the_default_env() -> None:
     assert trained.params.step_cost == cfg.learner.step_cost and plain.params.step_cost == 0.0
     assert trained.params == dataclasses.replace(plain.params, step_cost=cfg.learner.step_cost)
     assert trained.reward == plain.reward
-    with_cost = env_module.VecEnv(game.world, game.fspa, game.energy,
-                                  step_cost=cfg.learner.step_cost)
+    with_cost = env_module.VecEnv.of(game.world, game.fspa, game.energy,
+                                     step_cost=cfg.learner.step_cost)
     assert with_cost.fs.K == trained.fs.K

@@ -19,6 +19,7 @@ from tests.oracles.formulas import random_formula
 from tltlc.automata.fspa import Fspa
 from tltlc.automata.guards import GUARDS_UP_TO_EDGES
 from tltlc.automata.serialize import fspa_from_json, fspa_json
+from tltlc.automata.tables import CubeTable
 from tltlc.errors import CompileLimitError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -173,7 +174,7 @@ def test_malformed_diagrams_are_refused(how: str, tmp_path: Path) -> None:
 def test_compiling_builds_no_guard_and_stepping_needs_none() -> None:
     fspa = tltlc.compile_formula(tltlc.parse_formula("F a & F b & F c & G(d -> F e)"))
     assert "guards" not in fspa.__dict__          # compile_formula rendered no DNF
-    table = fspa.table
+    table = CubeTable(fspa)
     table.delta(table.all_letters())
     assert fspa.step(0, {p: True for p in fspa.predicates}) >= 0
     assert "guards" not in fspa.__dict__ or not fspa.guards._state

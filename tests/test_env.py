@@ -151,7 +151,7 @@ def compare(world, fspa, reward: str, n_episodes: int, seed: int, tables: str,
     """Run the vectorized env and one naive env per episode on the same actions; every
     reward term, observation, FSPA state, finished set and done flag must agree."""
     en = energy(fspa)
-    env = VecEnv(world, fspa, en, reward, energy_world=energy_world, tables=tables, **kw)
+    env = VecEnv.of(world, fspa, en, reward, energy_world=energy_world, tables=tables, **kw)
     naive = [NaiveEnv(world, fspa, en, reward, energy_world=energy_world, **kw)
              for _ in range(n_episodes)]
     obs = env.reset(list(range(seed, seed + n_episodes)))
@@ -220,7 +220,7 @@ def test_team_world_all_terms_match_naive(tables: str) -> None:
 
 def test_team_world_vertex_actions_match_naive() -> None:
     world, fspa = team("vertices")
-    assert VecEnv(world, fspa, energy(fspa), "J").num_actions(0) == 16 + 1 + 2
+    assert VecEnv.of(world, fspa, energy(fspa), "J").num_actions(0) == 16 + 1 + 2
     stats = compare(world, fspa, "original+rho+J+robustness", 24, seed=3, tables="auto")
     assert stats["shared_done"] >= 1
 
@@ -243,7 +243,7 @@ def test_dnf_transition_fallback_matches_naive(monkeypatch: pytest.MonkeyPatch) 
     monkeypatch.setattr(rewards, "MAX_LETTER_BITS", 3)
     monkeypatch.setattr(env_module, "JOINT_CHUNK", 1000)  # the joint tables in pieces
     world, fspa = team()
-    env = VecEnv(world, fspa, energy(fspa), "J", tables="direct")
+    env = VecEnv.of(world, fspa, energy(fspa), "J", tables="direct")
     assert not env.fs.use_letters
     compare(world, fspa, "original+rho+J", 18, seed=5, tables="direct")
     world, fspa = paper()
@@ -255,7 +255,7 @@ def test_random_rollouts_many_seeds() -> None:
     for make, seed in ((paper, 100), (team, 200)):
         world, fspa = make()
         en = energy(fspa)
-        env = VecEnv(world, fspa, en, "original+rho+J", tables="auto")
+        env = VecEnv.of(world, fspa, en, "original+rho+J", tables="auto")
         for s in range(seed, seed + 4):
             env.reset(list(range(s * 10, s * 10 + 8)))
             naive = [NaiveEnv(world, fspa, en, "original+rho+J") for _ in range(8)]
@@ -276,7 +276,7 @@ def test_random_rollouts_many_seeds() -> None:
 
 def test_actions_and_moves_on_the_paper_grid() -> None:
     world, fspa = paper()
-    env = VecEnv(world, fspa, energy(fspa), "original")
+    env = VecEnv.of(world, fspa, energy(fspa), "original")
     assert [env.num_actions(i) for i in range(2)] == [7, 7]  # N E S W, stay, two services
     assert [env.describe_action(0, a) for a in range(7)] == [
         "N", "E", "S", "W", "stay", "serve s1", "serve s3"]
@@ -322,7 +322,7 @@ def test_shared_requests_need_every_owner_on_one_vertex() -> None:
 
 def test_bad_actions_are_rejected() -> None:
     world, fspa = paper()
-    env = VecEnv(world, fspa, energy(fspa), "original")
+    env = VecEnv.of(world, fspa, energy(fspa), "original")
     env.reset(2)
     with pytest.raises(GameError, match=r"episode 1, agent r2: action 7 is out of range"):
         env.step(np.array([[0, 0], [0, 7]]))
@@ -333,13 +333,13 @@ def test_bad_actions_are_rejected() -> None:
     with pytest.raises(GameError, match="integers"):
         env.step(np.array([[0.5, 0], [0, 0]]))
     with pytest.raises(GameError, match="call reset"):
-        VecEnv(world, fspa, energy(fspa), "original").step(np.zeros((1, 2), int))
+        VecEnv.of(world, fspa, energy(fspa), "original").step(np.zeros((1, 2), int))
 
 
 def test_done_episodes_stay_done_and_auto_reset() -> None:
     world, fspa = paper()
     en = energy(fspa)
-    env = VecEnv(world, fspa, en, "original+rho+J")
+    env = VecEnv.of(world, fspa, en, "original+rho+J")
     env.reset(3)
     for _ in range(world.horizon):
         _, rew, done, info = env.step(env.sample_actions())
@@ -349,7 +349,7 @@ def test_done_episodes_stay_done_and_auto_reset() -> None:
     assert not rew.any() and not done.any()
     assert (env.q == q).all() and (obs == pos).all() and (info["t"] == world.horizon).all()
 
-    env = VecEnv(world, fspa, en, "original+J", auto_reset=True)
+    env = VecEnv.of(world, fspa, en, "original+J", auto_reset=True)
     env.reset([5, 6])
     for _ in range(world.horizon):
         obs, rew, done, info = env.step(np.full((2, 2), 4))  # everyone waits
@@ -360,7 +360,7 @@ def test_done_episodes_stay_done_and_auto_reset() -> None:
 
 def test_reset_seeds_are_reproducible() -> None:
     world, fspa = paper()
-    env = VecEnv(world, fspa, energy(fspa), "J")
+    env = VecEnv.of(world, fspa, energy(fspa), "J")
     env.reset([3, 4, 5])
     a = env.sample_actions()
     env.reset([3, 4, 5])
@@ -373,10 +373,10 @@ def test_reset_seeds_are_reproducible() -> None:
 
 def test_tables_choice() -> None:
     world, fspa = paper()
-    assert VecEnv(world, fspa, energy(fspa), "J").joint
-    assert not VecEnv(world, fspa, energy(fspa), "J", tables="direct").joint
+    assert VecEnv.of(world, fspa, energy(fspa), "J").joint
+    assert not VecEnv.of(world, fspa, energy(fspa), "J", tables="direct").joint
     with pytest.raises(GameError, match="tables must be"):
-        VecEnv(world, fspa, energy(fspa), "J", tables="fast")
+        VecEnv.of(world, fspa, energy(fspa), "J", tables="fast")
 
 
 # ------------------------------------------------------------------ single episode

@@ -34,8 +34,8 @@ def rollouts(world, fspa, observation: str, n_episodes: int, seed: int, tables: 
     after every step (done episodes included, trusted steps too), and lie in
     [0, num_observations)."""
     en = energy(fspa)
-    env = VecEnv(world, fspa, en, "original", observation=observation, tables=tables,
-                 auto_reset=auto_reset)
+    env = VecEnv.of(world, fspa, en, "original", observation=observation, tables=tables,
+                    auto_reset=auto_reset)
     naive = [NaiveEnv(world, fspa, en, "original", observation=observation)
              for _ in range(n_episodes)]
     N = expected_num(world, observation)
@@ -90,7 +90,7 @@ def test_codes_match_naive_with_auto_reset(observation: str) -> None:
 def test_bad_observations_are_rejected(bad) -> None:
     tk = task("handover")
     with pytest.raises(GameError):
-        VecEnv(tk.world, tk.fspa, tk.energy, "original", observation=bad)
+        VecEnv.of(tk.world, tk.fspa, tk.energy, "original", observation=bad)
     assert GameErrorOfGame is GameError
 
 
@@ -103,7 +103,7 @@ def test_hand_worked_line() -> None:
     """V = 5, K = 1, H = 10: o = v + 5 * (own + 2 * min(t, 9))."""
     world = load_world_text(LINE)
     fspa = tltlc.compile_formula(tltlc.parse_spec("spec F do(s) & G !at(r1, 0)").formula)
-    env = VecEnv(world, fspa, energy(fspa), "original", observation="vertex+services+clock")
+    env = VecEnv.of(world, fspa, energy(fspa), "original", observation="vertex+services+clock")
     assert env.num_observations == 5 * 2 * 10
     assert env.reset(1).tolist() == [[1]]
     codes = [int(env.step(np.array([[a]]))[0][0, 0]) for a in (SERVE, E, E, E, SERVE, STAY)]
@@ -116,11 +116,11 @@ def test_hand_worked_line() -> None:
             ("vertex+clock", (STAY, E), [1 + 5 * 1, 2 + 5 * 2]),
             # E to 2, 3, 4, then the serve finishes s: 4 + 5 * 1 = 9
             ("vertex+services", (E, E, E, SERVE), [2, 3, 4, 9])):
-        env = VecEnv(world, fspa, energy(fspa), "original", observation=obs)
+        env = VecEnv.of(world, fspa, energy(fspa), "original", observation=obs)
         env.reset(1)
         assert [int(env.step(np.array([[a]]))[0][0, 0]) for a in acts] == want, obs
     # waiting to the horizon (K = 0 here): the clock stops at H - 1 = 9: 1 + 5 * 9 = 46
-    env = VecEnv(world, fspa, energy(fspa), "original", observation="vertex+clock")
+    env = VecEnv.of(world, fspa, energy(fspa), "original", observation="vertex+clock")
     assert env.num_observations == 50
     env.reset(1)
     last = [int(env.step(np.array([[STAY]]))[0][0, 0]) for _ in range(11)]
@@ -153,7 +153,7 @@ def test_hand_worked_shared_request() -> None:
     world = load_world_text(PAIR)
     fspa = tltlc.compile_formula(tltlc.parse_spec("spec F do(s)").formula)
     obs = "vertex+services+clock"
-    env = VecEnv(world, fspa, energy(fspa), "original", observation=obs)
+    env = VecEnv.of(world, fspa, energy(fspa), "original", observation=obs)
     ne = NaiveEnv(world, fspa, energy(fspa), "original", observation=obs)
     assert env.num_observations == ne.num_observations == 3 * 4 * 12
     assert env.reset(1).tolist() == [[1, 1, 0]] and ne.reset() == [1, 1, 0]

@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import re
@@ -30,7 +29,7 @@ import typer
 from typer.testing import CliRunner
 
 from tests.test_run_ties import as_old_run
-from tltlc.cli import TRAIN_DEFAULTS, app
+from tltlc.cli import app
 from tltlc.learn import TrainConfig
 from tltlc.learn.train import TrainingInterrupted, train
 
@@ -243,9 +242,13 @@ def test_train_spec_from_stdin_is_refused_with_a_right_hint(tmp_path):
 
 
 def test_help_shows_defaults_and_describes_every_option():
-    fields = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
-    assert TRAIN_DEFAULTS == {k: str(fields[k]) for k in TRAIN_DEFAULTS}
+    from tltlc.train_options import OPTIONS
+
+    defaults = TrainConfig.of(spec="s", world="w").to_json()
     out = invoke(["train", "--help"], env={"COLUMNS": "200", "NO_COLOR": "1"}).stdout
+    for flat, flag, _kind, shown, _help, _low, _complete in OPTIONS:
+        assert shown == str(defaults[flat]), flat   # the generated table is current
+        assert flag in out and f"(default: {shown})" in out, flag
     for text in ("Training episodes per seed. (default: 10000)", "(default: ppo)",
                  "(default: original+togo)", "--lr", "(default: 0.2)",
                  "(default: vertex+services+clock)"):

@@ -97,14 +97,15 @@ def test_trap_is_worse_than_idling_which_is_worse_than_any_success(task: str) ->
     t = next(x for x in SUITE if x["name"] == task)
     seen_trap = False
     default = TrainConfig.of(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]))
-    assert (default.algo, default.reward, default.order) == ("ppo", "original+togo", False)
+    assert (default.algo, default.reward.terms, default.reward.order) == \
+        ("ppo", "original+togo", False)
     for algo, reward, order in ([(a, r, True) for a, r in COMBOS]
                                 + [(a, r, False) for a, r in UNORDERED]):
         cfg = TrainConfig.of(spec=str(REPO / t["spec"]), world=str(REPO / t["world"]),
                           algo=algo, reward=reward, order=order)
         game = load_game(cfg)
         env = game.env(cfg)
-        cost = cfg.learner.step_cost if algo == "ppo" else 0.0
+        cost = cfg.algorithm.step_cost(cfg)
         G, outcome = returns(env, rows_for(game, 3), cfg.discount, cost)
         idle = G[0]
         assert outcome[0] == 0 and outcome[1] == 1 and outcome[2] == 1, (algo, reward)

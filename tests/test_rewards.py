@@ -78,8 +78,8 @@ def test_energy_world_defaults_to_the_worlds_own(reward: str) -> None:
 
     world, fspa = paper_world(), paper_fspa()
     en = energy(fspa)
-    given = VecEnv(world, fspa, en, reward, dict(world_energy(world, fspa).J))
-    own = VecEnv(world, fspa, en, reward)
+    given = VecEnv.of(world, fspa, en, reward, dict(world_energy(world, fspa).J))
+    own = VecEnv.of(world, fspa, en, reward)
     rng = np.random.default_rng(3)
     given.reset(16)
     own.reset(16)
@@ -98,7 +98,7 @@ def test_energy_world_defaults_to_the_worlds_own(reward: str) -> None:
 def test_bad_parameters(kw: dict, message: str) -> None:
     fspa = paper_fspa()
     with pytest.raises(GameError, match=message):
-        VecEnv(paper_world(), fspa, energy(fspa), "phi", energy_world=energy(fspa).J, **kw)
+        VecEnv.of(paper_world(), fspa, energy(fspa), "phi", energy_world=energy(fspa).J, **kw)
 
 
 def test_energy_vector() -> None:
@@ -223,7 +223,7 @@ def test_rho_punishes_the_service_on_the_paper_world() -> None:
 
 def test_rho_of_services_in_random_rollouts() -> None:
     fspa = paper_fspa()
-    env = VecEnv(paper_world(), fspa, energy(fspa), "rho")
+    env = VecEnv.of(paper_world(), fspa, energy(fspa), "rho")
     env.reset(list(range(600)))
     moved, repeat = [], []
     for _ in range(env.horizon):
@@ -250,8 +250,8 @@ def test_phi_telescopes_to_minus_phi0(phi_g: str) -> None:
     fspa = paper_fspa()
     en = energy(fspa)
     gamma = 0.9
-    env = VecEnv(paper_world(), fspa, en, "phi", energy_world=en.J, gamma=gamma,
-                 phi_g=phi_g, phi_end="zero")
+    env = VecEnv.of(paper_world(), fspa, en, "phi", energy_world=en.J, gamma=gamma,
+                    phi_g=phi_g, phi_end="zero")
     env.reset(200)
     phi0 = env.phi.copy()
     total = np.zeros(200)
@@ -284,8 +284,8 @@ def test_go_progress_and_energy_world() -> None:
 def test_robustness_term_is_paid_once_clipped_and_scaled() -> None:
     fspa = paper_fspa()
     world = paper_world()
-    env = VecEnv(world, fspa, energy(fspa), "robustness", robustness_scale=0.5,
-                 robustness_clip=0.6)
+    env = VecEnv.of(world, fspa, energy(fspa), "robustness", robustness_scale=0.5,
+                    robustness_clip=0.6)
     env.reset(50)
     got = np.zeros(50)
     paid = np.zeros(50, dtype=int)

@@ -131,7 +131,7 @@ def test_grid_expands_to_named_configs(tmp_path):
         "grid: {memory: [2, 3]}\nseeds: {count: 4, first: 7}\nepisodes: 64\n"
     sw = load_sweep(write(tmp_path, alone))
     assert [c.name for c in sw.configs] == ["memory=2", "memory=3"]
-    assert sw.train_config(sw.tasks[0], sw.configs[0]).seed == 7
+    assert sw.train_config(sw.tasks[0], sw.configs[0]).run.seed == 7
     # a key in both the grid and a configuration, a value twice
     err = error_of(tmp_path, text.replace("gaps: {algo: gaps}", "gaps: {algo: gaps, memory: 4}"))
     assert "memory is also a key of the grid" in err.message
@@ -209,7 +209,7 @@ def test_summary(swept):
     assert [t["name"] for t in s["tasks"]] == ["disjunction", "paper"]
     paper = s["tasks"][1]
     assert paper["optimal_makespan"] == 10
-    assert paper["settings_that_differ"] == ["algo", "reward", "memory", "observation"]
+    assert paper["settings_that_differ"] == ["algo", "reward", "observation", "memory"]
     cols = {c["name"]: c for c in paper["configs"]}
     report = json.loads((out / "paper" / "gaps-paper" / "report.json").read_text())
     g = cols["gaps-paper"]
@@ -222,7 +222,7 @@ def test_summary(swept):
     assert "## paper" in md and "| | ppo-default | gaps-paper |" in md
     assert "| optimal |" in md and "| Wilson 95 % |" in md and "| greedy trap share |" in md
     assert "| memory (differs) | 1 | 10 |" in md
-    assert "Settings that differ: `algo`, `reward`, `memory`, `observation`." in md
+    assert "Settings that differ: `algo`, `reward`, `observation`, `memory`." in md
     assert "## Timing" in md and "| paper/gaps-paper |" in md
     timing = json.loads((out / "timing.json").read_text())
     assert timing["runs"]["paper/gaps-paper"]["shards"] == 2

@@ -146,7 +146,7 @@ def rollouts(world, fspa, reward: str, n_episodes: int, seed: int, tables: str,
     """VecEnv and one NaiveEnv per episode on the same actions (a third random, the rest
     scripted with noise): the togo term, the total reward and the done flags agree."""
     en = energy(fspa)
-    env = VecEnv(world, fspa, en, reward, tables=tables, **kw)
+    env = VecEnv.of(world, fspa, en, reward, tables=tables, **kw)
     naive = [NaiveEnv(world, fspa, en, reward, togo=nt, **kw) for _ in range(n_episodes)]
     assert env.togo_dead == naive[0].togo_dead
     env.reset(list(range(seed, seed + n_episodes)))
@@ -210,8 +210,8 @@ def test_togo_with_auto_reset_and_a_given_table() -> None:
     world, fspa = tk.world, tk.fspa
     nt = naive_table("paper")
     en = energy(fspa)
-    env = VecEnv(world, fspa, en, "togo", auto_reset=True, gamma=0.95,
-                 togo=time_to_go(world, fspa))
+    env = VecEnv.of(world, fspa, en, "togo", auto_reset=True, gamma=0.95,
+                    togo=time_to_go(world, fspa))
     B = 12
     env.reset(list(range(B)))
     naive = [NaiveEnv(world, fspa, en, "togo", togo=nt, gamma=0.95) for _ in range(B)]
@@ -266,7 +266,7 @@ def test_hand_worked_line() -> None:
 
     # the dead potential: -(max finite D + (1 + step_cost) * H + 1) = -(5 + 1.2 * 10 + 1)
     g = 0.9
-    env = VecEnv(world, fspa, energy(fspa), "togo", gamma=g, step_cost=0.2)
+    env = VecEnv.of(world, fspa, energy(fspa), "togo", gamma=g, step_cost=0.2)
     assert env.togo_dead == pytest.approx(-18.0, abs=1e-12)
 
     def run(actions: list[int]) -> list[float]:
@@ -308,7 +308,7 @@ def test_terminal_start_pays_nothing(spec: str, kind: str) -> None:
     tg = time_to_go(world, fspa)
     d0 = float(tg(np.array([[1]]), np.array([q0]))[0])
     assert d0 == (0.0 if kind == "final" else math.inf)
-    env = VecEnv(world, fspa, energy(fspa), "togo")
+    env = VecEnv.of(world, fspa, energy(fspa), "togo")
     env.reset(2)
     assert env.done.all()
     _, rew, done, _ = env.step(np.array([[E], [W]]))

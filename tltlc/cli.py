@@ -421,7 +421,8 @@ def plan_cmd(
     try:
         with memory_budget(max_memory):
             task = load_task(spec, world, stdin_text=_stdin() if spec == "-" else None)
-            result = plan(task.need_world(), task.fspa, max_states=max_states)
+            result = plan(task.need_world(), task.fspa, max_states=max_states,
+                          predicates=task.predicates)
     except TltlcError as err:
         raise _fail(err) from None
     if json_out:

@@ -54,8 +54,11 @@ class Task:
     """A spec compiled against a world: everything the later stages read.
 
     ``world`` and ``predicates`` are None for a task loaded without a world (``tltlc compile``
-    of a spec alone). ``sha256`` holds the inputs' hashes: ``spec`` (its text), ``fspa``
-    (:func:`fspa_sha256`), ``world`` and ``weights`` (the files' bytes) where given."""
+    of a spec alone); else ``predicates`` are the automaton's predicates bound to the world,
+    once, in ``fspa.predicates`` order: the searches, the planner and the env take them from
+    here instead of binding them again. ``sha256`` holds the inputs' hashes: ``spec`` (its
+    text), ``fspa`` (:func:`fspa_sha256`), ``world`` and ``weights`` (the files' bytes) where
+    given."""
 
     spec: Spec
     text: str
@@ -82,7 +85,8 @@ class Task:
 
         if max_states not in self._world_energy:
             self._world_energy[max_states] = world_energy(self.need_world(), self.fspa,
-                                                          self.weights, max_states=max_states)
+                                                          self.weights, max_states=max_states,
+                                                          predicates=self.predicates)
         return self._world_energy[max_states]
 
     @functools.cached_property
@@ -131,13 +135,13 @@ def task_from_text(text: str, spec_path: str, world: str | Path | None = None,
     w = bound = wbytes = None
     if world is not None:
         from .world.load import load_world
-        from .world.predicates import bind_predicates, check_spec_against_world
+        from .world.predicates import bind_atoms, check_spec_against_world
 
         w = load_world(world)
         bound = check_spec_against_world(spec, w, spec_path=spec_path)
     fspa = compile_formula(spec.formula, max_states=fspa_max_states)
     if w is not None and bound is not None and tuple(bound.names) != tuple(fspa.predicates):
-        bound = bind_predicates(list(fspa.predicates), w)  # pragma: no cover - same order
+        bound = bind_atoms(fspa.predicate_nodes, w, fspa.predicates)  # pragma: no cover
     wts = load_weights(Path(weights), fspa) if weights is not None else Weights()
     sha = {"spec": sha256_bytes(text.encode("utf-8"))}
     if world is not None:

@@ -40,9 +40,10 @@ from ..logic.parse import deep_recursion
 from ..logic.printer import predicate_text, to_text
 from ..product.plan import plan
 from ..product.reach import world_reach
-from ..product.search import DEFAULT_MAX_STATES, DeltaTable, WorldGraph
+from ..product.search import DEFAULT_MAX_STATES, DeltaTable, world_graph
 from ..task import load_task
 from ..world.model import World
+from ..world.predicates import BoundPredicates
 from .equivalence import equivalent, reach_after_one, world_equivalent
 from .report import SEVERITIES, Finding, exit_code, format_github, format_json, format_text
 from .traces import prefix_verdicts, run_table, sample_world_traces
@@ -159,11 +160,14 @@ def _where(f: S.Formula | None) -> dict:
 
 def check(spec: S.Spec, world: World, fspa: Fspa | None = None, *,
           max_states: int = DEFAULT_MAX_STATES,
-          fspa_max_states: int = DEFAULT_FSPA_MAX_STATES) -> list[Finding]:
+          fspa_max_states: int = DEFAULT_FSPA_MAX_STATES,
+          predicates: BoundPredicates | None = None) -> list[Finding]:
     """All findings about ``spec`` (parsed, definitions expanded) in ``world``, errors first.
     ``max_states`` bounds each world search (:class:`~tltlc.errors.PlanError` when the
-    planner or the world graph exceeds it); ``fspa_max_states`` each automaton built."""
-    c = _Checker(spec, world, fspa, max_states, fspa_max_states)
+    planner or the world graph exceeds it); ``fspa_max_states`` each automaton built.
+    ``predicates``: the automaton's predicates bound to ``world`` (a Task's), else bound
+    here."""
+    c = _Checker(spec, world, fspa, max_states, fspa_max_states, predicates)
     unsat, valid = c.automaton_findings()
     realizable = c.world_findings(unsat, valid)
     c.atom_findings()
@@ -176,7 +180,7 @@ class _Checker:
     """The state one :func:`check` shares between its kinds of findings."""
 
     def __init__(self, spec: S.Spec, world: World, fspa: Fspa | None, max_states: int,
-                 fspa_max_states: int):
+                 fspa_max_states: int, predicates: BoundPredicates | None = None):
         self.spec, self.world = spec, world
         self.fspa = fspa if fspa is not None else compile_formula(spec.formula, fspa_max_states)
         self.max_states, self.fspa_max_states = max_states, fspa_max_states
@@ -184,7 +188,7 @@ class _Checker:
         self.H = world.horizon
         self.findings: list[Finding] = []
         self.top = _where(spec.formula)
-        self.graph = WorldGraph(world, self.fspa.predicates, max_states=max_states)
+        self.graph = world_graph(world, self.fspa, predicates, max_states=max_states)
         self.constant_atoms: dict[str, bool] = {}
         self.sites = _sites(spec.formula)
         self.limit_hit = 0
@@ -417,5 +421,5 @@ def check_files(spec_path: str, world_path: str, *, max_states: int = DEFAULT_MA
                      fspa_max_states=fspa_max_states)
     world = task.need_world()
     findings = check(task.spec, world, task.fspa, max_states=max_states,
-                     fspa_max_states=fspa_max_states)
+                     fspa_max_states=fspa_max_states, predicates=task.predicates)
     return CheckReport(task.spec, world, task.fspa, tuple(findings), time.perf_counter() - t0)

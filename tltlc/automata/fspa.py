@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
 
 from ..logic import syntax as S
 from ..logic.printer import predicate_text, to_text
@@ -20,9 +19,6 @@ from .diagram import Diagram, canonical, paused_gc
 from .guards import Cube, GuardCache
 from .nnf import NNF, empty_trace_value
 from .progression import explore
-
-if TYPE_CHECKING:
-    from .tables import CubeTable
 
 DEFAULT_MAX_STATES = 100_000
 
@@ -77,18 +73,27 @@ class Edge:
 @dataclass(frozen=True)
 class Fspa:
     """A compiled automaton. ``diagram`` is its transition function (one root per state,
-    leaves = state ids); ``edges`` and their guards are derived from it on first use."""
+    leaves = state ids); ``edges`` and their guards are derived from it on first use.
+
+    Predicate ``j`` (diagram variable ``j``, bit ``j`` of a letter) is the parsed node
+    ``predicate_nodes[j]``; ``predicates[j]`` is its canonical text, the name that
+    valuations, traces and the artifacts use. :func:`compile_formula` keeps the formula's
+    own nodes (``atoms``); an automaton read from ``fspa.json`` has only the texts, parsed
+    once when ``predicate_nodes`` is first read."""
 
     formula: str
     predicates: tuple[str, ...]
     initial: int
     states: tuple[State, ...]
     diagram: Diagram
+    atoms: tuple[S.Predicate, ...] | None = field(default=None, compare=False, repr=False)
 
     @functools.cached_property
     def guards(self) -> GuardCache:
+        if self.atoms is not None:
+            is_cmp = [isinstance(p, S.Compare) for p in self.atoms]
         # a comparison prints with one of < > = (docs/predicates.md); only then parse
-        if any(c in p for p in self.predicates for c in "<>="):
+        elif any(c in p for p in self.predicates for c in "<>="):
             is_cmp = [isinstance(p, S.Compare) for p in self.predicate_nodes]
         else:
             is_cmp = [False] * len(self.predicates)
@@ -137,17 +142,11 @@ class Fspa:
         return [Edge(state, t, g) for t in self.diagram.successors(state)]
 
     @functools.cached_property
-    def table(self) -> CubeTable:
-        """The automaton's one stepping table (:mod:`tltlc.automata.tables`), built on first
-        use. Imported here, not at the top: it needs numpy, which `tltlc compile` of a spec
-        alone never loads (about 60 ms of its start-up)."""
-        from .tables import CubeTable
-
-        return CubeTable(self)
-
-    @functools.cached_property
     def predicate_nodes(self) -> tuple[S.Predicate, ...]:
-        """The predicates as typed AST nodes (``predicates`` holds their canonical text)."""
+        """The predicates as typed AST nodes (``predicates`` holds their canonical text):
+        ``atoms`` where the automaton was compiled, else its texts parsed (once)."""
+        if self.atoms is not None:
+            return self.atoms
         from ..logic.parse import parse_predicate
 
         return tuple(parse_predicate(p) for p in self.predicates)
@@ -207,6 +206,7 @@ def _compile(formula: S.Formula, max_states: int) -> Fspa:
         initial=0,
         states=states,
         diagram=diagram,
+        atoms=tuple(preds),
     )
 
 

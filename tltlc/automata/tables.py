@@ -3,8 +3,9 @@
 Every consumer that steps many letters uses this table, built once per (FSPA, column
 order): the product searches (:class:`tltlc.product.search.DeltaTable`), ``tltlc check``
 (automaton equivalence), and the game's rewards (:class:`tltlc.game.rewards.FspaTables`:
-δ for every letter, and the exit cubes of r_ρ and of the ``phi`` progress term).
-``Fspa.step`` walks the same diagram itself, one letter at a time.
+δ for every letter, and the exit cubes of r_ρ and of the ``phi`` progress term), each
+building its own ``CubeTable(fspa)``. ``Fspa.step`` walks the same diagram itself, one
+letter at a time.
 
 A *letter* is the truth of every predicate, as an int64 bitmask over the table's columns
 (bit ``j`` = column ``j``, at most 62 columns). δ walks the diagram
@@ -18,13 +19,11 @@ care == 0``.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-if TYPE_CHECKING:  # fspa.py imports this module
-    from .fspa import Fspa
+from .fspa import Fspa  # one way only: fspa.py never imports this module (it needs numpy)
 
 MAX_COLUMNS = 62            # letters are int64 bitmasks
 _CHUNK_CELLS = 1 << 22      # (letters x cubes) evaluated at once

@@ -6,8 +6,13 @@ handful of array operations, with no Python loop over the batch:
 1. the move and serve tables of :mod:`tltlc.product.dynamics` give ``x_{t+1}`` (positions and
    the bitmask of the requests finished in this step);
 2. the automaton reads the letter of ``x_{t+1}``: ``q_{t+1} = δ(q_t, x_{t+1})``;
-3. the reward terms of :mod:`tltlc.game.rewards` are table look-ups, the counterfactual
-   states ``x̂^i`` of ``rho`` (Eq. 2) being evaluated together with ``x_{t+1}``.
+3. the reward terms of :mod:`tltlc.game.rewards` are table look-ups, one small method per
+   term, the counterfactual states ``x̂^i`` of ``rho`` (Eq. 2) being evaluated together with
+   ``x_{t+1}``.
+
+A :class:`VecEnv` is built from two typed parts (:class:`~tltlc.game.rewards.Rewards`, the
+terms and their constants, and :class:`~tltlc.game.rewards.Observation`); :meth:`VecEnv.of`
+builds them from the text forms and keywords (``reward="original+rho+J", gamma=...``).
 
 Two ways to evaluate predicates (``tables=``):
 
@@ -25,8 +30,10 @@ Both give the same numbers (the tests check both against ``tests/oracles/naive_e
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -38,20 +45,21 @@ from ..logic.parse import parse_formula
 from ..logic.robustness import robustness_of_prefixes
 from ..product.dynamics import Dynamics, GameError, describe_action, num_actions
 from ..product.reach import world_energy
+from ..product.search import bound_predicates
 from ..product.togo import TimeToGo, time_to_go
 from ..task import load_task
 from ..world.graph import distances
 from ..world.model import World
-from ..world.predicates import bind_predicates
 from .rewards import (
     DEFAULT_REWARD,
     ENV_OBSERVATION,
     NEEDS_ENERGY_WORLD,
     TERMS,
     FspaTables,
+    Observation,
     RewardParams,
+    Rewards,
     parse_observation,
-    parse_reward,
 )
 
 _P = RewardParams  # the one default of every reward knob (tltlc.game.rewards)
@@ -59,6 +67,33 @@ _P = RewardParams  # the one default of every reward knob (tltlc.game.rewards)
 MAX_JOINT_ENTRIES = 1 << 22   # joint states × (3 FSPA states + predicates) in "auto" mode
 JOINT_CHUNK = 4096            # joint states tabulated at a time
 TEAM_TERMS = tuple(t for t in TERMS if t != "rho")
+PAIR_TERMS = ("original", "J", "Jw")   # tables over the transition (q_t, q_{t+1})
+
+
+@dataclass(slots=True)
+class _Step:
+    """One step of the batch in the making: the state before (``pos``, ``q``) and after it
+    (``new``, ``bits``, ``qn``, ``t1``, ``ended``; the joint index ``jn`` and its positions'
+    part ``jpos`` with joint tables, else the predicate values ``vals``), the episodes
+    still playing (``active``), ``rho``'s values (with ``rho``), the potentials
+    ``Phi(s_{t+1})`` of ``phi`` (else the current ones) and of ``togo``, and the
+    own-services bitmasks (``+services``)."""
+
+    pos: np.ndarray
+    q: np.ndarray
+    new: np.ndarray
+    bits: np.ndarray
+    qn: np.ndarray
+    t1: np.ndarray
+    ended: np.ndarray
+    active: np.ndarray
+    jn: np.ndarray | None
+    jpos: np.ndarray | None
+    vals: np.ndarray | None
+    rho: np.ndarray | None
+    phi: np.ndarray
+    togo: np.ndarray | None = None
+    own: np.ndarray | None = None
 
 
 class VecEnv:
@@ -70,38 +105,40 @@ class VecEnv:
     ``t``, ``finished``). Episodes that are done stay done, with zero rewards, until the next
     ``reset``; with ``auto_reset=True`` a finished episode restarts in the same step (its
     returned observation is the new start; ``info["final_obs"]`` holds the last one).
+
+    ``rewards`` and ``observation`` are the typed parts of :mod:`tltlc.game.rewards` (kept as
+    ``rewards`` and ``observed``; ``terms``, ``reward``, ``params`` and ``observation`` are
+    their terms, text, constants and text); :meth:`of` takes the text forms and keywords.
     """
 
     def __init__(self, world: World, fspa: Fspa, energy: Energy,
-                 reward: str = DEFAULT_REWARD,
-                 energy_world: Mapping[int, float | None] | None = None, *,
-                 gamma: float = _P.gamma, kappa: float = _P.kappa, phi_g: str = _P.phi_g,
-                 go_range: float | None = None, phi_end: str = _P.phi_end, C: float = _P.C,
-                 robustness_scale: float = _P.robustness_scale,
-                 robustness_clip: float = _P.robustness_clip,
-                 step_cost: float = _P.step_cost, order: bool = _P.order,
-                 auto_reset: bool = False, tables: str = "auto", predicates: Any = None,
-                 observation: str = ENV_OBSERVATION, togo: TimeToGo | None = None):
+                 rewards: Rewards = Rewards(), observation: Observation = Observation(), *,
+                 energy_world: Mapping[int, float | None] | None = None,
+                 predicates: Any = None, togo: TimeToGo | None = None, tables: str = "auto",
+                 auto_reset: bool = False):
+        if not isinstance(rewards, Rewards) or not isinstance(observation, Observation):
+            raise GameError("VecEnv takes a Rewards and an Observation (tltlc.game.rewards)",
+                            hint="VecEnv.of(world, fspa, energy, 'original+rho+J', ...) "
+                                 "takes the reward and its constants by keyword")
         self.world, self.fspa, self.energy = world, fspa, energy
-        self.observation = observation
-        self._own, self._clock = parse_observation(observation)
-        self.terms = parse_reward(reward)
-        self.reward = "+".join(self.terms)
+        self.rewards, self.observed = rewards, observation   # the two parts
+        self.observation = observation.text
+        self._own, self._clock = observation.services, observation.clock
+        self.terms = rewards.terms
+        self.reward = rewards.text
+        if predicates is None:   # (bound once: the task's, or the FSPA's parsed ones here)
+            predicates = bound_predicates(world, fspa)
         if energy_world is None and any(t in NEEDS_ENERGY_WORLD for t in self.terms):
             # J over the edges the world can take, with the weights of ``energy``
-            energy_world = dict(world_energy(world, fspa, energy.weights).J)
-        self.params = RewardParams(C=C, gamma=gamma, kappa=kappa, phi_g=phi_g,
-                                   go_range=go_range, phi_end=phi_end,
-                                   robustness_scale=robustness_scale,
-                                   robustness_clip=robustness_clip, step_cost=step_cost,
-                                   order=order)
-        self.params.check()
+            energy_world = dict(world_energy(world, fspa, energy.weights,
+                                             predicates=predicates).J)
+        self.params = rewards.params
+        go_range = self.params.go_range
+        step_cost = self.params.step_cost
         self.auto_reset = bool(auto_reset)
         self.dyn = Dynamics.of(world)
         self.n = self.dyn.n
         self.horizon = int(world.horizon)
-        if predicates is None:
-            predicates = bind_predicates(list(fspa.predicates), world)
         self.predicates = predicates
         if go_range is None:
             go_range = _largest_distance(world)
@@ -110,7 +147,11 @@ class VecEnv:
         self._want_rho = "rho" in self.terms
         self._want_phi = "phi" in self.terms
         self._want_rob = "robustness" in self.terms
-        self._pair_terms = [t for t in self.terms if t in ("original", "J", "Jw")]
+        # the terms step sums, in this order (robustness, known only once the episodes
+        # that are done have been held, last): rho, the pair terms as given, phi, togo
+        order = (["rho"] * self._want_rho + [t for t in self.terms if t in PAIR_TERMS]
+                 + [t for t in ("phi", "togo") if t in self.terms])
+        self._step_terms = [(t, self._term_function(t)) for t in order]
         if self._want_rob:
             self._formula = parse_formula(fspa.formula)
         self._agents = np.arange(self.n)
@@ -120,7 +161,8 @@ class VecEnv:
         self._plain_obs = not (self._own or self._clock)
         self._want_togo = "togo" in self.terms
         if self._want_togo:
-            self.togo = togo if togo is not None else time_to_go(world, fspa)
+            self.togo = togo if togo is not None else time_to_go(world, fspa,
+                                                                 predicates=predicates)
             # Phi where success cannot be reached: below every episode that ends otherwise
             # (docs/rewards.md, "togo"), so that the trap returns less than idling
             self.togo_dead = -(self.togo.finite_max + (1.0 + step_cost) * self.horizon + 1.0)
@@ -138,6 +180,29 @@ class VecEnv:
             self._togo0 = (float(self._togo_potential(start, np.array([self._q0]))[0])
                            if not self.fs.terminal[self._q0] else 0.0)
         self.B = 0
+
+    @classmethod
+    def of(cls, world: World, fspa: Fspa, energy: Energy, reward: str = DEFAULT_REWARD,
+           energy_world: Mapping[int, float | None] | None = None, *,
+           gamma: float = _P.gamma, kappa: float = _P.kappa, phi_g: str = _P.phi_g,
+           go_range: float | None = None, phi_end: str = _P.phi_end, C: float = _P.C,
+           robustness_scale: float = _P.robustness_scale,
+           robustness_clip: float = _P.robustness_clip,
+           step_cost: float = _P.step_cost, order: bool = _P.order,
+           auto_reset: bool = False, tables: str = "auto", predicates: Any = None,
+           observation: str = ENV_OBSERVATION, togo: TimeToGo | None = None) -> VecEnv:
+        """A :class:`VecEnv` from the text forms: ``reward`` (``"original+rho+J"``) and its
+        constants (:class:`~tltlc.game.rewards.RewardParams`) by keyword, ``observation``
+        (``"vertex+services+clock"``). :class:`Episode`, :func:`make_env` and the
+        PettingZoo adapter take these keywords."""
+        observed = Observation.parse(observation)
+        rewards = Rewards.parse(reward, C=C, gamma=gamma, kappa=kappa, phi_g=phi_g,
+                                go_range=go_range, phi_end=phi_end,
+                                robustness_scale=robustness_scale,
+                                robustness_clip=robustness_clip, step_cost=step_cost,
+                                order=order)
+        return cls(world, fspa, energy, rewards, observed, energy_world=energy_world,
+                   predicates=predicates, togo=togo, tables=tables, auto_reset=auto_reset)
 
     # ------------------------------------------------------------------ observations
 
@@ -383,115 +448,174 @@ class VecEnv:
         """One step of every episode. ``trusted=True`` (for trainers whose actions are valid
         int64 ``[B, n]`` by construction) skips the checks of ``actions`` and returns an
         empty ``info``; the numbers are the same."""
-        # One function of ~100 lines on purpose: this is the trainers' innermost loop (one
-        # call per step of every batch), and splitting it costs measurable call overhead.
         if self.B == 0:
             raise GameError("call reset before step")
-        B, n = self.B, self.n
-        act = actions if trusted else self.dyn.check_actions(actions, B)
-        pos, q = self.pos, self.q
-        new, bits = self.dyn.step(pos, act)
-        terms: dict[str, np.ndarray] = {}
-        fs = self.fs
-
-        # ---- x_{t+1}, q_{t+1} and the counterfactuals x̂^i (Eq. 2) together
-        if self.joint:
-            pw_new = self._posw.take(new + self._vrow)
-            jpos = pw_new.sum(axis=1)
-            jn = jpos + self._npos * bits
-            if self._want_rho:
-                pw_old = self._posw.take(pos + self._vrow)
-                jhat = (jpos[:, None] - pw_new + pw_old
-                        + self._npos * (bits[:, None] & ~self.dyn.needs))
-                jall = np.concatenate([jn[:, None], jhat], axis=1)        # [B, n+1]
-                qall = self._jtrans[q[:, None] * self._nj + jall]
-                rall = self._jrho[qall * self._nj + jall]
-                qn = qall[:, 0]
-                terms["rho"] = rall[:, :1] - rall[:, 1:]
-            else:
-                qn = self._jtrans[q * self._nj + jn]
-            vals = None
-        else:
-            jn = None
-            if self._want_rho:
-                P = np.repeat(new[None], n + 1, axis=0)                  # [n+1, B, n]
-                P[1 + self._agents, :, self._agents] = pos.T
-                bb = np.concatenate([bits[None], bits[None] & ~self.dyn.needs[:, None]])
-                vall = self._values(P.reshape(-1, n), bb.reshape(-1))
-                qall = fs.next_state(np.tile(q, n + 1), vall)
-                rall = fs.exit_robustness(qall, vall).reshape(n + 1, B)
-                vals, qn = vall[:B], qall[:B]
-                terms["rho"] = (rall[:1] - rall[1:]).T
-            else:
-                vals = self._values(new, bits)
-                qn = fs.next_state(q, vals)
-
-        t1 = self.t + 1
-        ended = fs.terminal[qn] | (t1 >= self.horizon)
-
-        # ---- team terms
-        for term in self._pair_terms:
-            terms[term] = fs.team_term(term, q, qn)
-        if self._want_phi:
-            phin = self._potential(qn, None if vals is None else self._pvals(new, vals), jn)
-            if self.params.phi_end == "zero":
-                phin = np.where(ended, 0.0, phin)
-            terms["phi"] = self.params.gamma * phin - self.phi
-        if self._want_togo:
-            togon = self._togo_potential(new, qn)
-            terms["togo"] = self.params.gamma * togon - self.togo_phi
+        act = actions if trusted else self.dyn.check_actions(actions, self.B)
+        s = self._advance(act)
+        terms = {term: f(s) for term, f in self._step_terms}
+        if not s.active.all():
+            self._hold_done(s, terms)
         if self._want_rob:
-            terms["robustness"] = np.zeros(B)
-        if self._own:
-            idx = self.dyn._offset + pos * self.dyn._amax + act
-            req = self._serve_req.take(idx)
-            got = (req >= 0) & (((bits[:, None] >> np.maximum(req, 0)) & 1) == 1)
-            own = self.own | np.where(got, self._own_bit.take(idx), 0)
-
-        # ---- episodes already done do not move and get nothing
-        active = ~self.done
-        if not active.all():
-            new = np.where(active[:, None], new, pos)
-            bits = np.where(active, bits, self.bits)
-            qn = np.where(active, qn, q)
-            t1 = np.where(active, t1, self.t)
-            ended = ended & active
-            for key in terms:
-                v = terms[key]
-                terms[key] = v * (active[:, None] if v.ndim == 2 else active)
-            if self.joint:
-                jpos = np.where(active, jpos, self._jpos)
-            if self._want_phi:
-                phin = np.where(active, phin, self.phi)
-            if self._want_togo:
-                togon = np.where(active, togon, self.togo_phi)
-            if self._own:
-                own = np.where(active[:, None], own, self.own)
-        if self._want_rob:
-            rows = np.flatnonzero(active)
-            now = jn if jn is not None else vals
-            assert now is not None
-            self._hist[rows, t1[rows]] = now[rows]
-            if ended.any():
-                terms["robustness"] = self._end_robustness(ended, t1)
-
-        rewards = np.zeros((B, n))
+            terms["robustness"] = self._robustness(s)
+        rewards = np.zeros((self.B, self.n))
         for v in terms.values():
             rewards += v if v.ndim == 2 else v[:, None]
-
-        self.pos, self.bits, self.q, self.t = new, bits, qn, t1
-        self.done = self.done | ended
-        if self.joint:
-            self._jpos = jpos
-        if self._want_phi:
-            self.phi = phin
-        if self._want_togo:
-            self.togo_phi = togon
-        if self._own:
-            self.own = own
+        self._commit(s)
         if trusted and not self.auto_reset:
-            return (new if self._plain_obs else self.observe()), rewards, ended, {}
-        info = {"q": qn.copy(), "t": t1.copy(), "finished": self.dyn.finished_bool(bits),
+            return (s.new if self._plain_obs else self.observe()), rewards, s.ended, {}
+        return self._report(s, terms, rewards)
+
+    # ------------------------------------------------------------------ the parts of step
+
+    def _advance(self, act: np.ndarray) -> _Step:
+        """x_{t+1}, q_{t+1} and what the reward terms read of them (the counterfactuals of
+        ``rho`` are evaluated together with x_{t+1}), before holding the episodes that are
+        done."""
+        pos, q = self.pos, self.q
+        new, bits = self.dyn.step(pos, act)
+        jn: np.ndarray | None = None
+        jpos: np.ndarray | None = None
+        vals: np.ndarray | None = None
+        if self.joint:
+            qn, jn, jpos, rho = self._next_joint(pos, q, new, bits)
+        else:
+            qn, vals, rho = self._next_direct(pos, q, new, bits)
+        t1 = self.t + 1
+        ended = self.fs.terminal[qn] | (t1 >= self.horizon)
+        s = _Step(pos, q, new, bits, qn, t1, ended, ~self.done, jn, jpos, vals, rho,
+                  self.phi)
+        if self._want_phi:
+            phin = self._potential(qn, None if vals is None else self._pvals(new, vals), jn)
+            s.phi = np.where(ended, 0.0, phin) if self.params.phi_end == "zero" else phin
+        if self._want_togo:
+            s.togo = self._togo_potential(new, qn)
+        if self._own:
+            s.own = self._own_services(pos, act, bits)
+        return s
+
+    def _next_joint(self, pos: np.ndarray, q: np.ndarray, new: np.ndarray, bits: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """``(q_{t+1}, joint index of x_{t+1}, its positions' part, rho [B, n] or None)``
+        by the joint tables."""
+        pw_new = self._posw.take(new + self._vrow)
+        jpos = pw_new.sum(axis=1)
+        jn = jpos + self._npos * bits
+        if not self._want_rho:
+            return self._jtrans[q * self._nj + jn], jn, jpos, None
+        pw_old = self._posw.take(pos + self._vrow)
+        jhat = (jpos[:, None] - pw_new + pw_old
+                + self._npos * (bits[:, None] & ~self.dyn.needs))
+        jall = np.concatenate([jn[:, None], jhat], axis=1)        # [B, n+1]
+        qall = self._jtrans[q[:, None] * self._nj + jall]
+        rall = self._jrho[qall * self._nj + jall]
+        return qall[:, 0], jn, jpos, rall[:, :1] - rall[:, 1:]
+
+    def _next_direct(self, pos: np.ndarray, q: np.ndarray, new: np.ndarray, bits: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``(q_{t+1}, predicate values of x_{t+1}, rho [B, n] or None)``, the predicates
+        evaluated on the batch (with the ``n`` counterfactuals x̂^i of Eq. 2 stacked)."""
+        fs = self.fs
+        if not self._want_rho:
+            vals = self._values(new, bits)
+            return fs.next_state(q, vals), vals, None
+        B, n = self.B, self.n
+        P = np.repeat(new[None], n + 1, axis=0)                  # [n+1, B, n]
+        P[1 + self._agents, :, self._agents] = pos.T
+        bb = np.concatenate([bits[None], bits[None] & ~self.dyn.needs[:, None]])
+        vall = self._values(P.reshape(-1, n), bb.reshape(-1))
+        qall = fs.next_state(np.tile(q, n + 1), vall)
+        rall = fs.exit_robustness(qall, vall).reshape(n + 1, B)
+        return qall[:B], vall[:B], (rall[:1] - rall[1:]).T
+
+    def _own_services(self, pos: np.ndarray, act: np.ndarray, bits: np.ndarray
+                      ) -> np.ndarray:
+        """The observation's own-services bitmasks after the step (``+services``)."""
+        idx = self.dyn._offset + pos * self.dyn._amax + act
+        req = self._serve_req.take(idx)
+        got = (req >= 0) & (((bits[:, None] >> np.maximum(req, 0)) & 1) == 1)
+        return self.own | np.where(got, self._own_bit.take(idx), 0)
+
+    def _term_function(self, term: str) -> Callable[[_Step], np.ndarray]:
+        """The function of ``step`` that gives reward term ``term`` (``[B]`` or ``[B, n]``)
+        of a step; ``robustness`` is :meth:`_robustness`, after the hold of the episodes
+        that are done."""
+        if term in PAIR_TERMS:
+            return functools.partial(self._pair_term, term)
+        return {"rho": self._rho, "phi": self._phi, "togo": self._togo}[term]
+
+    def _pair_term(self, term: str, s: _Step) -> np.ndarray:
+        """``original`` (Eq. 1), ``J`` or ``Jw`` (Eq. 6): a table over ``(q_t, q_{t+1})``."""
+        return self.fs.team_term(term, s.q, s.qn)
+
+    def _rho(self, s: _Step) -> np.ndarray:
+        """Eq. 2, per agent: computed with q_{t+1} (:meth:`_next_joint`, :meth:`_next_direct`)."""
+        assert s.rho is not None
+        return s.rho
+
+    def _phi(self, s: _Step) -> np.ndarray:
+        """``gamma * Phi(s_{t+1}) - Phi(s_t)``, Phi of :meth:`FspaTables.potential`."""
+        return self.params.gamma * s.phi - self.phi
+
+    def _togo(self, s: _Step) -> np.ndarray:
+        """``gamma * Phi(s_{t+1}) - Phi(s_t)`` with ``Phi = -D(x, q)``, the time-to-go."""
+        assert s.togo is not None
+        return self.params.gamma * s.togo - self.togo_phi
+
+    def _hold_done(self, s: _Step, terms: dict[str, np.ndarray]) -> None:
+        """Episodes already done do not move and get nothing."""
+        active = s.active
+        s.new = np.where(active[:, None], s.new, s.pos)
+        s.bits = np.where(active, s.bits, self.bits)
+        s.qn = np.where(active, s.qn, s.q)
+        s.t1 = np.where(active, s.t1, self.t)
+        s.ended = s.ended & active
+        for key in terms:
+            v = terms[key]
+            terms[key] = v * (active[:, None] if v.ndim == 2 else active)
+        if self.joint:
+            assert s.jpos is not None
+            s.jpos = np.where(active, s.jpos, self._jpos)
+        if self._want_phi:
+            s.phi = np.where(active, s.phi, self.phi)
+        if self._want_togo:
+            assert s.togo is not None
+            s.togo = np.where(active, s.togo, self.togo_phi)
+        if self._own:
+            assert s.own is not None
+            s.own = np.where(active[:, None], s.own, self.own)
+
+    def _robustness(self, s: _Step) -> np.ndarray:
+        """0, or at an episode's end ``scale * clip(rho(x_{0:T}, phi))``; records x_{t+1}
+        in the history of the episodes still playing."""
+        rows = np.flatnonzero(s.active)
+        now = s.jn if s.jn is not None else s.vals
+        assert now is not None
+        self._hist[rows, s.t1[rows]] = now[rows]
+        if s.ended.any():
+            return self._end_robustness(s.ended, s.t1)
+        return np.zeros(self.B)
+
+    def _commit(self, s: _Step) -> None:
+        """The state after the step becomes the current one."""
+        self.pos, self.bits, self.q, self.t = s.new, s.bits, s.qn, s.t1
+        self.done = self.done | s.ended
+        if self.joint:
+            assert s.jpos is not None
+            self._jpos = s.jpos
+        if self._want_phi:
+            self.phi = s.phi
+        if self._want_togo:
+            assert s.togo is not None
+            self.togo_phi = s.togo
+        if self._own:
+            assert s.own is not None
+            self.own = s.own
+
+    def _report(self, s: _Step, terms: dict[str, np.ndarray], rewards: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        """``step``'s return with its ``info`` (and the restart of ``auto_reset``)."""
+        qn, ended, fs = s.qn, s.ended, self.fs
+        info = {"q": qn.copy(), "t": s.t1.copy(), "finished": self.dyn.finished_bool(s.bits),
                 "terms": terms, "success": fs.final[qn], "trapped": fs.trap[qn]}
         obs = self.observe()
         if self.auto_reset and ended.any():
@@ -561,7 +685,7 @@ class Episode:
     def __init__(self, world: World, fspa: Fspa, energy: Energy,
                  reward: str = DEFAULT_REWARD, **kwargs: Any):
         kwargs.pop("auto_reset", None)
-        self.env = VecEnv(world, fspa, energy, reward, **kwargs)
+        self.env = VecEnv.of(world, fspa, energy, reward, **kwargs)
         self.world = world
         self.reset()
 
@@ -636,8 +760,8 @@ def make_env(world_path: str, spec_path: str, reward: str = DEFAULT_REWARD, *,
     located in the spec; a bad world file a :class:`~tltlc.errors.WorldError`.
     """
     task = load_task(spec_path, world_path, weights_path)
-    return VecEnv(task.need_world(), task.fspa, task.energy, reward, energy_world,
-                  predicates=task.predicates, **kwargs)
+    return VecEnv.of(task.need_world(), task.fspa, task.energy, reward, energy_world,
+                     predicates=task.predicates, **kwargs)
 
 
 def simulate(env: VecEnv, episodes: int, seed: int = 0) -> dict:

@@ -44,7 +44,7 @@ RENDER_MODES = ("ansi",)
 class FspaParallelEnv(ParallelEnv):
     """A PettingZoo ``ParallelEnv`` of the FSPA-POSG of ``world`` and ``fspa``.
 
-    ``reward`` and the keyword arguments are :class:`~tltlc.game.env.VecEnv`'s (one default
+    ``reward`` and the keyword arguments are :meth:`~tltlc.game.env.VecEnv.of`'s (one default
     per knob, those of ``tltlc train``); ``observation`` defaults to ``tltlc train``'s
     (``vertex+services+clock``). ``render_mode`` is ``None`` or ``"ansi"`` (``render()``
     returns one line of text); any other mode is a :class:`~tltlc.product.dynamics.GameError`.
@@ -70,8 +70,8 @@ class FspaParallelEnv(ParallelEnv):
             raise GameError(f"unsupported render_mode {render_mode!r}",
                             hint="use render_mode='ansi' (text) or None")
         self.world, self.fspa = world, fspa
-        self.vec = VecEnv(world, fspa, energy_table or energy(fspa), reward, energy_world,
-                          observation=observation, **kwargs)
+        self.vec = VecEnv.of(world, fspa, energy_table or energy(fspa), reward, energy_world,
+                             observation=observation, **kwargs)
         self.render_mode = render_mode
         self.possible_agents = [a.name for a in world.agents]
         self.agents: list[str] = []

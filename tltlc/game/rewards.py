@@ -13,10 +13,13 @@ The terms (``reward="original+rho+J"`` sums them, per agent and per step; docs/r
                 exact time-to-go (:mod:`tltlc.product.togo`), ``Phi_dead`` where success
                 cannot be reached; held at the end of an episode.
 
-All terms except ``rho`` are the same for every agent. :class:`FspaTables` turns the automaton
-into arrays once: the transition ``δ[q, letter]`` (letter = bitmask of the predicate truths),
-the exit guards ``D_q`` as literal tables for a vectorized max-min, the energies, and the
-progress term ``g`` of ``phi``.
+A game's reward is a :class:`Rewards` (the terms and their :class:`RewardParams`), what its
+agents observe an :class:`Observation`: the two typed parts a
+:class:`~tltlc.game.env.VecEnv` is built from. All terms except ``rho`` are the same for
+every agent. :class:`FspaTables` turns the automaton into arrays once: the transition
+``δ[q, letter]`` (letter = bitmask of the predicate truths), the exit guards ``D_q`` as
+literal tables for a vectorized max-min, the energies, and the progress term ``g`` of
+``phi``.
 """
 
 from __future__ import annotations
@@ -24,12 +27,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
-from ..automata.tables import MAX_COLUMNS
+from ..automata.tables import MAX_COLUMNS, CubeTable
 from ..logic import syntax as S
 from ..logic.robustness import DEFAULT_RHO_MAX
 from ..product.dynamics import GameError
@@ -127,6 +131,58 @@ class RewardParams:
         if self.go_range is not None and not (math.isfinite(self.go_range)
                                               and self.go_range > 0):
             raise GameError(f"go_range must be a positive number, got {self.go_range!r}")
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What each agent observes besides its own vertex (docs/learning.md, "Observations"):
+    with ``services``, the bitmask of its own services finished so far; with ``clock``, the
+    step. ``Observation()`` is the paper's ``O_i = V_i`` (``ENV_OBSERVATION``)."""
+
+    services: bool = False
+    clock: bool = False
+
+    @classmethod
+    def parse(cls, text: str) -> Observation:
+        """``"vertex+services+clock"`` -> ``Observation(services=True, clock=True)``."""
+        return cls(*parse_observation(text))
+
+    @property
+    def text(self) -> str:
+        """The text form, ``"vertex"`` then ``+services`` and ``+clock`` where set."""
+        return "+".join(("vertex",) + ("services",) * self.services + ("clock",) * self.clock)
+
+
+@dataclass(frozen=True)
+class Rewards:
+    """The reward of a game: its terms (summed per agent and step) and their constants.
+    ``Rewards()`` is the default recipe's (``DEFAULT_REWARD``, the defaults of
+    :class:`RewardParams`); ``Rewards.parse`` reads the text form. Checked when built."""
+
+    terms: tuple[str, ...] = parse_reward(DEFAULT_REWARD)
+    params: RewardParams = RewardParams()
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.terms, tuple) and all(isinstance(t, str) for t in self.terms)):
+            raise GameError(f"the reward terms must be a tuple of term names, got "
+                            f"{self.terms!r}",
+                            hint="Rewards.parse('original+rho+J') reads the text form")
+        object.__setattr__(self, "terms", parse_reward("+".join(self.terms)))
+        if not isinstance(self.params, RewardParams):
+            raise GameError(f"the reward constants must be a RewardParams, got "
+                            f"{self.params!r}")
+        self.params.check()
+
+    @classmethod
+    def parse(cls, text: str = DEFAULT_REWARD, **constants: Any) -> Rewards:
+        """``Rewards.parse("original+rho+J", kappa=0.3)``: the terms of ``text``, and the
+        constants of :class:`RewardParams` given by name (the others at their defaults)."""
+        return cls(parse_reward(text), RewardParams(**constants))
+
+    @property
+    def text(self) -> str:
+        """The terms joined by ``+`` (``"original+togo"``)."""
+        return "+".join(self.terms)
 
 
 def terminal_values(terms: tuple[str, ...], params: RewardParams, horizon: int,
@@ -260,7 +316,7 @@ class FspaTables:
         if k > MAX_COLUMNS:
             raise GameError(f"the automaton reads {k} predicates; the game supports at most "
                             f"{MAX_COLUMNS}", hint="split the task, or name fewer atoms")
-        self.cubes = fspa.table
+        self.cubes = CubeTable(fspa)
         self.letter_weights = (1 << np.arange(k, dtype=np.int64))
         self.use_letters = k <= MAX_LETTER_BITS
         if self.use_letters:

@@ -77,11 +77,17 @@ class TrainConfig:
     flat settings, :meth:`to_json` gives them back, :meth:`replace` changes some."""
 
     inputs: Inputs
+    """The spec, the world and the weights (:class:`~tltlc.learn.groups.Inputs`)."""
     learner: Any
+    """The chosen learner's ``Config`` (e.g. :class:`~tltlc.learn.algos.ppo.PpoConfig`)."""
     run: RunSettings = field(default_factory=RunSettings)
+    """Episodes, seeds, checkpoints (:class:`~tltlc.learn.groups.RunSettings`)."""
     reward: RewardSettings = field(default_factory=RewardSettings)
+    """The reward terms and constants (:class:`~tltlc.learn.groups.RewardSettings`)."""
     observation: ObservationSettings = field(default_factory=ObservationSettings)
+    """What each agent observes (:class:`~tltlc.learn.groups.ObservationSettings`)."""
     graph: GraphConfig = field(default_factory=GraphConfig)
+    """The policy graphs of GAPS and PPO (:class:`~tltlc.learn.groups.GraphConfig`)."""
 
     @property
     def algo(self) -> str:
@@ -275,18 +281,40 @@ def recorded_settings(algo: str) -> tuple[str, ...]:
                  if s.group != "learner" or s.flat in own or s.recorded)
 
 
-def required_settings(algo: str) -> tuple[str, ...]:
-    """The settings a config.json of run format 2 must hold: those it records, except the
-    ones added since, which runs before them lack (:func:`before_values`)."""
-    before = before_values()
-    return tuple(k for k in recorded_settings(algo) if k not in before)
+def required_settings(algo: str, writer: str | None = None) -> tuple[str, ...]:
+    """The settings a config.json of run format 2 written by tltlc ``writer`` must hold:
+    those it records, except the ones added in a later tltlc version (their ``added``),
+    which it lacks and reads as their ``before`` value (:func:`before_values`)."""
+    entries = _table().entries
+
+    def required(key: str) -> bool:
+        added = entries[key].knob.added
+        return added is None or not _older(writer, added)
+
+    return tuple(k for k in recorded_settings(algo) if required(k))
+
+
+def _older(writer: str | None, added: str) -> bool:
+    """Whether tltlc ``writer`` predates version ``added`` (an unreadable version: no)."""
+    def parts(v: str) -> tuple[int, ...]:
+        return tuple(int(x) for x in v.split(".")[:3])
+
+    try:
+        return writer is not None and parts(writer) < parts(added)
+    except ValueError:
+        return False
 
 
 def before_values() -> dict[str, Any]:
     """Settings that runs written before them do not record, with the value those runs used
     (not today's default): a run folder keeps meaning what it meant when it was trained."""
-    return {s.flat: s.knob.before for s in _table().entries.values()
-            if s.knob.before is not UNSET}
+    out: dict[str, Any] = {}
+    for s in _table().entries.values():
+        if s.knob.before is not UNSET:
+            out[s.flat] = s.knob.before
+        elif s.knob.added is not None:   # added since: older runs had its default
+            out[s.flat] = s.default
+    return out
 
 
 def from_flat(values: Mapping[str, Any], where_of: Any = None, *, strict: bool = True
@@ -478,6 +506,11 @@ def config_from_json(obj: Mapping[str, Any], where: str) -> TrainConfig:
     A setting the run does not record takes the value runs before it were trained with
     (:func:`before_values`); settings of another learner than the run's are not read."""
     known = _table().entries
+    name = obj.get(ALGO)
+    if not isinstance(name, str) or algorithm(name) is None:
+        raise ConfigError(f"unknown learner {name!r}", key=ALGO, path=where,
+                          hint="algo is one of: " + ", ".join(algorithms()) + " (the run was "
+                          "written by another tltlc version, or with a learner not loaded)")
     unknown = sorted(set(obj) - set(known))
     if unknown:
         raise ConfigError("unknown setting in a run's configuration", key=unknown[0],
@@ -490,10 +523,6 @@ def config_from_json(obj: Mapping[str, Any], where: str) -> TrainConfig:
     where_of = {"path": where}
     for key, value in list(values.items()):
         values[key] = _check_type(key, value, where_of) if value is not None else None
-    name = values.get(ALGO)
-    if not isinstance(name, str) or algorithm(name) is None:
-        raise ConfigError(f"unknown learner {name!r}", key=ALGO, path=where,
-                          hint="algo is one of: " + ", ".join(algorithms()))
     values = {k: v for k, v in values.items() if known[k].applies(name)}
     missing = [k for k in ("spec", "world") if values.get(k) is None]
     if missing:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +33,7 @@ from ..allocator import keep_freed_memory
 from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError
 from ..game.env import VecEnv
+from ..game.rewards import Observation, Rewards
 from ..logic.robustness import DEFAULT_RHO_MAX, robustness_of_prefixes
 from ..product.plan import plan
 from .config import run_config
@@ -45,6 +47,7 @@ from .diagnostics import (
 )
 from .policy_graph import Controllers, greedy, run_policy_graphs
 from .preflight import check_evaluate
+from .records import Report
 from .reports import (
     REPORT_FORMAT,
     REPORT_VERSION,
@@ -102,7 +105,7 @@ def trajectory_robustness(game, pos: np.ndarray, fin: np.ndarray, steps: np.ndar
 
 def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
              spec: str | Path | None = None, world: str | Path | None = None,
-             max_memory: str | int | None = None) -> dict:
+             max_memory: str | int | None = None) -> Report:
     """Evaluate the run in ``run_dir`` in deployment mode; writes ``report.json``.
 
     The report records what it was computed from (:mod:`tltlc.learn.reports`): the run's
@@ -124,11 +127,11 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
     ctrl = controllers_of(policy)
     seeds = [int(s) for s in policy["seeds"]]
     S = len(seeds)
-    best = plan(game.world, game.fspa)
+    best = plan(game.world, game.fspa, predicates=game.predicates)
     makespan = best.makespan if best.realizable else None
 
-    env = VecEnv(game.world, game.fspa, game.energy, "original", None,
-                 predicates=game.predicates, observation=cfg.observation.terms)
+    env = VecEnv(game.world, game.fspa, game.energy, Rewards.parse("original"),
+                 Observation.parse(cfg.observation.terms), predicates=game.predicates)
     info = state_info(game)
     tables = {k: v for k, v in (("J", info.J_array()), ("Jw", info.Jw_array()))
               if v is not None}
@@ -158,7 +161,8 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
             stoch[idx] = game.final[qs].reshape(len(idx), K).mean(axis=1)
 
     k_opt, k_succ = int(optimal.sum()), int(success.sum())
-    report = {
+    where = _where_episodes_end(run, seeds, q, trapped, lowest, tables, info, env)
+    report: Report = {
         "format": REPORT_FORMAT,
         "version": REPORT_VERSION,
         "run": str(run),
@@ -181,13 +185,18 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
         "stochastic_success_rate": float(stoch.mean()) if K else None,
         "robustness": {"mean": float(rob.mean()), "min": float(rob.min()),
                        "max": float(rob.max()), "positive": float((rob > 0).mean())},
-        **_where_episodes_end(run, seeds, q, trapped, lowest, tables, info, env),
+        "end_states": where["end_states"],
+        "best_J": where["best_J"],
+        "best_Jw": where["best_Jw"],
+        "trap_share": where["trap_share"],
+        "training_end_states": where["training_end_states"],
         "per_seed": [
             {"seed": seeds[j], "greedy_success": bool(success[j]), "greedy_steps": int(steps[j]),
              "optimal": bool(optimal[j]), "greedy_robustness": float(rob[j]),
              "stochastic_success": float(stoch[j]) if K else None,
              "greedy_end_state": int(q[j]), "greedy_best_J": as_number(lowest["J"][j])}
             for j in range(S)],
+        "content_sha256": "",   # (not in its own digest)
     }
     report["content_sha256"] = report_digest(report)
     if write:
@@ -197,7 +206,7 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
 
 def _where_episodes_end(run: Path, seeds: list[int], q: np.ndarray, trapped: np.ndarray,
                         lowest: dict[str, np.ndarray], tables: dict[str, np.ndarray],
-                        info: StateInfo, env) -> dict:
+                        info: StateInfo, env) -> dict[str, Any]:
     """The report's diagnostics (docs/learning.md, "Diagnostics"): the greedy rollouts'
     end states, the lowest J (and Jw) they reached, and the end states of the last tenth of
     the training episodes (None for a run without curves.npz)."""
@@ -227,7 +236,7 @@ def _where_episodes_end(run: Path, seeds: list[int], q: np.ndarray, trapped: np.
 
 def evaluate_main(runs: Sequence[str], episodes: int = 100, *, spec: str | None = None,
                   world: str | None = None, max_memory: str | None = None
-                  ) -> tuple[list[dict], str]:
+                  ) -> tuple[list[Report], str]:
     """``tltlc evaluate RUN...``: evaluate each run (writing its report.json); returns the
     reports and the side-by-side table. ``spec`` and ``world``, where given, are the runs'
     inputs moved elsewhere (checked by hash against each run)."""

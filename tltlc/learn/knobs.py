@@ -17,7 +17,10 @@ settings of train.yaml, sweep files and config.json, their schema, the checks, t
   for a text it refuses;
 - ``flag`` (and ``help``, its short help): an option of ``tltlc train``;
 - ``before``: the value that runs written before the setting existed were trained with
-  (their config.json lacks it, and reading them gives this value, never today's default).
+  (their config.json lacks it, and reading them gives this value, never today's default);
+  with ``added``, the tltlc version that introduced it: a config.json written by an older
+  tltlc may lack it, one written since may not (a missing key is damage). Without
+  ``added``, only runs of run format 1 may lack it.
 
 This module imports nothing heavy: the command line reads it.
 """
@@ -58,6 +61,7 @@ class Knob:
     noun: str = "value"
     parse: Callable[[str], Any] | None = None
     before: Any = UNSET
+    added: str | None = None
     complete: str | None = None   # the command line's completion: "reward", "observation"
 
     def problem(self, name: str, value: Any) -> tuple[str, str | None] | None:

@@ -14,33 +14,26 @@ from __future__ import annotations
 import json
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from ..artifacts import load_json_file, sha256_bytes
 from ..errors import ArtifactError
 from ..limits import clip
 from .diagnostics import TOP_STATES, format_end_state
+from .records import PER_SEED_KEYS, REPORT_KEYS, Report, RunMeta
 from .runs import OldRunWarning, npz_fingerprint, writer_of
 
 REPORT_FORMAT = "tltlc.report"
 REPORT_VERSION = 2
 REPORT_VERSIONS = (1, 2)
-# the keys of a report of version 2, in the order evaluate writes them
-REPORT_KEYS = ("format", "version", "run", "run_id", "tltlc_version", "files", "algo",
-               "reward", "seeds", "episodes_trained", "evaluation_episodes",
-               "optimal_makespan", "horizon", "optimal_rate", "greedy_success_rate",
-               "greedy_trap_rate", "greedy_mean_steps", "greedy_mean_steps_success",
-               "stochastic_success_rate", "robustness", "end_states", "best_J", "best_Jw",
-               "trap_share", "training_end_states", "per_seed", "content_sha256")
-PER_SEED_KEYS = ("seed", "greedy_success", "greedy_steps", "optimal", "greedy_robustness",
-                 "stochastic_success", "greedy_end_state", "greedy_best_J")
+# the keys of a report of version 2, in the order evaluate writes them (records.Report)
 REPORT_FILES = ("policy.npz", "curves.npz")   # the run files a report is computed from
 UNSIGNED = ("run", "content_sha256")   # not in the digest: where the run lies is no result
 
 
-def report_digest(report: dict) -> str:
+def report_digest(report: Mapping[str, Any]) -> str:
     """The sha256 of the canonical JSON of ``report`` without :data:`UNSIGNED` keys."""
     body = {k: v for k, v in report.items() if k not in UNSIGNED}
     return sha256_bytes(json.dumps(body, sort_keys=True, ensure_ascii=False,
@@ -54,7 +47,7 @@ def report_files(run: Path) -> dict[str, str | None]:
             for name in REPORT_FILES}
 
 
-def read_report(path: Path, meta: dict | None = None) -> dict:
+def read_report(path: Path, meta: RunMeta | None = None) -> Report:
     """``report.json`` at ``path``, checked: its format and version; in version 2 every key
     (and every key of each ``per_seed`` row; a missing one is an error naming it) and, with
     the run's ``config.json`` as ``meta``, that it is this run's report (the same run id).
@@ -77,7 +70,7 @@ def read_report(path: Path, meta: dict | None = None) -> dict:
         warnings.warn(f"{path}: written before reports recorded their run (report version "
                       "1), so it cannot be checked against its run; `tltlc evaluate` writes "
                       "it again", OldRunWarning, stacklevel=1)
-        return obj
+        return cast(Report, obj)   # (version 1: the keys it has)
     hint = "the file is damaged or was edited; run `tltlc evaluate RUN` to write it again"
     for key in REPORT_KEYS:
         if key not in obj:
@@ -96,10 +89,10 @@ def read_report(path: Path, meta: dict | None = None) -> dict:
         raise ArtifactError(f"{path}: the report of another run (its run_id is not the one "
                             f"of {Path(path).parent / 'config.json'})",
                             hint="run `tltlc evaluate RUN` to evaluate this run")
-    return obj
+    return cast(Report, obj)   # every key checked above
 
 
-def report_is_current(report: dict, run: Path) -> str | None:
+def report_is_current(report: Report, run: Path) -> str | None:
     """Why ``report`` (read by :func:`read_report`) is not the evaluation, as written, of
     the files now in ``run``; None where it is: of version 2, its content unedited (its
     ``content_sha256``), its run folder ``run``, its files' fingerprints those of the files
@@ -146,12 +139,11 @@ def newcombe(k1: int, n1: int, k2: int, n2: int) -> tuple[float, float]:
 SPEC_FILES = ("spec", "world")   # settings compared by file name and content hash
 
 
-def run_settings(meta: dict) -> dict[str, str]:
+def run_settings(meta: RunMeta) -> dict[str, str]:
     """The training settings of a run (its ``config.json``, read by
     :func:`~tltlc.learn.runs.read_run`) as comparable text: the spec and the world by file
     name and the first 12 hex digits of their SHA-256 (where they lie is no setting)."""
-    cfg = meta.get("config") or {}
-    sha = meta.get("sha256") or {}
+    cfg, sha = meta["config"], meta["sha256"]
     out: dict[str, str] = {}
     for key, value in cfg.items():
         if key in SPEC_FILES and value is not None:
@@ -177,7 +169,7 @@ def _pct(x: float | None) -> str:
     return "-" if x is None else f"{100 * x:.1f}%"
 
 
-def format_reports(reports: Sequence[dict], labels: Sequence[str] | None = None,
+def format_reports(reports: Sequence[Report], labels: Sequence[str] | None = None,
                    settings: Sequence[dict[str, str]] | None = None) -> str:
     """Several reports as one table: one column per report, one row per figure. With the
     runs' ``settings`` (:func:`run_settings`) and several reports, the table ends with the
@@ -233,7 +225,7 @@ def _best(best: dict | None) -> str:
     return f"{best['mean']:.2f} (min {best['min']:g}, start {best['start']:g})"
 
 
-def _diagnostic_rows(reports: Sequence[dict]) -> list[tuple[str, list[str]]]:
+def _diagnostic_rows(reports: Sequence[Report]) -> list[tuple[str, list[str]]]:
     """Where the episodes end (docs/learning.md, "Diagnostics"): the top end states of the
     greedy rollouts and of the last tenth of training, one per line; trap shares; the
     lowest J (and Jw) reached. Reports without them (older report.json) show ``-``."""

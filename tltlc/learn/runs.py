@@ -38,7 +38,7 @@ import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, cast
 
 import numpy as np
 from numpy.lib import format as npformat
@@ -49,7 +49,7 @@ from ..automata.energy import Energy
 from ..automata.fspa import Fspa
 from ..errors import ArtifactError
 from ..game.env import VecEnv, num_observations
-from ..game.rewards import NEEDS_ENERGY_WORLD, parse_reward
+from ..game.rewards import NEEDS_ENERGY_WORLD, Observation, Rewards, parse_reward
 from ..limits import (
     MAX_NPZ_MEMBER_BYTES,
     NPZ_HEADER_BYTES,
@@ -65,6 +65,7 @@ from .algos import algorithm
 from .config import PATH_FIELDS, TrainConfig, config_from_json, required_settings
 from .lock import LOCK_FILE, RunLock, close_inherited_locks  # noqa: F401 (re-exported)
 from .packing import MASK, ROWS
+from .records import GAME_KEYS, RUN_KEYS, RunMeta
 
 RUN_FORMAT = "tltlc.run"
 CHECKPOINT_FORMAT = "tltlc.checkpoint"
@@ -163,11 +164,12 @@ class Game:
 
     def env(self, cfg: TrainConfig) -> VecEnv:
         r = cfg.reward
-        return VecEnv(self.world, self.fspa, self.energy, r.terms, self.energy_world,
-                      gamma=cfg.discount, C=r.C, kappa=r.kappa, phi_g=r.phi_g,
-                      phi_end=r.phi_end, predicates=self.predicates,
-                      step_cost=cfg.algorithm.step_cost(cfg), order=r.order,
-                      observation=cfg.observation.terms)
+        rewards = Rewards.parse(r.terms, gamma=cfg.discount, C=r.C, kappa=r.kappa,
+                                phi_g=r.phi_g, phi_end=r.phi_end,
+                                step_cost=cfg.algorithm.step_cost(cfg), order=r.order)
+        return VecEnv(self.world, self.fspa, self.energy, rewards,
+                      Observation.parse(cfg.observation.terms),
+                      energy_world=self.energy_world, predicates=self.predicates)
 
 
 def load_game(cfg: TrainConfig) -> Game:
@@ -176,7 +178,7 @@ def load_game(cfg: TrainConfig) -> Game:
     return Game(load_task(i.spec, i.world, i.weights), cfg.reward.terms)
 
 
-def load_run_game(run: Path, meta: dict, cfg: TrainConfig) -> Game:
+def load_run_game(run: Path, meta: RunMeta, cfg: TrainConfig) -> Game:
     """:func:`load_game` for a trained run, refusing inputs that changed since it was
     trained (its ``config.json`` keeps their hashes; :func:`tltlc.task.changed_inputs`)."""
     for what in ("spec", "world", "weights"):
@@ -192,7 +194,7 @@ def load_run_game(run: Path, meta: dict, cfg: TrainConfig) -> Game:
     return game
 
 
-def input_changed(run: Path, changed: list[str], meta: dict, cfg: TrainConfig | None,
+def input_changed(run: Path, changed: list[str], meta: RunMeta, cfg: TrainConfig | None,
                   since: str) -> ArtifactError:
     """The error for a run whose inputs ``changed`` (:func:`tltlc.task.changed_inputs`;
     ``meta``: its config.json). An automaton that differs from an unchanged spec's is no
@@ -224,7 +226,7 @@ def _elsewhere(what: str, first: str) -> str:
     return first
 
 
-def run_id(meta: dict) -> str:
+def run_id(meta: RunMeta | dict[str, Any]) -> str:
     """The id of the run whose ``config.json`` is ``meta``: the sha256 of the canonical JSON
     of what makes it this configuration of this task: its settings (the input paths only as
     given or not: where the files lie is no setting), its inputs' sha256, its game and its
@@ -237,10 +239,10 @@ def run_id(meta: dict) -> str:
                                    allow_nan=False, separators=(",", ":")).encode("utf-8"))
 
 
-def run_metadata(cfg: TrainConfig, game: Game) -> dict:
+def run_metadata(cfg: TrainConfig, game: Game) -> RunMeta:
     """The content of ``config.json`` (run format 2: with its :func:`run_id`)."""
     w = game.world
-    meta = {
+    meta: RunMeta = {
         "format": RUN_FORMAT,
         "version": FORMAT_VERSION,
         "run_id": "",
@@ -264,18 +266,19 @@ def run_metadata(cfg: TrainConfig, game: Game) -> dict:
     return meta
 
 
-def as_run_format(meta: dict, version: int) -> dict:
+def as_run_format(meta: RunMeta, version: int) -> RunMeta:
     """``meta`` as a run of format ``version`` records it: a run of format 1 (an old run
     resumed) has no run id, and its files are written in its format."""
     if version >= 2:
         return meta
-    return {k: (version if k == "version" else v) for k, v in meta.items() if k != "run_id"}
+    return cast(RunMeta, {k: (version if k == "version" else v) for k, v in meta.items()
+                          if k != "run_id"})
 
 
 # ------------------------------------------------------------------------ the files
 
 
-def _npz_writer(arrays: dict[str, np.ndarray], meta: dict) -> Callable[[BinaryIO], None]:
+def _npz_writer(arrays: dict[str, np.ndarray], meta: RunMeta) -> Callable[[BinaryIO], None]:
     """What writes ``arrays`` as an npz of the run ``meta`` into an open file (for
     :func:`write_atomic`: written where it goes, not built in memory first). In run format
     2 the file also gets its tie: the run's id, the tltlc version, the list of its members."""
@@ -340,7 +343,7 @@ _REQUIRED = {POLICY_FORMAT: tuple(_POLICY_COMMON),
 MAX_MEMBERS = 256   # members of an npz artifact (a checkpoint has about 30)
 
 
-def _sizes(meta: dict) -> dict[str, int]:
+def _sizes(meta: RunMeta) -> dict[str, int]:
     """The sizes a run's config.json gives (see the shapes above)."""
     g, c = meta["game"], meta["config"]
     return {"S": len(meta["seeds"]), "n": len(g["agents"]), "V": g["observations"],
@@ -348,7 +351,7 @@ def _sizes(meta: dict) -> dict[str, int]:
             "E": c["episodes"]}
 
 
-def _expected(meta: dict, fmt: str) -> dict[str, tuple[str, str]]:
+def _expected(meta: RunMeta, fmt: str) -> dict[str, tuple[str, str]]:
     algo = meta["config"]["algo"]
     params = _policy_params(algo)
     if fmt == POLICY_FORMAT:
@@ -387,7 +390,7 @@ def _shape_text(want: str, sizes: dict[str, int]) -> str:
     return "(" + ", ".join(dims) + ("," if len(dims) == 1 else "") + ")"
 
 
-def _member_bound(meta: dict | None, key: str, fmt: str) -> int:
+def _member_bound(meta: RunMeta | None, key: str, fmt: str) -> int:
     """The most bytes the ``.npy`` member ``key`` may unpack to."""
     if meta is None:
         return MAX_NPZ_MEMBER_BYTES
@@ -404,7 +407,7 @@ def _member_bound(meta: dict | None, key: str, fmt: str) -> int:
     return min(MAX_NPZ_MEMBER_BYTES, max(n, 1) * width + NPZ_HEADER_BYTES)
 
 
-def _read_members(path: Path, fmt: str, meta: dict | None) -> dict[str, np.ndarray]:
+def _read_members(path: Path, fmt: str, meta: RunMeta | None) -> dict[str, np.ndarray]:
     """Each ``.npy`` member of the npz at ``path``: its unpacked size bounded before it is
     read (a zip bomb is refused), its header's dtype and shape checked before its data is
     allocated, and object arrays refused (no pickles)."""
@@ -449,7 +452,7 @@ def load_npz(path: Path, fmt: str) -> dict[str, np.ndarray]:
     is bounded before it is read). A file of run format 1 is read with an
     :class:`OldRunWarning`."""
     path = Path(path)
-    meta: dict | None = None
+    meta: RunMeta | None = None
     if (path.parent / "config.json").exists():
         meta = read_run(path.parent)
     try:
@@ -537,7 +540,7 @@ def _check_members(path: Path, fmt: str, data: dict[str, np.ndarray]) -> None:
                                 f"{data[key].shape}, expected a string")
 
 
-def _check_against(path: Path, fmt: str, data: dict[str, np.ndarray], meta: dict) -> None:
+def _check_against(path: Path, fmt: str, data: dict[str, np.ndarray], meta: RunMeta) -> None:
     """``data`` fits the run whose ``config.json`` is ``meta``."""
     sizes = _sizes(meta)
     expected = _expected(meta, fmt)
@@ -593,14 +596,10 @@ def _check_against(path: Path, fmt: str, data: dict[str, np.ndarray], meta: dict
 
 # what a config.json of run format 2 holds: every key, each of its config's settings, the
 # hashes of its inputs (and of its weights where it has some)
-RUN_KEYS = ("format", "version", "run_id", "config", "tltlc_version", "numpy_version",
-            "python_version", "sha256", "game", "seeds")
-GAME_KEYS = ("world", "formula", "agents", "num_actions", "observations", "horizon",
-             "fspa_states")
 INPUT_HASHES = ("spec", "world", "fspa")   # every run has them (format 1 too)
 
 
-def read_run(run_dir: Path) -> dict:
+def read_run(run_dir: Path) -> RunMeta:
     """A run's ``config.json``, checked: its format, version, and the types of the fields
     the readers of the run rely on (seeds, the game's sizes, the configuration's inputs,
     the hashes of spec, world and automaton). In run format 2 every key and setting is
@@ -632,7 +631,7 @@ def read_run(run_dir: Path) -> dict:
                                 "the training wrote it, or train the run again")
     else:
         _predates_the_tie(path)
-    return obj
+    return cast(RunMeta, obj)   # (format 1: the keys _check_run checked)
 
 
 def _check_keys(path: Path, obj: dict) -> None:
@@ -645,7 +644,9 @@ def _check_keys(path: Path, obj: dict) -> None:
         if key not in obj:
             raise missing(key)
     algo = obj["config"].get("algo") if isinstance(obj["config"], dict) else None
-    settings = required_settings(algo if isinstance(algo, str) and algorithm(algo) else "")
+    writer = obj.get("tltlc_version")
+    settings = required_settings(algo if isinstance(algo, str) and algorithm(algo) else "",
+                                 writer if isinstance(writer, str) else None)
     for key, names in (("config", settings), ("game", GAME_KEYS)):
         if isinstance(obj[key], dict):
             for name in names:
@@ -704,7 +705,7 @@ def _check_run(path: Path, obj: dict) -> None:
             raise bad(f"game.{key}", game.get(key), "a positive integer")
 
 
-def write_run_files(out: Path, meta: dict, params: dict[str, np.ndarray] | None,
+def write_run_files(out: Path, meta: RunMeta, params: dict[str, np.ndarray] | None,
                     curves: dict[str, np.ndarray] | None = None,
                     curves_extra: dict[str, np.ndarray] | None = None) -> dict[str, Path]:
     """Write ``policy.npz`` of ``params`` (unless None), then ``curves.npz`` (with the
@@ -734,7 +735,7 @@ def write_run_files(out: Path, meta: dict, params: dict[str, np.ndarray] | None,
     return files
 
 
-def write_checkpoint(path: Path, meta: dict, episode: int, params: dict[str, np.ndarray],
+def write_checkpoint(path: Path, meta: RunMeta, episode: int, params: dict[str, np.ndarray],
                      rng_states: list[dict], curves: dict[str, np.ndarray]) -> None:
     arrays = {"format": np.array(CHECKPOINT_FORMAT), "version": np.array(meta["version"]),
               "episode": np.array(episode, dtype=np.int64),

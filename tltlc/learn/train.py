@@ -1,7 +1,7 @@
 """Training runs: the episode loop, checkpoints, Ctrl-C and resume (docs/learning.md).
 
-``train(config, out_dir)`` trains ``config.seeds`` independent runs at once and writes the
-run folder (:mod:`tltlc.learn.runs`). The seeds are split into shards
+``train(config, out_dir)`` trains ``config.run.seeds`` independent runs at once and writes
+the run folder (:mod:`tltlc.learn.runs`). The seeds are split into shards
 (:mod:`tltlc.learn.shards`): with one worker, one shard runs here round by round; with
 several, every shard's chunks run as pure units of work on a process pool, and this driver
 keeps the states they return. Either way the result is the same, bit for bit, and so is a
@@ -11,8 +11,7 @@ workers.
 
 from __future__ import annotations
 
-import math
-import os
+import dataclasses
 import signal
 import sys
 import threading
@@ -20,7 +19,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, cast
 
 import numpy as np
 
@@ -42,6 +41,8 @@ from .config import (
 from .curves import SUCCESS_WINDOW, Curves, success_rate
 from .diagnostics import METRICS_FILE, StallWatch, StateInfo, metrics_csv, state_info
 from .preflight import check_train
+from .progress import Display, clock, heartbeat_seconds
+from .records import RunMeta
 from .runs import (
     Checkpoint,
     Game,
@@ -51,15 +52,13 @@ from .runs import (
     load_game,
     read_checkpoint,
     read_run,
+    run_id,
     run_metadata,
     write_checkpoint,
     write_run_files,
 )
 from .shards import InlineShards, PoolShards, auto_workers, local_executor, split_seeds
 
-PROGRESS_SECONDS = 0.2        # progress bar refresh
-HEARTBEAT_SECONDS = 10.0      # a plain progress line this often when stderr is no terminal
-HEARTBEAT_ENV = "TLTLC_HEARTBEAT_SECONDS"   # ... or this often
 FINISHED_KEYS = ("config", "policy", "curves", "checkpoint", "metrics")
 FINISHED_FILES = ("config.json", "policy.npz", "curves.npz", "checkpoint.npz", METRICS_FILE)
 
@@ -120,106 +119,37 @@ class RunResult:
                 "files": {k: str(v) for k, v in self.files.items()}}
 
 
-def heartbeat_seconds() -> float:
-    """Seconds between two heartbeat lines: ``TLTLC_HEARTBEAT_SECONDS``, else
-    :data:`HEARTBEAT_SECONDS`."""
-    raw = os.environ.get(HEARTBEAT_ENV, "").strip()
-    if not raw:
-        return HEARTBEAT_SECONDS
-    try:
-        value = float(raw)
-    except ValueError:
-        raise ConfigError(f"{HEARTBEAT_ENV}={raw!r}: not a number of seconds",
-                          hint="e.g. TLTLC_HEARTBEAT_SECONDS=30") from None
-    if not math.isfinite(value) or value <= 0:
-        raise ConfigError(f"{HEARTBEAT_ENV}={raw!r}: must be a positive number of seconds",
-                          hint="e.g. TLTLC_HEARTBEAT_SECONDS=30")
-    return value
-
-
-def _clock(seconds: float) -> str:
-    s = int(round(seconds))
-    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
-
-
 def heartbeat_line(e: int, total: int, rate: float, curves: Curves, elapsed: float) -> str:
     """One plain progress line: episodes done, episodes/s, success rate and trap share of
     the last 100 episodes (all seeds), elapsed time and ETA."""
     recent = curves.outcome[max(0, e - SUCCESS_WINDOW):e]
     trap = float((recent == -1).mean()) if recent.size else 0.0
-    eta = _clock((total - e) / rate) if rate > 0 else "-"
+    eta = clock((total - e) / rate) if rate > 0 else "-"
     return (f"train {e}/{total} episodes ({e / max(total, 1):.0%}), {rate:.1f} episodes/s, "
             f"success {success_rate(curves, e):.1%} and trap {trap:.1%} (last "
-            f"{SUCCESS_WINDOW}), elapsed {_clock(elapsed)}, ETA {eta}")
+            f"{SUCCESS_WINDOW}), elapsed {clock(elapsed)}, ETA {eta}")
 
 
-class _Progress:
-    """The progress shown on stderr: a rich bar when stderr is a terminal; otherwise (in the
-    background, under a scheduler, into a log file) one plain line every
-    :func:`heartbeat_seconds` and a last one at the end, never cut to a width."""
+def _train_columns(p: Any) -> list[Any]:
+    return [p.TextColumn("train"), p.BarColumn(), p.MofNCompleteColumn(),
+            p.TextColumn("{task.fields[rate]} episodes/s"),
+            p.TextColumn("success {task.fields[success]} (last 100)"),
+            p.TimeElapsedColumn(), p.TimeRemainingColumn()]
+
+
+class _Progress(Display):
+    """The training's progress (:class:`~tltlc.learn.progress.Display`): a bar on a
+    terminal, else a plain line every :func:`heartbeat_seconds` and a last one at the end."""
 
     def __init__(self, enabled: bool, total: int, start: int):
-        self.enabled = enabled
+        super().__init__(enabled, total, start, _train_columns, {"rate": "-", "success": "-"})
         self.total = total
-        self.last = 0.0
-        self.t0 = time.perf_counter()
-        self.bar: Any = None
-        if not enabled:
-            return
-        self.every = heartbeat_seconds()
-        self.last_beat = self.t0
-        self.tty = sys.stderr.isatty()
-        if not self.tty:
-            return
-        # rich's progress machinery only when a bar is shown (library callers, --quiet)
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
-
-        self.bar = Progress(TextColumn("train"), BarColumn(), MofNCompleteColumn(),
-                            TextColumn("{task.fields[rate]} episodes/s"),
-                            TextColumn("success {task.fields[success]} (last 100)"),
-                            TimeElapsedColumn(), TimeRemainingColumn(),
-                            console=Console(stderr=True), transient=False)
-        self.task = self.bar.add_task("train", total=total, completed=start, rate="-",
-                                      success="-")
-        self.bar.start()
 
     def update(self, e: int, rate: float, curves: Curves, force: bool = False) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if self.bar is None:   # the heartbeat: a line every `every` seconds, and the last
-            if force or now - self.last_beat >= self.every:
-                self.last_beat = now
-                self.print(heartbeat_line(e, self.total, rate, curves, now - self.t0))
-            return
-        if force or now - self.last >= PROGRESS_SECONDS:
-            self.last = now
-            self.bar.update(self.task, completed=e, rate=f"{rate:.1f}",
-                            success=f"{success_rate(curves, e):.1%}")
-
-    def print(self, text: str) -> None:
-        """A line above the bar (on stderr)."""
-        if not self.enabled:
-            return
-        if self.bar is None:
-            sys.stderr.write(text + "\n")
-            sys.stderr.flush()
-        else:
-            self.bar.console.print(text, markup=False, highlight=False, soft_wrap=True)
-
-    def close(self) -> None:
-        if self.enabled:
-            self.enabled = False
-            if self.bar is not None:
-                self.bar.stop()
+        self.beat(lambda: heartbeat_line(e, self.total, rate, curves,
+                                         time.perf_counter() - self.t0), force)
+        self.show(force, completed=e, rate=f"{rate:.1f}",
+                  success=f"{success_rate(curves, e):.1%}")
 
 
 class _Sigint:
@@ -292,7 +222,8 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
           workers: int | None = None, warn: Callable[[str], None] | None = None,
           max_memory: str | int | None = None,
           executors: Callable[[int], list[Any]] | None = None) -> RunResult:
-    """Train ``config.seeds`` runs of ``config.algo`` for ``config.episodes`` episodes.
+    """Train ``config.run.seeds`` runs of ``config.algo`` for ``config.run.episodes``
+    episodes.
 
     ``resume=True`` continues from ``out_dir/checkpoint.npz`` (same configuration, same
     files) to the same result, bit for bit, as an uninterrupted run; resuming a finished
@@ -346,7 +277,7 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
                       given, executors)
 
 
-def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
+def _train(cfg: TrainConfig, out: Path, game: Game, meta: RunMeta, resume: bool,
            progress: bool, on_episode: Callable[[int], None] | None, workers: int | None,
            warn: Callable[[str], None] | None, given: list[str],
            executors: Callable[[int], list[Any]] | None = None) -> RunResult:
@@ -370,106 +301,126 @@ def _train(cfg: TrainConfig, out: Path, game: Game, meta: dict, resume: bool,
         # the pool's processes are forked here, before the progress bar starts its thread
         engine = PoolShards(cfg, ranges, start, params, rng_states,
                             [local_executor() for _ in ranges])
+    training = _Training(cfg, out, game, meta, curves, engine, start, progress, warn, given)
+    result = training.run(on_episode)
+    return dataclasses.replace(result, resumed_from=start if resume else None,
+                               workers=len(ranges))
 
-    info: StateInfo | None = None      # J and Jw of the states, computed once when needed
 
-    def end_energy() -> tuple[np.ndarray, str]:
-        nonlocal info
-        if info is None:
-            info = state_info(game)
-        return info.end_energy()
+class _Training:
+    """One training, the run folder's lock held: the engine that runs the seed ranges
+    (their learners: this loop knows no learner), the curves, the checkpoint writer, the
+    progress and the stall watch. :meth:`run` runs episodes ``start ..`` to the end."""
 
-    def write_metrics(e: int) -> None:
-        table, name = end_energy()
-        write_atomic(out / METRICS_FILE, metrics_csv(curves.arrays(e), table, name,
-                                                     cfg.algorithm.loss_per_update))
+    def __init__(self, cfg: TrainConfig, out: Path, game: Game, meta: RunMeta, curves: Curves,
+                 engine: InlineShards | PoolShards, start: int, progress: bool,
+                 warn: Callable[[str], None] | None, given: list[str]):
+        self.cfg, self.out, self.game, self.meta, self.curves = cfg, out, game, meta, curves
+        self.engine, self.start, self.warn, self.given = engine, start, warn, given
+        self.E = cfg.run.episodes
+        self.ck_path = out / "checkpoint.npz"
+        self.info: StateInfo | None = None   # J and Jw of the states, computed when needed
+        self.writes = _Background()
+        self.bar = _Progress(progress, self.E, start)
+        self.watch = StallWatch(self.E, cfg.run.seeds, cfg)
 
-    writes = _Background()
+    def end_energy(self) -> tuple[np.ndarray, str]:
+        if self.info is None:
+            self.info = state_info(self.game)
+        return self.info.end_energy()
 
-    def checkpoint(e: int, background: bool = False) -> None:
+    def write_metrics(self, e: int) -> None:
+        table, name = self.end_energy()
+        write_atomic(self.out / METRICS_FILE, metrics_csv(
+            self.curves.arrays(e), table, name, self.cfg.algorithm.loss_per_update))
+
+    def checkpoint(self, e: int, background: bool = False) -> None:
         """The checkpoint (and metrics.csv) of episode ``e``. The state is taken now; with
         ``background`` the files are written in a thread while training goes on (one write
         at a time; the next checkpoint, Ctrl-C and the end wait for it)."""
-        state = engine.snapshot(e)
-        rows = curves.arrays(e)   # views of rows < e, which later chunks do not touch
+        state = self.engine.snapshot(e)
+        rows = self.curves.arrays(e)   # views of rows < e, which later chunks do not touch
 
         def write() -> None:
             p, st = state()
-            write_checkpoint(ck_path, meta, e, p, st, rows)
-            write_metrics(e)
+            write_checkpoint(self.ck_path, self.meta, e, p, st, rows)
+            self.write_metrics(e)
 
-        writes.wait()
+        self.writes.wait()
         if background:
-            writes.start(write)
+            self.writes.start(write)
         else:
             write()
 
-    bar = _Progress(progress, E, start)
-    watch = StallWatch(E, cfg.run.seeds, cfg)
+    def emit(self, msg: str) -> None:
+        """A warning: to ``warn``, else above the progress bar; kept in the result."""
+        self.given.append(msg)
+        if self.warn is not None:
+            self.warn(msg)
+        elif self.bar.enabled:
+            self.bar.print(msg)
 
-    def emit(msg: str) -> None:
-        given.append(msg)
-        if warn is not None:
-            warn(msg)
-        elif bar.enabled:
-            bar.print(msg)
-
-    e = start
-    steps = 0
-    t0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
-    try:
-        with _Sigint() as sigint:
-            while e < E:
-                end = _chunk_end(e, E, engine.chunk, engine.rounds,
-                                 cfg.run.checkpoint_every)
-                steps += engine.run(e, end - e, curves)
-                before, e = e, end
-                if on_episode is not None:
-                    on_episode(e)
-                ce = cfg.run.checkpoint_every
-                if ce and e // ce > before // ce and e < E:
-                    checkpoint(e, background=True)
-                msg = watch.check(curves, e)
-                if msg is not None:
-                    emit(msg)
-                bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9), curves)
-                if sigint.hit:
-                    raise KeyboardInterrupt
-            bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9), curves, force=True)
-            writes.wait()   # the last checkpoint's writing counts as training time
-        seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
-        # the state before the policy: PPO's policy() lets the final parameters compete
-        # in its greedy selection, which the checkpoint must not include (bit-identical
-        # resumes)
-        last_params, last_rng = engine.state(e)
-        final = engine.policy()
-    except KeyboardInterrupt:
-        bar.close()
-        writes.wait()   # the checkpoint being written, if any, is complete before anything
-        _interrupted(engine.dirty, e, E, ck_path, checkpoint)
-    finally:
-        bar.close()
-        writes.join()   # (its error, if any, is raised by wait above, or yields to another)
-        engine.close()
-    if isinstance(engine, PoolShards):
-        cpu += _children_cpu() - k0   # the workers' CPU time (they have ended)
-    # the trained policy first, before anything that could still fail (the world search
-    # behind the energy table, a full disk): a run whose policy.npz exists is never lost.
-    # Ctrl-C here waits for these few writes (the run is trained).
-    with _Sigint():
-        files = write_run_files(out, meta, final)
-        write_checkpoint(ck_path, meta, e, last_params, last_rng, curves.arrays(e))
-        table, name = end_energy()
-        files.update(write_run_files(out, meta, None, curves.arrays(e),
-                                     {"end_energy": table, "end_energy_name": np.array(name)}))
-        write_metrics(e)
-    files["checkpoint"] = ck_path
-    files["metrics"] = out / METRICS_FILE
-    return RunResult(out, cfg, e, seconds, cpu, steps, e - start, success_rate(curves, e),
-                     start if resume else None, files, len(ranges), tuple(given))
+    def run(self, on_episode: Callable[[int], None] | None) -> RunResult:
+        engine, curves, E, start = self.engine, self.curves, self.E, self.start
+        every = self.cfg.run.checkpoint_every
+        e = start
+        steps = 0
+        t0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
+        try:
+            with _Sigint() as sigint:
+                while e < E:
+                    end = _chunk_end(e, E, engine.chunk, engine.rounds, every)
+                    steps += engine.run(e, end - e, curves)
+                    before, e = e, end
+                    if on_episode is not None:
+                        on_episode(e)
+                    if every and e // every > before // every and e < E:
+                        self.checkpoint(e, background=True)
+                    msg = self.watch.check(curves, e)
+                    if msg is not None:
+                        self.emit(msg)
+                    self.bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9),
+                                    curves)
+                    if sigint.hit:
+                        raise KeyboardInterrupt
+                self.bar.update(e, (e - start) / max(time.perf_counter() - t0, 1e-9), curves,
+                                force=True)
+                self.writes.wait()   # the last checkpoint's writing counts as training time
+            seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+            # the state before the policy: PPO's policy() lets the final parameters compete
+            # in its greedy selection, which the checkpoint must not include (bit-identical
+            # resumes)
+            last_params, last_rng = engine.state(e)
+            final = engine.policy()
+        except KeyboardInterrupt:
+            self.bar.close()
+            self.writes.wait()   # the checkpoint being written, if any, is complete first
+            _interrupted(engine.dirty, e, E, self.ck_path, self.checkpoint)
+        finally:
+            self.bar.close()
+            self.writes.join()   # (its error, if any, is raised by wait above, or yields)
+            engine.close()
+        if isinstance(engine, PoolShards):
+            cpu += _children_cpu() - k0   # the workers' CPU time (they have ended)
+        out, meta = self.out, self.meta
+        # the trained policy first, before anything that could still fail (the world search
+        # behind the energy table, a full disk): a run whose policy.npz exists is never lost.
+        # Ctrl-C here waits for these few writes (the run is trained).
+        with _Sigint():
+            files = write_run_files(out, meta, final)
+            write_checkpoint(self.ck_path, meta, e, last_params, last_rng, curves.arrays(e))
+            table, name = self.end_energy()
+            files.update(write_run_files(out, meta, None, curves.arrays(e),
+                                         {"end_energy": table,
+                                          "end_energy_name": np.array(name)}))
+            self.write_metrics(e)
+        files["checkpoint"] = self.ck_path
+        files["metrics"] = out / METRICS_FILE
+        return RunResult(out, self.cfg, e, seconds, cpu, steps, e - start,
+                         success_rate(curves, e), None, files, 1, tuple(self.given))
 
 
-def _finished(cfg: TrainConfig, out: Path, game: Game, meta: dict, curves: Curves,
+def _finished(cfg: TrainConfig, out: Path, game: Game, meta: RunMeta, curves: Curves,
               given: list[str]) -> RunResult:
     """Resuming a finished run (its checkpoint at the last episode, its policy.npz written):
     nothing is trained and nothing rewritten; only files that a training stopped after its
@@ -494,7 +445,7 @@ def refuse_decided(game: Game, cfg: TrainConfig) -> None:
     """Raise :class:`~tltlc.errors.TaskError` for a task decided before any step
     (:func:`tltlc.product.plan.start_verdict`): there is nothing to learn."""
     try:
-        verdict = start_verdict(game.world, game.fspa)
+        verdict = start_verdict(game.world, game.fspa, predicates=game.predicates)
     except PlanError:   # pragma: no cover - a world the first-state check cannot evaluate
         return
     if verdict is None:
@@ -515,13 +466,13 @@ def refuse_decided(game: Game, cfg: TrainConfig) -> None:
     raise TaskError(f"{cfg.inputs.spec}: nothing to train: {what}", hint=hint)
 
 
-def _starting_state(out: Path, meta: dict, ck_path: Path, resume: bool, curves: Curves
-                    ) -> tuple[int, dict | None, list[dict] | None, dict]:
+def _starting_state(out: Path, meta: RunMeta, ck_path: Path, resume: bool, curves: Curves
+                    ) -> tuple[int, dict | None, list[dict] | None, RunMeta]:
     """(first episode, learner state, generator states, the run's metadata as its files
     record it): the checkpoint's when resuming (its curves copied into ``curves``; a run
     of run format 1 goes on in its format), else a fresh start (``config.json`` written)."""
     if resume:
-        ck, version = _resume_state(out, meta, ck_path)
+        ck, version, meta = _resume_state(out, meta, ck_path)
         for k, v in ck.curves.items():
             getattr(curves, k)[:ck.episode] = v
         return ck.episode, ck.params, ck.rng_states, as_run_format(meta, version)
@@ -561,8 +512,10 @@ def _interrupted(dirty: bool, e: int, E: int, ck_path: Path,
         hint="resume with the same configuration and --resume") from None
 
 
-def _resume_state(out: Path, meta: dict, ck_path: Path) -> tuple[Checkpoint, int]:
-    """The checkpoint to resume from, and the run format of the run, checked: the same
+def _resume_state(out: Path, meta: RunMeta, ck_path: Path
+                  ) -> tuple[Checkpoint, int, RunMeta]:
+    """The checkpoint to resume from, the run format of the run, and this training's
+    metadata as the run's files record it (:func:`_recorded`), checked: the same
     configuration and inputs as ``meta`` (this training's), in config.json and in the
     checkpoint (which :func:`~tltlc.learn.runs.read_checkpoint` ties to config.json)."""
     stored = read_run(out)
@@ -585,6 +538,7 @@ def _resume_state(out: Path, meta: dict, ck_path: Path) -> tuple[Checkpoint, int
         err = input_changed(out, changed, stored, None, "started")
         raise ArtifactError(err.message, hint="resume with the files the run was started "
                             "with" if changed[0] != "fspa" else err.hint)
+    meta = _recorded(meta, stored)
     if stored["version"] >= 2 and stored["run_id"] != meta["run_id"]:
         raise ArtifactError(f"{out}: the run was trained with another configuration (its "
                             "run_id differs from this training's)",
@@ -592,10 +546,25 @@ def _resume_state(out: Path, meta: dict, ck_path: Path) -> tuple[Checkpoint, int
     if ck.episode > meta["config"]["episodes"]:
         raise ArtifactError(f"{ck_path}: checkpoint at episode {ck.episode}, beyond the "
                             f"configured {meta['config']['episodes']}")
-    return ck, int(stored["version"])
+    return ck, int(stored["version"]), meta
 
 
-def _record_paths(out: Path, meta: dict) -> None:
+def _recorded(meta: RunMeta, stored: RunMeta) -> RunMeta:
+    """``meta`` (this training's) as the run ``stored`` (its config.json) records it: a run
+    written before a setting existed lacks it (it was trained with the setting's
+    ``before`` value, which :func:`_resume_state` compared), and keeps its settings and so
+    its run id."""
+    extra = [k for k in meta["config"] if k not in stored["config"]]
+    if not extra:
+        return meta
+    out = cast(RunMeta, dict(meta))
+    out["config"] = {k: v for k, v in meta["config"].items() if k not in extra}
+    if "run_id" in meta:
+        out["run_id"] = run_id(out)
+    return out
+
+
+def _record_paths(out: Path, meta: RunMeta) -> None:
     """Rewrite only the input paths of ``out/config.json`` to those of this resume (its
     hashes are the same: :func:`_resume_state` checked them), so that a later ``evaluate``
     without --spec/--world finds the inputs where they are now."""

@@ -10,9 +10,11 @@ import numpy as np
 
 from ..errors import ArtifactError
 from ..game.env import VecEnv
+from ..game.rewards import Observation, Rewards
 from ..product.plan import plan
 from .config import run_config
 from .evaluate import controllers_of, rollout
+from .records import RunMeta
 from .reports import read_report
 from .runs import POLICY_FORMAT, load_npz, load_run_game, read_run
 
@@ -42,7 +44,7 @@ def _load_policy(path: Path) -> dict[str, np.ndarray]:
     return load_npz(path, POLICY_FORMAT)
 
 
-def default_seed(run_dir: Path, seeds: list[int], meta: dict | None = None) -> int:
+def default_seed(run_dir: Path, seeds: list[int], meta: RunMeta | None = None) -> int:
     """The first seed whose greedy rollout is optimal in ``report.json``, else the first
     (also where the report is damaged, or another run's: its run id is not that of the
     run's ``config.json``, ``meta``)."""
@@ -77,8 +79,8 @@ def greedy_trajectory(run_dir: str | Path, seed: int | None = None, *,
                             hint="its seeds are " + _ranges(seeds))
     game = load_run_game(run, meta, cfg)
     ctrl = controllers_of(policy)
-    env = VecEnv(game.world, game.fspa, game.energy, "original", None,
-                 predicates=game.predicates, observation=cfg.observation.terms)
+    env = VecEnv(game.world, game.fspa, game.energy, Rewards.parse("original"),
+                 Observation.parse(cfg.observation.terms), predicates=game.predicates)
     j = seeds.index(seed)
     q, steps, (pos, fin) = rollout(ctrl, env, np.array([j]), record=True)
     T = int(steps[0])
@@ -88,7 +90,7 @@ def greedy_trajectory(run_dir: str | Path, seed: int | None = None, *,
         for r in np.flatnonzero(fin[0, t + 1]):
             for i in game.world.requests[int(r)].owners:
                 services.append((t, int(i), int(r)))
-    best = plan(game.world, game.fspa)
+    best = plan(game.world, game.fspa, predicates=game.predicates)
     return Trajectory(str(run), seed, cfg.algo, cfg.reward.terms, pos[0, :T + 1].copy(),
                       tuple(services), T, bool(game.final[q[0]]), bool(game.trap[q[0]]),
                       best.makespan if best.realizable else None)

@@ -12,8 +12,15 @@ from ..automata.fspa import Fspa
 from ..automata.tables import CubeTable
 from ..errors import PlanError
 from ..world.model import World
-from ..world.predicates import bind_predicates
-from .search import DEFAULT_MAX_STATES, DeltaTable, ProductSearch, WorldGraph
+from ..world.predicates import BoundPredicates
+from .search import (
+    DEFAULT_MAX_STATES,
+    DeltaTable,
+    ProductSearch,
+    WorldGraph,
+    bound_predicates,
+    world_graph,
+)
 
 # ------------------------------------------------------------- tasks decided at x_0
 
@@ -53,10 +60,12 @@ def satisfiable(fspa: Fspa) -> bool:
     return any(fspa.states[q].final for q in seen)
 
 
-def initial_state(world: World, fspa: Fspa) -> int:
-    """q_0 = δ(q_init, x_0): the automaton's state after the world's first state."""
-    names = list(fspa.predicates)
-    bound = bind_predicates(names, world)
+def initial_state(world: World, fspa: Fspa, *, predicates: BoundPredicates | None = None
+                  ) -> int:
+    """q_0 = δ(q_init, x_0): the automaton's state after the world's first state.
+    ``predicates``: ``fspa``'s predicates bound to ``world`` (a Task's), else bound here."""
+    bound = bound_predicates(world, fspa, predicates)
+    names = list(bound.names)
     starts = np.array([[a.start for a in world.agents]], dtype=np.int64)
     truth = np.asarray(bound.truth(starts, np.zeros((1, len(world.requests)), dtype=bool)),
                        dtype=bool).reshape(1, len(names))
@@ -64,13 +73,15 @@ def initial_state(world: World, fspa: Fspa) -> int:
     return int(table.delta(table.codes(truth))[table.initial, 0])
 
 
-def start_verdict(world: World, fspa: Fspa) -> StartVerdict | None:
+def start_verdict(world: World, fspa: Fspa, *, predicates: BoundPredicates | None = None
+                  ) -> StartVerdict | None:
     """The verdict on a task that is decided before the team takes a step (unsatisfiable,
     trapped or satisfied at x_0), or None for a task worth playing: what ``tltlc train``
-    refuses and ``tltlc plan`` and ``tltlc check`` say plainly."""
+    refuses and ``tltlc plan`` and ``tltlc check`` say plainly. ``predicates`` as for
+    :func:`initial_state`."""
     if not satisfiable(fspa):
         return StartVerdict("unsatisfiable", UNSATISFIABLE)
-    q0 = fspa.states[initial_state(world, fspa)]
+    q0 = fspa.states[initial_state(world, fspa, predicates=predicates)]
     if q0.trap:
         return StartVerdict("trap", TRAPPED_AT_START)
     if q0.final:
@@ -142,13 +153,17 @@ class Plan:
 
 
 def plan(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES,
-         horizon: int | None = None, graph: WorldGraph | None = None) -> Plan:
+         horizon: int | None = None, graph: WorldGraph | None = None,
+         predicates: BoundPredicates | None = None) -> Plan:
     """The minimum-makespan team plan whose trajectory drives ``fspa`` into a final state
     within the horizon (``world.horizon`` unless given). Raises :class:`PlanError` when the
-    search needs more than ``max_states`` states."""
+    search needs more than ``max_states`` states. ``predicates``: ``fspa``'s predicates
+    bound to ``world`` (a :class:`~tltlc.task.Task`'s), else bound here (unless ``graph``
+    is given)."""
     t0 = time.perf_counter()
     H = world.horizon if horizon is None else int(horizon)
-    g = graph if graph is not None else WorldGraph(world, fspa.predicates, max_states=max_states)
+    g = graph if graph is not None else world_graph(world, fspa, predicates,
+                                                    max_states=max_states)
     d = DeltaTable(fspa, g.predicates)
     ps = ProductSearch(g, [d], max_states)
     pid, (q,) = ps.initial()

@@ -11,7 +11,8 @@ import numpy as np
 from ..automata.energy import Energy, Weights, energy, energy_json
 from ..automata.fspa import Fspa
 from ..world.model import World
-from .search import DEFAULT_MAX_STATES, DeltaTable, ProductSearch, WorldGraph
+from ..world.predicates import BoundPredicates
+from .search import DEFAULT_MAX_STATES, DeltaTable, ProductSearch, WorldGraph, world_graph
 
 # --------------------------------------------------------------------- world reach
 
@@ -29,8 +30,12 @@ class WorldReach:
 
 
 def world_reach(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES,
-                graph: WorldGraph | None = None) -> WorldReach:
-    g = graph if graph is not None else WorldGraph(world, fspa.predicates, max_states=max_states)
+                graph: WorldGraph | None = None,
+                predicates: BoundPredicates | None = None) -> WorldReach:
+    """``predicates``: ``fspa``'s predicates bound to ``world`` (a Task's), else bound here
+    (unless ``graph`` is given)."""
+    g = graph if graph is not None else world_graph(world, fspa, predicates,
+                                                    max_states=max_states)
     d = DeltaTable(fspa, g.predicates)
     ps = ProductSearch(g, [d], max_states)
     pid, (q,) = ps.initial()
@@ -64,20 +69,21 @@ def world_reach(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATE
                       g.letter_truth[used])
 
 
-def world_edges(world: World, fspa: Fspa, max_states: int = DEFAULT_MAX_STATES
-                ) -> set[tuple[int, int]]:
+def world_edges(world: World, fspa: Fspa, max_states: int = DEFAULT_MAX_STATES, *,
+                predicates: BoundPredicates | None = None) -> set[tuple[int, int]]:
     """The FSPA edges between distinct states that some run of the world takes within the
     horizon (runs stop in a final state or the trap)."""
-    return set(world_reach(world, fspa, max_states=max_states).edges)
+    return set(world_reach(world, fspa, max_states=max_states, predicates=predicates).edges)
 
 
 def world_energy(world: World, fspa: Fspa, weights: Weights | None = None, *,
                  max_states: int = DEFAULT_MAX_STATES,
-                 edges: set[tuple[int, int]] | frozenset[tuple[int, int]] | None = None
-                 ) -> Energy:
+                 edges: set[tuple[int, int]] | frozenset[tuple[int, int]] | None = None,
+                 predicates: BoundPredicates | None = None) -> Energy:
     """J recomputed over only the world's edges (Dijkstra as in :func:`energy`): states that
-    cannot reach a final state through them get ``None``; ``trap_value = 1 + max finite``."""
-    E = world_edges(world, fspa, max_states) if edges is None else edges
+    cannot reach a final state through them get ``None``; ``trap_value = 1 + max finite``.
+    ``predicates`` as for :func:`world_reach`."""
+    E = world_edges(world, fspa, max_states, predicates=predicates) if edges is None else edges
     return energy(fspa, weights, [p for p in fspa.edge_pairs() if p in E])
 
 

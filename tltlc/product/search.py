@@ -13,7 +13,9 @@ Everything is vectorized with numpy:
   with the joint actions of *distinct outcomes* only (each agent's actions are first reduced
   to its distinct (target, request) pairs per vertex, then joint outcomes are deduplicated by
   (next positions, finished set)). Each outcome carries its *letter*, the truth of the
-  automaton's predicates (``bind_predicates``) as an int bitmask, numbered densely.
+  automaton's predicates as an int bitmask, numbered densely. The predicates come bound
+  (a :class:`~tltlc.task.Task`'s, bound once); :func:`world_graph` binds an FSPA's own
+  parsed predicates only for a caller that has none.
 - :class:`DeltaTable` is δ as an array ``[Q, letters]``, filled by evaluating the guards'
   DNF cubes on the letters the world produces (never all ``2^k`` of them).
 - :class:`ProductSearch` searches over (position tuple, q, ...), encoding each state as one
@@ -33,9 +35,10 @@ from ..automata.fspa import Fspa
 from ..automata.tables import CubeTable
 from ..errors import PlanError
 from ..limits import count_text
+from ..logic import syntax as S
 from ..resources import Part, budget
 from ..world.model import World
-from ..world.predicates import bind_predicates
+from ..world.predicates import BoundPredicates, bind_atoms, bind_predicates
 from .dynamics import Dynamics
 from .limits import DEFAULT_MAX_STATES
 
@@ -86,23 +89,55 @@ def _limit_error(what: str, max_states: int) -> PlanError:
 # ------------------------------------------------------------------------ world graph
 
 
+def bound_predicates(world: World, fspa: Fspa,
+                     predicates: BoundPredicates | None = None) -> BoundPredicates:
+    """``fspa``'s predicates bound to ``world``: ``predicates`` where the caller has them
+    (a :class:`~tltlc.task.Task`'s, bound once), else its parsed predicates bound here."""
+    if predicates is not None:
+        return predicates
+    return bind_atoms(fspa.predicate_nodes, world, fspa.predicates)
+
+
+def world_graph(world: World, fspa: Fspa, predicates: BoundPredicates | None = None, *,
+                max_states: int = DEFAULT_MAX_STATES) -> WorldGraph:
+    """The :class:`WorldGraph` whose letters are ``fspa``'s predicates: ``predicates`` where
+    the caller has them bound (a :class:`~tltlc.task.Task`'s), else ``fspa``'s parsed
+    predicates, bound by the graph."""
+    if predicates is not None:
+        return WorldGraph(world, predicates, max_states=max_states)
+    return WorldGraph(world, fspa.predicates, max_states=max_states,
+                      atoms=fspa.predicate_nodes)
+
+
 class WorldGraph:
     """The team's reachable position tuples, discovered breadth-first (ids in BFS order),
     and their distinct-outcome successors ``(next id, letter id, finished bitmask)`` in
-    compressed rows. Levels are expanded on demand (:meth:`ensure_level`)."""
+    compressed rows. Levels are expanded on demand (:meth:`ensure_level`).
 
-    def __init__(self, world: World, predicates: Sequence[str], *,
-                 max_states: int = DEFAULT_MAX_STATES):
+    ``predicates`` are the letters' columns: bound already (:class:`BoundPredicates`), or
+    texts that the graph binds to ``world``, from their parsed nodes ``atoms`` where given
+    (an FSPA's ``predicate_nodes``), else from the texts parsed."""
+
+    def __init__(self, world: World, predicates: Sequence[str] | BoundPredicates, *,
+                 max_states: int = DEFAULT_MAX_STATES,
+                 atoms: Sequence[S.Predicate] | None = None):
 
         self.world = world
         self.max_states = int(max_states)
-        self.predicates = tuple(predicates)
+        bound: BoundPredicates | None = None
+        if isinstance(predicates, BoundPredicates):
+            bound, self.predicates = predicates, tuple(predicates.names)
+        else:
+            self.predicates = tuple(predicates)
         self.k = len(self.predicates)
         if self.k > MAX_PREDICATES:
             raise PlanError(f"the automaton has {self.k} predicates; the world search supports "
                             f"at most {MAX_PREDICATES}")
         self.dyn = Dynamics.of(world)
-        self.bound = bind_predicates(list(self.predicates), world)
+        if bound is None:
+            bound = (bind_predicates(list(self.predicates), world) if atoms is None
+                     else bind_atoms(atoms, world, self.predicates))
+        self.bound = bound
         n = self.n = len(world.agents)
         if n == 0:
             raise PlanError(f"world {world.name!r} has no agents")

@@ -28,8 +28,9 @@ import numpy as np
 from ..automata.fspa import Fspa
 from ..errors import PlanError
 from ..world.model import World
+from ..world.predicates import BoundPredicates
 from .limits import DEFAULT_MAX_STATES
-from .search import DeltaTable, WorldGraph
+from .search import DeltaTable, WorldGraph, world_graph
 
 MAX_TOGO_ENTRIES = 1 << 25   # position tuples x FSPA states of the table (256 MiB as float64)
 _CHUNK = 1 << 22             # (edge, q) pairs gathered at a time
@@ -58,17 +59,19 @@ class TimeToGo:
 
 
 def time_to_go(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES,
-               max_entries: int = MAX_TOGO_ENTRIES) -> TimeToGo:
+               max_entries: int = MAX_TOGO_ENTRIES,
+               predicates: BoundPredicates | None = None) -> TimeToGo:
     """The table ``D`` of the module docstring; a :class:`PlanError` when the world has more
-    than ``max_states`` position tuples or the table more than ``max_entries`` entries."""
-    g = WorldGraph(world, fspa.predicates, max_states=max_states)
+    than ``max_states`` position tuples or the table more than ``max_entries`` entries.
+    ``predicates``: ``fspa``'s predicates bound to ``world`` (a Task's), else bound here."""
+    g = world_graph(world, fspa, predicates, max_states=max_states)
     level = 0
     while True:                                   # every reachable tuple, with its edges
         g.ensure_level(level)
         if g.level_start[level + 1] == g.level_start[level]:
             break
         level += 1
-    dt = DeltaTable(fspa, list(fspa.predicates))
+    dt = DeltaTable(fspa, g.predicates)
     dt.extend(g.letter_truth)
     P, Q = g.num_nodes, dt.Q
     if P * Q > max_entries:

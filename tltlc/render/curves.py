@@ -30,6 +30,7 @@ import numpy as np
 from ..errors import ArtifactError, TltlcError
 from ..learn.config import config_from_json
 from ..learn.diagnostics import state_info
+from ..learn.records import RunMeta
 from ..learn.reports import differing_settings, read_report, run_settings
 from ..learn.runs import load_npz, load_run_game, read_run
 from . import FIGURE_FORMATS, output_path, pyplot, save_figure
@@ -85,7 +86,7 @@ def _load_curves(run: Path) -> tuple[np.ndarray, list[int], dict[str, np.ndarray
     return outcome, seeds, data
 
 
-def _end_energy(run: Path, meta: dict, data: dict[str, np.ndarray]
+def _end_energy(run: Path, meta: RunMeta, data: dict[str, np.ndarray]
                 ) -> tuple[np.ndarray, str]:
     """The energy table of the episodes' ends: curves.npz's, or the run's task's."""
     if "end_energy" in data:

@@ -389,7 +389,7 @@ def render_world(world_path: str | Path, out: str | Path | None = None,
     if run is not None:
         meta = read_run(Path(run))
         given = {"world": sha256_bytes(Path(world_path).read_bytes())}
-        if changed_inputs({"world": meta.get("sha256", {}).get("world")}, given):
+        if changed_inputs({"world": meta["sha256"].get("world", "")}, given):
             raise ArtifactError(f"{world_path}: not the world the run {run} was trained on",
                                 hint=f"pass {meta['config'].get('world', 'its world file')}")
         trajectory = greedy_trajectory(run, seed, spec=spec, world=world_path)

@@ -30,6 +30,7 @@ from ..errors import ArtifactError, TltlcError
 from ..filenames import path_under, safe_filename
 from ..learn.config import TrainConfig, config_from_json
 from ..learn.evaluate import evaluate
+from ..learn.records import Report
 from ..learn.reports import read_report, report_is_current, run_settings
 from ..learn.runs import RunLock, read_run
 from ..learn.train import TrainingInterrupted, heartbeat_seconds, train
@@ -67,7 +68,7 @@ class RunOutcome:
     status: str              # "trained", "resumed" or "reused"
     evaluated: bool          # report.json written in this call
     seconds: float           # wall time of this call's training and evaluation
-    report: dict
+    report: Report
 
 
 @dataclass(frozen=True)
@@ -241,7 +242,7 @@ class _Driver:
                      f"{report['seeds']}")
         return RunOutcome(task.name, conf.name, run, status, evaluated, seconds, report)
 
-    def _report(self, label: str, run: Path, cfg: TrainConfig) -> dict | None:
+    def _report(self, label: str, run: Path, cfg: TrainConfig) -> Report | None:
         """The run's report.json, if it is this sweep's evaluation of this run, as
         evaluate wrote it: this run's (its run id), unedited (its digest), computed from
         the policy.npz and curves.npz now in the folder (their fingerprints), with this

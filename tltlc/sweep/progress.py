@@ -10,25 +10,28 @@ way, one line when each run ends. Episodes count per seed, as ``tltlc train`` co
 
 from __future__ import annotations
 
-import sys
 import time
 from typing import Any
 
-from ..learn.train import heartbeat_seconds
+from ..learn.progress import Display, clock
 
-REFRESH_SECONDS = 0.2
+__all__ = ["SweepProgress", "clock"]
 
 
-def clock(seconds: float) -> str:
-    s = int(round(seconds))
-    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+def _sweep_columns(p: Any) -> list[Any]:
+    return [p.TextColumn("sweep"), p.BarColumn(), p.MofNCompleteColumn(),
+            p.TextColumn("episodes, runs {task.fields[runs]}"),
+            p.TextColumn("{task.fields[rate]} episodes/s"),
+            p.TextColumn("elapsed {task.fields[elapsed]}, ETA {task.fields[eta]}"),
+            p.TextColumn("{task.fields[label]}")]
 
 
 class SweepProgress:
-    """Runs done of ``runs``, each of ``episodes`` episodes (per seed)."""
+    """Runs done of ``runs``, each of ``episodes`` episodes (per seed), on the one progress
+    printer (:class:`~tltlc.learn.progress.Display`; no refresh thread: the local executor
+    forks worker processes)."""
 
     def __init__(self, enabled: bool, runs: int, episodes: int):
-        self.enabled = enabled
         self.runs, self.per_run = runs, episodes
         self.total = runs * episodes
         self.done_runs = 0
@@ -37,31 +40,15 @@ class SweepProgress:
         self.trained = 0            # episodes trained in this call (the rate)
         self.label = ""
         self.base: int | None = 0   # where the run in training started (None: not known)
-        self.t0 = time.perf_counter()
         self.t_train: float | None = None   # when this call first trained
-        self.last = 0.0
-        self.printed = ""           # the last plain line
-        self.bar: Any = None
-        if not enabled:
-            return
-        self.every = heartbeat_seconds()
-        self.last_beat = self.t0
-        if not sys.stderr.isatty():
-            return
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+        self.display = Display(enabled, self.total, 0, _sweep_columns,
+                               {"runs": f"0/{runs}", "rate": "-", "elapsed": "0:00:00",
+                                "eta": "-", "label": ""}, auto_refresh=False)
+        self.t0 = self.display.t0
 
-        # auto_refresh off: no refresh thread (the local executor forks worker processes)
-        self.bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(),
-                            TextColumn("episodes, runs {task.fields[runs]}"),
-                            TextColumn("{task.fields[rate]} episodes/s"),
-                            TextColumn("elapsed {task.fields[elapsed]}, ETA {task.fields[eta]}"),
-                            TextColumn("{task.fields[label]}"),
-                            console=Console(stderr=True), transient=False, auto_refresh=False)
-        self.task = self.bar.add_task("sweep", total=self.total, completed=0,
-                                      runs=f"0/{runs}", rate="-", elapsed="0:00:00", eta="-",
-                                      label="")
-        self.bar.start()
+    @property
+    def enabled(self) -> bool:
+        return self.display.enabled
 
     # -- what the driver reports
     def begin(self, label: str, start: int | None) -> None:
@@ -91,12 +78,12 @@ class SweepProgress:
         self.label = ""
         if line is not None:
             self.print(line)
-        self.show(force=self.bar is not None)
+        self.show(force=not self.display.plain)
 
     def finish(self) -> None:
         """The last line (or the display's last state)."""
         self.show(force=True)
-        if self.bar is None and self.enabled and self.line() != self.printed:
+        if self.display.plain and self.enabled and self.line() != self.display.printed:
             self.print(self.line())
 
     # -- output
@@ -116,38 +103,21 @@ class SweepProgress:
                 f"{clock(time.perf_counter() - self.t0)}, ETA {eta}{now}")
 
     def show(self, force: bool = False) -> None:
-        if not self.enabled:
+        if not force:          # the heartbeat (its last line: finish)
+            self.display.beat(self.line)
+        if self.display.plain:
             return
-        now = time.perf_counter()
-        if self.bar is None:       # the heartbeat
-            if not force and now - self.last_beat >= self.every:
-                self.last_beat = now
-                self.print(self.line())
-            return
-        if force or now - self.last >= REFRESH_SECONDS:
-            self.last = now
-            rate = self.rate()
-            e = self.done + self.current
-            self.bar.update(self.task, completed=e, runs=f"{self.done_runs}/{self.runs}",
-                            rate=f"{rate:.1f}" if rate > 0 else "-",
-                            elapsed=clock(now - self.t0),
-                            eta=clock((self.total - e) / rate) if rate > 0 else "-",
-                            label=self.label)
-            self.bar.refresh()
+        rate = self.rate()
+        e = self.done + self.current
+        self.display.show(force, completed=e, runs=f"{self.done_runs}/{self.runs}",
+                          rate=f"{rate:.1f}" if rate > 0 else "-",
+                          elapsed=clock(time.perf_counter() - self.t0),
+                          eta=clock((self.total - e) / rate) if rate > 0 else "-",
+                          label=self.label)
 
     def print(self, text: str) -> None:
         """A line on stderr (above the display)."""
-        if not self.enabled:
-            return
-        if self.bar is None:
-            self.printed = text
-            sys.stderr.write(text + "\n")
-            sys.stderr.flush()
-        else:
-            self.bar.console.print(text, markup=False, highlight=False, soft_wrap=True)
+        self.display.print(text)
 
     def close(self) -> None:
-        if self.enabled:
-            self.enabled = False
-            if self.bar is not None:
-                self.bar.stop()
+        self.display.close()

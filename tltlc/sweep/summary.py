@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..learn.records import Report
 from ..learn.reports import differing_settings, newcombe
 from .progress import clock
 from .spec import Sweep
@@ -36,7 +37,7 @@ class Entry:
 
     task: str
     config: str
-    report: dict
+    report: Report
     settings: dict[str, str]
     training: dict[str, Any] | None = None   # training_outcomes of the run's curves
 

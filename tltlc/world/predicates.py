@@ -1,4 +1,5 @@
-"""Bind the predicates of a spec (their canonical texts, as in an FSPA) to a world.
+"""Bind the predicates of a spec (parsed nodes, or their canonical texts as in an FSPA) to a
+world: :func:`bind_atoms` binds an FSPA's parsed predicates, :func:`bind_predicates` texts.
 
 A bound predicate is a real-valued function of the team state: the agents' vertices
 ``pos [B, n_agents]`` and the requests finished at this step ``finished [B, n_requests]``.
@@ -23,6 +24,7 @@ vertices at bind time; evaluating it is a single gather ``table[pos[:, i]]``.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -72,14 +74,45 @@ _OPS: dict[str, Callable[..., Any]] = {
 }
 
 
+# The evaluators are module-level functions with their data bound by functools.partial
+# (no lambda or closure), so that a bound predicate set pickles.
+
+
+def _gather(table: np.ndarray, agent: int, pos: np.ndarray, fin: np.ndarray) -> np.ndarray:
+    return table[pos[:, agent]]
+
+
+def _constant(value: float, pos: np.ndarray, fin: np.ndarray) -> np.ndarray:
+    return np.full(pos.shape[0], value)
+
+
+def _apply(f: Callable[..., Any], fa: Evaluator, fb: Evaluator, pos: np.ndarray,
+           fin: np.ndarray) -> np.ndarray:
+    return f(fa(pos, fin), fb(pos, fin))
+
+
+def _negative(fa: Evaluator, pos: np.ndarray, fin: np.ndarray) -> np.ndarray:
+    return -fa(pos, fin)
+
+
+def _done(r: int, c2: float, pos: np.ndarray, fin: np.ndarray) -> np.ndarray:
+    return np.where(fin[:, r], c2, -c2)
+
+
+def _go_shared(tables: list[np.ndarray], owners: list[int], c1: float, pos: np.ndarray,
+               fin: np.ndarray) -> np.ndarray:
+    worst = tables[0][pos[:, owners[0]]]
+    for t, i in zip(tables[1:], owners[1:], strict=True):
+        np.maximum(worst, t[pos[:, i]], out=worst)
+    return c1 - worst.min(axis=1)
+
+
 def _as_func(t: _Term) -> Evaluator:
     if isinstance(t, _Func):
         return t.fn
     if isinstance(t, _Table):
-        table, agent = t.table, t.agent
-        return lambda pos, fin: table[pos[:, agent]]
-    value = t.value
-    return lambda pos, fin: np.full(pos.shape[0], value)
+        return functools.partial(_gather, t.table, t.agent)
+    return functools.partial(_constant, t.value)
 
 
 def _combine(op: str, a: _Term, b: _Term) -> _Term:
@@ -92,8 +125,7 @@ def _combine(op: str, a: _Term, b: _Term) -> _Term:
         return _Table(b.agent, f(a.value, b.table))
     if isinstance(a, _Table) and isinstance(b, _Table) and a.agent == b.agent:
         return _Table(a.agent, f(a.table, b.table))
-    fa, fb = _as_func(a), _as_func(b)
-    return _Func(lambda pos, fin: f(fa(pos, fin), fb(pos, fin)))
+    return _Func(functools.partial(_apply, f, _as_func(a), _as_func(b)))
 
 
 def _negate(a: _Term) -> _Term:
@@ -101,8 +133,7 @@ def _negate(a: _Term) -> _Term:
         return _Const(-a.value)
     if isinstance(a, _Table):
         return _Table(a.agent, -a.table)
-    fa = a.fn
-    return _Func(lambda pos, fin: -fa(pos, fin))
+    return _Func(functools.partial(_negative, a.fn))
 
 
 # ---------------------------------------------------------------------------- API
@@ -181,6 +212,19 @@ def bind_predicates(names: Sequence[str], world: World, *, spec_text: str | None
     return _bind(list(names), world, spec_atoms, spec_text, path)
 
 
+def bind_atoms(atoms: Sequence[S.Predicate], world: World,
+               names: Sequence[str] | None = None) -> BoundPredicates:
+    """Bind parsed predicates (e.g. an FSPA's ``predicate_nodes``) to ``world``, without
+    parsing any text; ``names`` are their texts (default: their canonical texts). A
+    predicate the world cannot evaluate is a :class:`~tltlc.errors.WorldError`, as in
+    :func:`bind_predicates`."""
+    atoms = list(atoms)
+    texts = [predicate_text(p) for p in atoms] if names is None else list(names)
+    if len(texts) != len(atoms):
+        raise ValueError(f"{len(texts)} names for {len(atoms)} predicates")
+    return _bind(texts, world, {}, None, "<spec>", atoms)
+
+
 def check_spec_against_world(spec: str | S.Spec, world: World, *,
                              spec_path: str | None = None) -> BoundPredicates:
     """Parse ``spec`` (a spec's text or a parsed :class:`~tltlc.logic.syntax.Spec`) and
@@ -218,14 +262,19 @@ class _Fail(Exception):
 
 
 def _bind(names: list[str], world: World, spec_atoms: dict[str, S.Predicate],
-          spec_text: str | None, spec_path: str) -> BoundPredicates:
+          spec_text: str | None, spec_path: str,
+          parsed: Sequence[S.Predicate] | None = None) -> BoundPredicates:
+    """Bind ``names``: each one's node is its atom in the spec (``spec_atoms``), else
+    ``parsed[j]`` where given, else its text parsed."""
 
     binder = _Binder(world)
     atoms: list[S.Predicate] = []
     evaluators: list[Evaluator] = []
-    for name in names:
+    for j, name in enumerate(names):
         node = spec_atoms.get(name)
         in_spec = node is not None
+        if node is None and parsed is not None:
+            node = parsed[j]
         if node is None:
             try:
                 f = parse_formula(name, "<predicate>")
@@ -338,19 +387,10 @@ class _Binder:
             return _Table(req.owners[0], c1 - self.to_request(req.owners[0], r))
         # Eq. 8: one [V, |l(s)|] table per owner
         tables = [self.columns(i, req.at) for i in req.owners]
-        owners = list(req.owners)
-
-        def go_shared(pos: np.ndarray, fin: np.ndarray) -> np.ndarray:
-            worst = tables[0][pos[:, owners[0]]]
-            for t, i in zip(tables[1:], owners[1:], strict=True):
-                np.maximum(worst, t[pos[:, i]], out=worst)
-            return c1 - worst.min(axis=1)
-
-        return _Func(go_shared)
+        return _Func(functools.partial(_go_shared, tables, list(req.owners), c1))
 
     def do(self, r: int) -> _Term:
-        c2 = float(self.world.do)
-        return _Func(lambda pos, fin: np.where(fin[:, r], c2, -c2))
+        return _Func(functools.partial(_done, r, float(self.world.do)))
 
     # -- arguments
     def _arg_text(self, t: S.Term) -> str:
