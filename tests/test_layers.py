@@ -32,7 +32,8 @@ PKG = ROOT / "tltlc"
 
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("base", ("tltlc.errors", "tltlc.artifacts", "tltlc.filenames", "tltlc.positioned",
-              "tltlc.schema", "tltlc.limits", "tltlc.resources", "tltlc.allocator",
+              "tltlc.schema", "tltlc.knobs", "tltlc.limits", "tltlc.resources",
+              "tltlc.allocator",
               "tltlc.__version__")),
     ("logic", ("tltlc.logic",)),
     ("automata", ("tltlc.automata",)),

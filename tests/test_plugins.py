@@ -15,6 +15,7 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
+from tltlc.knobs import knob
 from tltlc.learn import algos
 from tltlc.learn.algos.base import Algorithm
 from tltlc.learn.algos.qlearning import QLearning
@@ -36,10 +37,10 @@ from tltlc.learn.generate import (
     options,
     options_source,
 )
-from tltlc.learn.knobs import knob
 from tltlc.learn.policy_graph import Controllers
 from tltlc.learn.preflight import FLOAT, Part
 from tltlc.learn.train import TrainingInterrupted, train
+from tltlc.schema import Array
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "specs" / "paper"
@@ -74,7 +75,7 @@ class ToyAlgorithm(Algorithm):
     title = "Toy"
     Config = ToyConfig
     prefix = "toy_"
-    policy_members = {"q": ("f", "SnVA")}
+    policy_members = {"q": Array("f", "SnVA")}
 
     def build(self, cfg, num_actions, num_observations, horizon, final, period):
         c = cfg.learner

@@ -369,6 +369,45 @@ class OneOf(Type):
 
 
 @dataclass(frozen=True)
+class Array(Type):
+    """An array, a member of an npz artifact (docs/formats.md): its dtype ``kinds``
+    (numpy's kind letters: ``f`` float, ``iu`` integers, ``U`` text) and its ``shape``, one
+    letter per axis: a size that the file's run names (``sizes``: ``S`` seeds, ``n``
+    agents, ...), ``e`` at most the size ``E``, ``*`` any size; ``""`` is a scalar."""
+
+    kinds: str
+    shape: str = ""
+
+    def fits(self, shape: tuple[int, ...], sizes: Mapping[str, int]) -> bool:
+        """Whether an array of ``shape`` has this shape with these sizes."""
+        if len(shape) != len(self.shape):
+            return False
+        for got, w in zip(shape, self.shape, strict=True):
+            if w == "e":
+                if got > sizes["E"]:
+                    return False
+            elif w != "*" and got != sizes[w]:
+                return False
+        return True
+
+    def shape_text(self, sizes: Mapping[str, int]) -> str:
+        """The shape with these sizes, as messages show it: ``(3, <= 100, any)``."""
+        dims = [f"<= {sizes['E']}" if w == "e" else "any" if w == "*" else str(sizes[w])
+                for w in self.shape]
+        return "(" + ", ".join(dims) + ("," if len(dims) == 1 else "") + ")"
+
+    def most_items(self, sizes: Mapping[str, int], any_size: int) -> int:
+        """The most items an array of this shape holds (``*``: ``any_size``)."""
+        n = 1
+        for w in self.shape:
+            n *= sizes["E"] if w == "e" else any_size if w == "*" else sizes.get(w, 1)
+        return max(n, 1)
+
+    def json(self) -> dict[str, Any]:
+        return {"type": "array", "dtype_kinds": self.kinds, "shape": self.shape}
+
+
+@dataclass(frozen=True)
 class Field:
     """One key of a :class:`Record`: its type, whether it is required, its default, how
     messages name it (``what``), the hint for a wrong value, and its JSON description."""

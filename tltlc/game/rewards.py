@@ -34,6 +34,7 @@ import numpy as np
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
 from ..automata.tables import MAX_COLUMNS, CubeTable
+from ..knobs import check_fields, knob
 from ..logic import syntax as S
 from ..logic.robustness import DEFAULT_RHO_MAX
 from ..product.dynamics import GameError
@@ -98,39 +99,30 @@ def parse_reward(text: str) -> tuple[str, ...]:
 class RewardParams:
     """Constants of the reward terms (docs/rewards.md gives their meaning)."""
 
-    C: float = 1.0                   # Eq. 1
-    gamma: float = 0.995             # discount of the phi shaping term (paper, Sec. 5)
-    kappa: float = 2.0               # weight of g in Phi
-    phi_g: str = "go-mean"           # progress term g of Phi: "go", "go-mean" or "rho"
-    go_range: float | None = None    # L of phi_g="go"; None: the world's largest distance
-    phi_end: str = "hold"            # Phi at an episode's end: "zero" (Ng et al.) or "hold"
-    robustness_scale: float = 1.0
-    robustness_clip: float = 10.0
-    rho_max: float = DEFAULT_RHO_MAX  # predicate values are clipped to +-rho_max
+    C: float = knob(1.0, ge=0)                   # Eq. 1
+    gamma: float = knob(0.995, gt=0, le=1)       # discount of the phi term (paper, Sec. 5)
+    kappa: float = knob(2.0, ge=0)               # weight of g in Phi
+    # progress term g of Phi: "go", "go-mean" or "rho"
+    phi_g: str = knob("go-mean", choices=PHI_PROGRESS, noun="progress term")
+    go_range: float | None = knob(None, gt=0)    # L of phi_g="go"; None: the world's largest
+    # Phi at an episode's end: "zero" (Ng et al.) or "hold"
+    phi_end: str = knob("hold", choices=PHI_END, noun="convention")
+    robustness_scale: float = knob(1.0, ge=0)
+    robustness_clip: float = knob(10.0, ge=0)
+    rho_max: float = knob(DEFAULT_RHO_MAX, ge=0)  # predicate values are clipped to +-rho_max
     # the step cost the learner charges on top of these rewards (PPO passes its own; the
     # env does not charge it): with ``order``, it enters the bound of the terminal reward K
-    step_cost: float = 0.0
+    step_cost: float = knob(0.0, ge=0)
     # raise original's payments to (K_s, K_t) when a step cost or our shaping is on; off by
     # default until a recipe that keeps the order is measured on the task suite
-    order: bool = False
+    order: bool = knob(False)
 
     def check(self) -> None:
-        for name in ("C", "kappa", "robustness_scale", "robustness_clip", "rho_max",
-                     "step_cost"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise GameError(f"{name} must be a finite number >= 0, got {v!r}")
-        if not (0 < self.gamma <= 1):
-            raise GameError(f"gamma must lie in (0, 1], got {self.gamma!r}")
-        if self.phi_g not in PHI_PROGRESS:
-            raise GameError(f"unknown phi_g {self.phi_g!r}",
-                            hint="phi_g is one of: " + ", ".join(PHI_PROGRESS))
-        if self.phi_end not in PHI_END:
-            raise GameError(f"unknown phi_end {self.phi_end!r}",
-                            hint="phi_end is one of: " + ", ".join(PHI_END))
-        if self.go_range is not None and not (math.isfinite(self.go_range)
-                                              and self.go_range > 0):
-            raise GameError(f"go_range must be a positive number, got {self.go_range!r}")
+        """Every constant within its declared bounds (:mod:`tltlc.knobs`)."""
+        problem = check_fields(self)
+        if problem is not None:
+            name, message, hint = problem
+            raise GameError(f"{name}: {message}", hint=hint)
 
 
 @dataclass(frozen=True)

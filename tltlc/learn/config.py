@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import Location, TltlcError
+from ..knobs import UNSET, Knob, field_docs, knob_of
 from ..positioned import Document, Problem, describe
 from ..schema import MISSING, Field, Mismatch, Record, of_hint
 from .algos.base import Algorithm, algorithm, algorithms, on_change
@@ -34,7 +35,6 @@ from .groups import (
     RewardSettings,
     RunSettings,
 )
-from .knobs import UNSET, Knob, field_docs, knob_of
 
 __all__ = ["MAX_SEED", "PATH_FIELDS", "ConfigError", "Setting", "TrainConfig", "applies_to",
            "before_values", "config_from_json", "field_doc", "load_config", "portable_config_json",

@@ -1,7 +1,7 @@
 """The setting groups that every learner shares: the inputs, the run, the reward, the
 observation and the policy graphs (:class:`~tltlc.learn.config.TrainConfig` holds one of
 each and the learner's own ``Config``). Each field is declared once, with its bound and
-flat name (:func:`~tltlc.learn.knobs.knob`) and its documentation (the string under it).
+flat name (:func:`~tltlc.knobs.knob`) and its documentation (the string under it).
 """
 
 from __future__ import annotations
@@ -12,13 +12,11 @@ from typing import ClassVar
 from ..game.rewards import (
     DEFAULT_OBSERVATION,
     DEFAULT_REWARD,
-    PHI_END,
-    PHI_PROGRESS,
     RewardParams,
     parse_observation,
     parse_reward,
 )
-from .knobs import knob
+from ..knobs import knob, like
 
 MAX_SEED = 2**63 - 1  # seeds are int64 in policy.npz and curves.npz
 
@@ -75,21 +73,21 @@ class RewardSettings:
     """Reward terms summed per agent and step (docs/rewards.md), e.g. ``original``,
     ``original+rho``, ``original+rho+J`` (the paper's), ``original+phi`` (the former
     default), ``original+togo`` (the default)."""
-    C: float = knob(RewardParams.C, ge=0)
+    C: float = like(RewardParams, "C")
     """The constant C of the original reward, Eq. 1 (the paper: 1)."""
-    kappa: float = knob(RewardParams.kappa, ge=0)
+    kappa: float = like(RewardParams, "kappa")
     """Weight of the progress term g in the potential of the ``phi`` reward term,
     ``Phi = -Jw(q) + kappa * g(x, q)`` (docs/rewards.md)."""
-    phi_g: str = knob(RewardParams.phi_g, choices=PHI_PROGRESS, noun="progress term")
+    phi_g: str = like(RewardParams, "phi_g")
     """The progress term g of the ``phi`` potential: ``go`` (the go(s) atoms of the next
     downhill edges), ``go-mean`` (the same, a shared request counting its owners' mean
     distance instead of the largest) or ``rho`` (the robustness of the exit guard)."""
-    phi_end: str = knob(RewardParams.phi_end, choices=PHI_END, noun="convention")
+    phi_end: str = like(RewardParams, "phi_end")
     """The potential of the ``phi`` reward term once an episode ends: ``zero`` (Ng et al.
     1999; the shaped return then differs from the unshaped one by the constant -Phi(s_0))
     or ``hold`` (the potential of the state the episode ends in, so that the progress
     made by the end is paid for; docs/rewards.md)."""
-    order: bool = knob(RewardParams.order)
+    order: bool = like(RewardParams, "order")
     """Keep the order of outcomes (docs/rewards.md): when the reward has a shaping term of
     ours (``phi``, ``Jw``, ``robustness``) or the learner a step cost, the ``original``
     term pays ``+K_s`` / ``-K_t`` instead of ``+-C`` (derived from C, the step cost, the

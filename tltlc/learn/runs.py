@@ -59,6 +59,7 @@ from ..limits import (
     json_loads,
 )
 from ..logic.syntax import Spec
+from ..schema import Array
 from ..task import Task, changed_inputs, load_task
 from ..world.model import World
 from .algos import algorithm
@@ -307,32 +308,35 @@ def npz_fingerprint(path: Path) -> str:
     return sha256_bytes(json.dumps(rows).encode("utf-8"))
 
 
-# what each npz artifact holds: key -> (dtype kinds, shape); in a shape, a letter is a size
-# the run's config.json gives (S seeds, n agents, V observations, A actions, M memory, F FSPA
-# states, E episodes; e: episodes so far, at most E), "*" any size
-_TIE: dict[str, tuple[str, str]] = {   # format 2
-    "run_id": ("U", ""), "tltlc_version": ("U", ""), "members": ("U", "*"),
+# what each npz artifact holds: key -> its schema (tltlc.schema.Array: dtype kinds, shape);
+# in a shape, a letter is a size the run's config.json gives (S seeds, n agents, V
+# observations, A actions, M memory, F FSPA states, E episodes; e: episodes so far, at
+# most E), "*" any size. A learner's parameters: its algorithm's policy_members.
+_TIE: dict[str, Array] = {   # format 2
+    "run_id": Array("U"), "tltlc_version": Array("U"), "members": Array("U", "*"),
 }
-_POLICY_COMMON: dict[str, tuple[str, str]] = {
-    "format": ("U", ""), "version": ("iu", ""), "algo": ("U", ""), "seeds": ("iu", "S"),
-    "agents": ("U", "n"), "num_actions": ("iu", "n"), "tau": ("f", ""), "epsilon": ("f", ""),
+_POLICY_COMMON: dict[str, Array] = {
+    "format": Array("U"), "version": Array("iu"), "algo": Array("U"),
+    "seeds": Array("iu", "S"), "agents": Array("U", "n"), "num_actions": Array("iu", "n"),
+    "tau": Array("f"), "epsilon": Array("f"),
 }
 
 
-def _policy_params(algo: Any) -> dict[str, tuple[str, str]]:
+def _policy_params(algo: Any) -> dict[str, Array]:
     """The learner's parameters in its policy.npz (its algorithm's ``policy_members``)."""
     alg = algorithm(algo) if isinstance(algo, str) else None
     return dict(alg.policy_members) if alg is not None else {}
 
-_CURVES: dict[str, tuple[str, str]] = {
-    "format": ("U", ""), "version": ("iu", ""), "seeds": ("iu", "S"),
-    "outcome": ("iuf", "eS"), "length": ("iuf", "eS"), "last_q": ("iu", "eS"),
-    "shaped_return": ("f", "eS"), "entropy": ("f", "eS"), "loss": ("f", "eS"),
-    "end_energy": ("f", "F"), "end_energy_name": ("U", ""),
+
+_CURVES: dict[str, Array] = {
+    "format": Array("U"), "version": Array("iu"), "seeds": Array("iu", "S"),
+    "outcome": Array("iuf", "eS"), "length": Array("iuf", "eS"), "last_q": Array("iu", "eS"),
+    "shaped_return": Array("f", "eS"), "entropy": Array("f", "eS"), "loss": Array("f", "eS"),
+    "end_energy": Array("f", "F"), "end_energy_name": Array("U"),
 }
-_CHECKPOINT: dict[str, tuple[str, str]] = {
-    "format": ("U", ""), "version": ("iu", ""), "episode": ("iu", ""), "config": ("U", ""),
-    "sha256": ("U", ""), "rng_states": ("U", "S"),
+_CHECKPOINT: dict[str, Array] = {
+    "format": Array("U"), "version": Array("iu"), "episode": Array("iu"),
+    "config": Array("U"), "sha256": Array("U"), "rng_states": Array("U", "S"),
 }
 # what a file of run format 1 must hold (format 2: every member of its format, and every
 # member it lists); policy.npz has had all of its common members since the first version
@@ -351,7 +355,7 @@ def _sizes(meta: RunMeta) -> dict[str, int]:
             "E": c["episodes"]}
 
 
-def _expected(meta: RunMeta, fmt: str) -> dict[str, tuple[str, str]]:
+def _expected(meta: RunMeta, fmt: str) -> dict[str, Array]:
     algo = meta["config"]["algo"]
     params = _policy_params(algo)
     if fmt == POLICY_FORMAT:
@@ -359,7 +363,7 @@ def _expected(meta: RunMeta, fmt: str) -> dict[str, tuple[str, str]]:
     if fmt == CURVES_FORMAT:
         return {**_CURVES, **_TIE}
     return {**_CHECKPOINT, **{"param_" + k: v for k, v in params.items()},
-            **{"curve_" + k: v for k, v in _CURVES.items() if "e" in v[1]}, **_TIE}
+            **{"curve_" + k: v for k, v in _CURVES.items() if "e" in v.shape}, **_TIE}
 
 
 def _required(fmt: str) -> list[str]:
@@ -369,25 +373,8 @@ def _required(fmt: str) -> list[str]:
         return [*_POLICY_COMMON, *_TIE]
     if fmt == CURVES_FORMAT:
         return [*_CURVES, *_TIE]
-    return [*_CHECKPOINT, *("curve_" + k for k, v in _CURVES.items() if "e" in v[1]), *_TIE]
-
-
-def _fits(shape: tuple[int, ...], want: str, sizes: dict[str, int]) -> bool:
-    if len(shape) != len(want):
-        return False
-    for got, w in zip(shape, want, strict=True):
-        if w == "e":
-            if got > sizes["E"]:
-                return False
-        elif w != "*" and got != sizes[w]:
-            return False
-    return True
-
-
-def _shape_text(want: str, sizes: dict[str, int]) -> str:
-    dims = [f"<= {sizes['E']}" if w == "e" else "any" if w == "*" else str(sizes[w])
-            for w in want]
-    return "(" + ", ".join(dims) + ("," if len(dims) == 1 else "") + ")"
+    return [*_CHECKPOINT, *("curve_" + k for k, v in _CURVES.items() if "e" in v.shape),
+            *_TIE]
 
 
 def _member_bound(meta: RunMeta | None, key: str, fmt: str) -> int:
@@ -395,16 +382,14 @@ def _member_bound(meta: RunMeta | None, key: str, fmt: str) -> int:
     if meta is None:
         return MAX_NPZ_MEMBER_BYTES
     sizes = _sizes(meta)
-    kinds, want = _expected(meta, fmt).get(key, ("", ""))
-    if not kinds:   # a key the format does not name (checkpoint state of a learner)
+    member = _expected(meta, fmt).get(key)
+    if member is None:   # a key the format does not name (checkpoint state of a learner)
         big = sizes["S"] * sizes["n"] * max(sizes["M"], 1) * sizes["V"] * \
             max(sizes["A"], sizes["M"], 1)
         return min(MAX_NPZ_MEMBER_BYTES, 8 * big + NPZ_HEADER_BYTES)
-    n = 1
-    for w in want:
-        n *= sizes["E"] if w == "e" else MAX_MEMBERS if w == "*" else sizes.get(w, 1)
-    width = 2048 if kinds == "U" else 8   # a string array: up to 512 characters of UCS-4
-    return min(MAX_NPZ_MEMBER_BYTES, max(n, 1) * width + NPZ_HEADER_BYTES)
+    n = member.most_items(sizes, MAX_MEMBERS)
+    width = 2048 if member.kinds == "U" else 8   # a string: up to 512 characters of UCS-4
+    return min(MAX_NPZ_MEMBER_BYTES, n * width + NPZ_HEADER_BYTES)
 
 
 def _read_members(path: Path, fmt: str, meta: RunMeta | None) -> dict[str, np.ndarray]:
@@ -553,13 +538,13 @@ def _check_against(path: Path, fmt: str, data: dict[str, np.ndarray], meta: RunM
                 continue
             raise ArtifactError(f"{path}: unexpected array {clip(key)!r}",
                                 hint="the file is damaged or not written by tltlc")
-        kinds, want = expected[key]
-        if arr.dtype.kind not in kinds:
-            raise ArtifactError(f"{path}: {key} has dtype {arr.dtype} but a {fmt} file "
-                                f"holds {'strings' if kinds == 'U' else 'numbers'} there")
-        if not _fits(arr.shape, want, sizes):
+        member = expected[key]
+        if arr.dtype.kind not in member.kinds:
+            raise ArtifactError(f"{path}: {key} has dtype {arr.dtype} but a {fmt} file holds "
+                                f"{'strings' if member.kinds == 'U' else 'numbers'} there")
+        if not member.fits(arr.shape, sizes):
             raise ArtifactError(f"{path}: {key} has shape {arr.shape} but the run's config "
-                                f"says {_shape_text(want, sizes)}",
+                                f"says {member.shape_text(sizes)}",
                                 hint="the file is damaged, or from another run")
     if fmt != CURVES_FORMAT:
         for key in _policy_params(meta["config"]["algo"]):
@@ -580,7 +565,7 @@ def _check_against(path: Path, fmt: str, data: dict[str, np.ndarray], meta: RunM
             raise ArtifactError(f"{path}: agents {clip(str(data['agents'].tolist()))} but "
                                 f"the run's config says {meta['game']['agents']}")
     lengths = {arr.shape[0] for k, arr in data.items()
-               if expected.get(k, ("", ""))[1].startswith("e")}
+               if k in expected and expected[k].shape.startswith("e")}
     if len(lengths) > 1:
         raise ArtifactError(f"{path}: the curves have different numbers of episodes "
                             f"({sorted(lengths)})")

@@ -1,7 +1,7 @@
 """What a learner tells the runtime about itself, and the registry of learners.
 
 A learner is one module of :mod:`tltlc.learn.algos`: its ``Config`` dataclass (its own
-settings, declared with :func:`~tltlc.learn.knobs.knob`), its learner class (the
+settings, declared with :func:`~tltlc.knobs.knob`), its learner class (the
 :class:`~tltlc.learn.learner.Learner` protocol) and one :class:`Algorithm`, registered with
 :func:`register`. The runtime (training loop, run files, evaluation, preflight,
 diagnostics, the command line) asks the algorithm of a configuration
@@ -12,6 +12,8 @@ add a learner".
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, ClassVar
+
+from ...schema import Array
 
 if TYPE_CHECKING:   # (no import at run time: these modules import the registry)
     import numpy as np
@@ -30,7 +32,7 @@ class Algorithm:
     (the flat name of a setting without its own ``flat``: ``prefix + field``), ``reads``
     (the shared setting groups it reads besides the run, the reward and the observation:
     ``("graph",)`` for policy graphs), ``policy_members`` (its parameters in policy.npz:
-    name -> (dtype kinds, shape letters), :mod:`tltlc.learn.runs`), ``shared_keys`` (its
+    name -> :class:`~tltlc.schema.Array`, checked by :mod:`tltlc.learn.runs`), ``shared_keys`` (its
     state arrays that are one per run, not per seed), ``loss_per_update`` (its curves'
     ``loss`` is one value per update, the same in the update's episodes: metrics.csv then
     shows a window's last), ``recorded_always`` (run format 2 records its settings in the
@@ -43,7 +45,7 @@ class Algorithm:
     Config: ClassVar[type]
     prefix: ClassVar[str] = ""
     reads: ClassVar[tuple[str, ...]] = ()
-    policy_members: ClassVar[dict[str, tuple[str, str]]] = {}
+    policy_members: ClassVar[dict[str, Array]] = {}
     shared_keys: ClassVar[tuple[str, ...]] = ()
     loss_per_update: ClassVar[bool] = False
     recorded_always: ClassVar[bool] = False

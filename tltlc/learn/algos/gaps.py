@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from ...game.rewards import RewardParams
-from ..knobs import knob
+from ...knobs import knob, like
+from ...schema import Array
 from ..policy_graph import Controllers, EpisodeTraces, PolicyGraphs, boltzmann
 from .base import Algorithm, register
 
@@ -41,7 +42,7 @@ class GapsConfig:
 
     name: ClassVar[str] = "gaps"
 
-    gamma: float = knob(RewardParams.gamma, flat="gamma", gt=0, le=1, flag="--gamma",
+    gamma: float = like(RewardParams, "gamma", flat="gamma", flag="--gamma",
                         help="Discount factor")
     """GAPS and PPO discount factor (the paper: 0.995); also the gamma of the ``phi`` reward
     term."""
@@ -193,7 +194,8 @@ class GapsAlgorithm(Algorithm):
     title = "GAPS"
     Config = GapsConfig
     reads = ("graph",)
-    policy_members = {"theta_action": ("f", "SnMVA"), "theta_node": ("f", "SnMVM")}
+    policy_members = {"theta_action": Array("f", "SnMVA"),
+                      "theta_node": Array("f", "SnMVM")}
     shared_keys = Gaps.shared_keys
     recorded_always = True
 

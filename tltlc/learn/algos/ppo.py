@@ -34,7 +34,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from ...game.rewards import DEFAULT_STEP_COST, RewardParams
-from ..knobs import knob
+from ...knobs import knob, like
+from ...schema import Array
 from ..packing import pack, unpack
 from ..policy_graph import Controllers, EpisodeTraces, PolicyGraphs, run_policy_graphs
 from .base import Algorithm, register
@@ -57,7 +58,7 @@ class PpoConfig:
 
     name: ClassVar[str] = "ppo"
 
-    gamma: float = knob(RewardParams.gamma, flat="gamma", gt=0, le=1, flag="--gamma",
+    gamma: float = like(RewardParams, "gamma", flat="gamma", flag="--gamma",
                         help="Discount factor")
     """GAPS and PPO discount factor (the paper: 0.995); also the gamma of the ``phi`` reward
     term."""
@@ -592,7 +593,8 @@ class PpoAlgorithm(Algorithm):
     Config = PpoConfig
     prefix = "ppo_"
     reads = ("graph",)
-    policy_members = {"theta_action": ("f", "SnMVA"), "theta_node": ("f", "SnMVM")}
+    policy_members = {"theta_action": Array("f", "SnMVA"),
+                      "theta_node": Array("f", "SnMVM")}
     shared_keys = Ppo.shared_keys
     loss_per_update = True
     recorded_always = True

@@ -20,8 +20,9 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from ...game.rewards import RewardParams
+from ...knobs import knob, like
+from ...schema import Array
 from ..curves import seq_sum
-from ..knobs import knob
 from ..policy_graph import Controllers
 from .base import Algorithm, register
 
@@ -42,7 +43,7 @@ class QConfig:
     """Q-learning: probability of a uniformly random action (epsilon-greedy exploration)."""
     alpha: float = knob(0.1, gt=0)
     """Q-learning: learning rate."""
-    gamma: float = knob(RewardParams.gamma, gt=0, le=1)
+    gamma: float = like(RewardParams, "gamma")
     """Q-learning: discount factor; also the gamma of the ``phi`` reward term."""
 
 
@@ -169,7 +170,7 @@ class QAlgorithm(Algorithm):
     title = "Q-learning"
     Config = QConfig
     prefix = "q_"
-    policy_members = {"q": ("f", "SnVA")}
+    policy_members = {"q": Array("f", "SnVA")}
     shared_keys = QLearning.shared_keys
     recorded_always = True
 

@@ -22,7 +22,8 @@ settings of train.yaml, sweep files and config.json, their schema, the checks, t
   tltlc may lack it, one written since may not (a missing key is damage). Without
   ``added``, only runs of run format 1 may lack it.
 
-This module imports nothing heavy: the command line reads it.
+This module imports nothing heavy. It is of the base layer: the game's reward constants
+(:class:`~tltlc.game.rewards.RewardParams`) are declared with it too.
 """
 
 from __future__ import annotations
@@ -30,10 +31,13 @@ from __future__ import annotations
 import ast
 import dataclasses
 import inspect
+import math
 import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+from .errors import TltlcError
 
 KNOB = "tltlc.knob"
 
@@ -66,12 +70,16 @@ class Knob:
 
     def problem(self, name: str, value: Any) -> tuple[str, str | None] | None:
         """``(message, hint)`` when ``value`` of the setting ``name`` is out of bounds."""
+        bounded = any(b is not None for b in (self.ge, self.gt, self.le, self.lt))
+        if bounded:
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                return f"must be a number, got {value!r}", None
+            if isinstance(value, float) and not math.isfinite(value):
+                return f"must be a finite number, got {value!r}", None
         if self.choices and value not in self.choices:
             return (f"unknown {self.noun} {value!r}",
                     f"{name} is one of " + ", ".join(self.choices))
         if self.parse is not None:
-            from ..errors import TltlcError
-
             try:
                 self.parse(value)
             except TltlcError as exc:
@@ -128,6 +136,28 @@ def _below(v: Any, le: float | None, lt: float | None) -> bool:
 def knob(default: Any, **declared: Any) -> Any:
     """A dataclass field with its default and its :class:`Knob`."""
     return dataclasses.field(default=default, metadata={KNOB: Knob(**declared)})
+
+
+def like(cls: type, name: str, **changes: Any) -> Any:
+    """A field declared as the field ``name`` of the dataclass ``cls`` (its default and
+    bounds; ``changes`` to its :class:`Knob`, e.g. a flag): one declaration for a setting
+    that two dataclasses hold (the training's reward settings and the env's constants)."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    return dataclasses.field(default=f.default,
+                             metadata={KNOB: dataclasses.replace(knob_of(f), **changes)})
+
+
+def check_fields(obj: Any) -> tuple[str, str, str | None] | None:
+    """The first field of the dataclass instance ``obj`` out of its knob's bounds, as
+    ``(name, message, hint)`` (None: all within; a None value is not checked)."""
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if value is None:
+            continue
+        problem = knob_of(f).problem(f.name, value)
+        if problem is not None:
+            return f.name, problem[0], problem[1]
+    return None
 
 
 def knob_of(f: dataclasses.Field) -> Knob:
