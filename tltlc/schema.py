@@ -324,10 +324,34 @@ class Ref(Type):
 
 @dataclass(frozen=True)
 class ListOf(Type):
+    """A list of ``items``, of ``min_items`` to ``max_items`` of them; ``unique``: no item
+    twice (checked by the reader, which knows when two items are the same: a vertex
+    written by id and by label)."""
+
     items: Type
     min_items: int = 0
     max_items: int | None = None
     unique: bool = False
+
+    def nodes(self, doc: Document, y: Node, what: str, hint: str,
+              empty: tuple[str, str] | None = None) -> list[Node]:
+        """The item nodes of ``y``, a sequence of an allowed length, else an error at its
+        line: ``expected {what}, got ...`` (a list of a fixed length says the length it
+        has); a list shorter than ``min_items`` says ``empty`` (message, hint) if given."""
+        n = len(y.value) if y.kind == "seq" else None
+        if self.max_items is not None and self.min_items == self.max_items \
+                and n != self.min_items:
+            raise doc.fail_at(y, f"expected {what}, got {describe(y)}"
+                              + (f" of {n}" if n is not None else ""), hint)
+        doc.expect(y, "seq", what, hint)
+        assert n is not None
+        if n < self.min_items:
+            message, why = empty or (f"expected at least {self.min_items} items, got {n}",
+                                     hint)
+            raise doc.fail_at(y, message, why)
+        if self.max_items is not None and n > self.max_items:
+            raise doc.fail_at(y, f"expected at most {self.max_items} items, got {n}", hint)
+        return list(y.value)
 
     def json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"type": "array"}

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from ..errors import TltlcError, WorldError
 from ..positioned import Document, Node, child, describe, did_you_mean, listing, raising
-from ..schema import check_keys
+from ..schema import ListOf, Type, check_keys
 from .graph import reachable_from
 from .model import Agent, Graph, Request, World
 from .schema import (
@@ -38,10 +38,18 @@ from .schema import (
     MAX_NAME,
     MAX_WORLD_NAME,
     NAME_PATTERN,
+    PAIR,
     REQUEST,
     VERSION,
+    VERTEX_LIST,
     WORLD,
 )
+
+# the lists of a world file, as its schema declares them (their items: the schema's too)
+WALLS = GRID_GRAPH.fields["walls"].type
+BLOCKED = GRID_GRAPH.fields["blocked"].type
+EDGES = GENERAL_GRAPH.fields["edges"].type
+SERVICES = AGENT.fields["services"].type
 
 __all__ = ["ACTIONS", "DEFAULT_CONSTANTS", "FORMAT", "KEYWORDS", "MAX_NAME", "MAX_VERTICES",
            "MAX_WORLD_NAME", "VERSION", "load_world", "load_world_text"]
@@ -64,6 +72,12 @@ def _short(text: str, limit: int = 24) -> str:
 
 
 # ------------------------------------------------------------------------------ API
+
+
+def _list(t: Type) -> ListOf:
+    """A list type of the world schema (declared as one)."""
+    assert isinstance(t, ListOf)
+    return t
 
 
 def load_world(path: str | Path) -> World:
@@ -197,14 +211,13 @@ class _Loader:
         n = rows * cols
         removed: set[frozenset[int]] = set()
         if walls is not None:
-            self.expect(walls, "seq", "a list of walls", "write walls: [[7, 12], [8, 13]]")
             first: dict[frozenset[int], int] = {}
-            for wy in walls.value:
-                if wy.kind != "seq" or len(wy.value) != 2:
-                    raise self.fail_at(wy, f"expected a pair of cells, got {describe(wy)}"
-                                       + (f" of {len(wy.value)}" if wy.kind == "seq" else ""),
-                                       "a wall is written [a, b] with two neighbouring cells")
-                a, b = (self.grid_vertex(c, info) for c in wy.value)
+            for wy in _list(WALLS).nodes(self.doc, walls, "a list of walls",
+                                         "write walls: [[7, 12], [8, 13]]"):
+                cells = _list(_list(WALLS).items).nodes(
+                    self.doc, wy, "a pair of cells",
+                    "a wall is written [a, b] with two neighbouring cells")
+                a, b = (self.grid_vertex(c, info) for c in cells)
                 (ra, ca), (rb, cb) = divmod(a, cols), divmod(b, cols)
                 if abs(ra - rb) + abs(ca - cb) != 1:
                     raise self.fail_at(wy, f"cells {a} and {b} are not neighbours",
@@ -219,9 +232,9 @@ class _Loader:
                 removed.add(key)
         present = [True] * n
         if blocked is not None:
-            self.expect(blocked, "seq", "a list of cells", "write blocked: [13, 14]")
             seen: dict[int, int] = {}
-            for by in blocked.value:
+            for by in _list(BLOCKED).nodes(self.doc, blocked, "a list of cells",
+                                           "write blocked: [13, 14]"):
                 v = self.grid_vertex(by, info)
                 if v in seen:
                     raise self.fail_at(by, f"cell {v} is blocked twice (first on line "
@@ -242,15 +255,15 @@ class _Loader:
         return info
 
     def general(self, vy: Node, ey: Node | None) -> _GraphInfo:
-        self.expect(vy, "seq", "a list of vertex names", "write vertices: [a, b, c]")
-        if not vy.value:
-            raise self.fail_at(vy, "the graph has no vertices", "list at least one vertex")
-        if len(vy.value) > MAX_VERTICES:
+        items = VERTEX_LIST.nodes(self.doc, vy, "a list of vertex names",
+                                  "write vertices: [a, b, c]",
+                                  empty=("the graph has no vertices", "list at least one vertex"))
+        if len(items) > MAX_VERTICES:
             raise self.fail_at(vy, f"more than {MAX_VERTICES} vertices", "use a smaller graph")
         labels: list[str] = []
         lookup: dict[str, int] = {}
         lines: list[int] = []
-        for y in vy.value:
+        for y in items:
             v = y.value
             ok = y.kind == "scalar" and not isinstance(v, bool) and (
                 (isinstance(v, int) and v >= 0) or (isinstance(v, str) and bool(_NAME.match(v))))
@@ -275,14 +288,12 @@ class _Loader:
         info.vertex_lines = dict(zip(labels, lines, strict=True))
         adj: list[set[int]] = [set() for _ in labels]
         if ey is not None:
-            self.expect(ey, "seq", "a list of edges", "write edges: [[a, b], [b, c]]")
             first: dict[frozenset[int], int] = {}
-            for y in ey.value:
-                if y.kind != "seq" or len(y.value) != 2:
-                    raise self.fail_at(y, f"expected a pair of vertices, got {describe(y)}"
-                                       + (f" of {len(y.value)}" if y.kind == "seq" else ""),
-                                       "an edge is written [a, b] (undirected)")
-                a, b = (self.general_vertex(c, info) for c in y.value)
+            for y in _list(EDGES).nodes(self.doc, ey, "a list of edges",
+                                        "write edges: [[a, b], [b, c]]"):
+                ends = PAIR.nodes(self.doc, y, "a pair of vertices",
+                                  "an edge is written [a, b] (undirected)")
+                a, b = (self.general_vertex(c, info) for c in ends)
                 if a == b:
                     raise self.fail_at(y, f"an edge from {labels[a]!r} to itself",
                                        "edges join two different vertices; staying put is "
@@ -333,12 +344,12 @@ class _Loader:
         return v
 
     def vertex_list(self, y: Node, info: _GraphInfo, what: str, example: str) -> list[int]:
-        self.expect(y, "seq", "a list of vertices", f"write {example}")
-        if not y.value:
-            raise self.fail_at(y, "the list is empty", f"list at least one vertex, e.g. {example}")
+        items = VERTEX_LIST.nodes(self.doc, y, "a list of vertices", f"write {example}",
+                                  empty=("the list is empty",
+                                         f"list at least one vertex, e.g. {example}"))
         out: list[int] = []
         seen: dict[int, int] = {}
-        for item in y.value:
+        for item in items:
             v = self.vertex(item, info, what)
             if v in seen:
                 raise self.fail_at(item, f"duplicate vertex {info.labels[v]} (first on line "
@@ -387,10 +398,10 @@ class _Loader:
             body = AGENT.keys(self.doc, y, f"agent {name}", "{start: 4, services: [s1, s3]}")
             start = self.vertex(body["start"], info, "an agent's start")
             sy = body["services"]
-            self.expect(sy, "seq", "a list of request names", "write services: [s1, s3]")
             services: list[int] = []
             seen: dict[str, int] = {}
-            for item in sy.value:
+            for item in _list(SERVICES).nodes(self.doc, sy, "a list of request names",
+                                              "write services: [s1, s3]"):
                 if item.kind != "scalar" or not isinstance(item.value, str):
                     raise self.fail_at(item, f"expected a request name, got {describe(item)}",
                                        f"the requests are: {listing(req_index)}")
