@@ -32,6 +32,8 @@ _EXPORTS = {
     "Plan": "tltlc.product.plan",
     # the game
     "VecEnv": "tltlc.game.env",
+    "Rewards": "tltlc.game.rewards",
+    "Observation": "tltlc.game.rewards",
     "Episode": "tltlc.game.env",
     "make_env": "tltlc.game.env",
     "parallel_env": "tltlc.game.pettingzoo",
@@ -69,6 +71,7 @@ if TYPE_CHECKING:
     )
     from .game.env import Episode, VecEnv, make_env
     from .game.pettingzoo import FspaParallelEnv, parallel_env, parallel_env_from_files
+    from .game.rewards import Observation, Rewards
     from .learn.config import TrainConfig
     from .learn.evaluate import evaluate
     from .learn.train import RunResult, train
@@ -100,6 +103,8 @@ __all__ = [
     "plan",
     "Plan",
     "VecEnv",
+    "Rewards",
+    "Observation",
     "Episode",
     "make_env",
     "parallel_env",
