@@ -502,7 +502,8 @@ def train_cmd(
         Optional[str], typer.Option("--config", help="train.yaml; flags override it.")
     ] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint "
-                                                  "(a finished run: nothing changes).")] = False,
+                                                  "(a finished run: nothing changes; with "
+                                                  "more --episodes, it trains on).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar (no heartbeat "
                                         "lines when stderr is not a terminal).")] = False,
     workers: Annotated[Optional[int], typer.Option("--workers", min=1, help=_shown(

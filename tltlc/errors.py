@@ -97,5 +97,5 @@ class PlanError(TltlcError):
 
 
 class TaskError(TltlcError):
-    """A task with nothing to learn: unsatisfiable, or decided by the world's first state
-    (already satisfied, or already in the trap)."""
+    """A task with nothing to learn: unsatisfiable, decided by the world's first state
+    (already satisfied, or already in the trap), or proved unrealizable by the planner."""

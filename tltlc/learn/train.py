@@ -26,7 +26,8 @@ import numpy as np
 from ..artifacts import json_bytes, write_atomic
 from ..errors import ArtifactError, PlanError, TaskError, TltlcError
 from ..filenames import path_under, safe_filename
-from ..product.plan import start_verdict
+from ..product.plan import plan, start_verdict
+from ..resources import ResourceError, memory_budget
 from .config import (
     PATH_FIELDS,
     RUN_INPUTS,
@@ -232,8 +233,9 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     processes, after each chunk). Ctrl-C (or a KeyboardInterrupt raised by
     ``on_episode``) writes a checkpoint and raises :class:`TrainingInterrupted`.
 
-    A task with nothing to learn (unsatisfiable, or decided by the world's first state) is
-    refused with :class:`~tltlc.errors.TaskError` before anything is written. While it
+    A task with nothing to learn (unsatisfiable, decided by the world's first state, or
+    proved unrealizable by the planner: :func:`refuse_unrealizable`) is refused with
+    :class:`~tltlc.errors.TaskError` before anything is written. While it
     writes ``out_dir``, the training holds its lock (:class:`~tltlc.learn.runs.RunLock`): a
     second training into the same folder is refused with the holder's pid.
 
@@ -265,6 +267,14 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     meta = run_metadata(cfg, game)
     meta["config"] = portable_config_json(cfg, out)   # paths relative to the run folder
     given: list[str] = []
+    if not resume:   # (a run trained before: it was checked then, or trains on regardless)
+        unknown = refuse_unrealizable(game, cfg, max_memory)
+        if unknown is not None:
+            given.append(unknown)
+            if warn is not None:
+                warn(unknown)
+            elif progress:
+                sys.stderr.write(unknown + "\n")
     with RunLock(out) as lock:
         if lock.took_over is not None:
             given.append(f"{out}: took over the lock of pid {lock.took_over}, which no longer "
@@ -466,6 +476,35 @@ def refuse_decided(game: Game, cfg: TrainConfig) -> None:
     raise TaskError(f"{cfg.inputs.spec}: nothing to train: {what}", hint=hint)
 
 
+# the states the planner may visit to decide, before a training, whether its task is
+# realizable: about a second of search (docs/learning.md, "Tasks with nothing to learn")
+PLAN_CHECK_STATES = 200_000
+
+
+def refuse_unrealizable(game: Game, cfg: TrainConfig, max_memory: str | int | None = None
+                        ) -> str | None:
+    """Refuse (:class:`~tltlc.errors.TaskError`, with the planner's reason) a task that the
+    planner (:func:`tltlc.product.plan.plan`, within ``max_memory`` and
+    :data:`PLAN_CHECK_STATES`) proves unrealizable in its world: no team plan reaches a
+    final state within the horizon, so every episode fails. Where the planner's search does
+    not decide, the line that says so (training goes on: the learner may still find a plan
+    the bounded search did not)."""
+    world = f"world {game.world.name!r}"
+    try:
+        with memory_budget(max_memory):
+            best = plan(game.world, game.fspa, predicates=game.predicates,
+                        max_states=PLAN_CHECK_STATES)
+    except (PlanError, ResourceError) as exc:
+        return (f"note: {cfg.inputs.spec}: whether the task is realizable in {world} is not "
+                f"known ({exc.message}); training anyway")
+    if best.realizable:
+        return None
+    raise TaskError(f"{cfg.inputs.spec}: nothing to train: the task is unrealizable in "
+                    f"{world}: {best.reason}",
+                    hint=f"`tltlc plan {cfg.inputs.spec} --world {cfg.inputs.world}` says "
+                    "more; fix the spec, the world or its horizon")
+
+
 def _starting_state(out: Path, meta: RunMeta, ck_path: Path, resume: bool, curves: Curves
                     ) -> tuple[int, dict | None, list[dict] | None, RunMeta]:
     """(first episode, learner state, generator states, the run's metadata as its files
@@ -475,7 +514,14 @@ def _starting_state(out: Path, meta: RunMeta, ck_path: Path, resume: bool, curve
         ck, version, meta = _resume_state(out, meta, ck_path)
         for k, v in ck.curves.items():
             getattr(curves, k)[:ck.episode] = v
-        return ck.episode, ck.params, ck.rng_states, as_run_format(meta, version)
+        meta = as_run_format(meta, version)
+        if read_run(out)["config"].get("episodes") != meta["config"]["episodes"]:
+            # trained on: the run becomes the run of the new length (its id with it). The
+            # checkpoint first, then config.json, each atomic: the state is never lost
+            write_checkpoint(ck_path, meta, ck.episode, ck.params, ck.rng_states,
+                             ck.curves)
+            write_atomic(out / "config.json", json_bytes(meta))
+        return ck.episode, ck.params, ck.rng_states, meta
     if ck_path.exists() or (out / "policy.npz").exists():
         raise ArtifactError(f"{out}: already holds a training run",
                             hint="resume it, or choose another output folder")
@@ -525,7 +571,18 @@ def _resume_state(out: Path, meta: RunMeta, ck_path: Path
     ck = read_checkpoint(ck_path)
     # the paths may differ (a moved run folder, --spec/--world elsewhere, an older run's
     # absolute paths): the inputs' hashes below say whether the files are the same
+    # a run trains on (more episodes than it was trained for): the same run, longer (the
+    # schedules are absolute in episodes, so a run of E episodes is the prefix of one of N)
+    trained = stored["config"].get("episodes")
+    longer = isinstance(trained, int) and meta["config"]["episodes"] > trained
+    if isinstance(trained, int) and meta["config"]["episodes"] < trained:
+        raise ArtifactError(f"{out}: the run was trained for {trained} episodes; it cannot "
+                            f"be shortened to {meta['config']['episodes']}",
+                            hint=f"resume with --episodes {trained} or more, or train a new "
+                            "run")
     mine = _settings(meta["config"])
+    if longer:
+        mine["episodes"] = trained
     if _settings(stored["config"]) != mine or _settings(ck.config) != mine:
         theirs = _settings(stored["config"])
         diff = sorted(k for k in mine if theirs.get(k) != mine[k])
@@ -539,7 +596,12 @@ def _resume_state(out: Path, meta: RunMeta, ck_path: Path
         raise ArtifactError(err.message, hint="resume with the files the run was started "
                             "with" if changed[0] != "fspa" else err.hint)
     meta = _recorded(meta, stored)
-    if stored["version"] >= 2 and stored["run_id"] != meta["run_id"]:
+    same = meta
+    if longer:   # the run as it was, but for its episodes: its own id
+        same = cast(RunMeta, {**meta, "config": {**meta["config"], "episodes": trained}})
+        if "run_id" in meta:
+            same["run_id"] = run_id(same)
+    if stored["version"] >= 2 and stored["run_id"] != same["run_id"]:
         raise ArtifactError(f"{out}: the run was trained with another configuration (its "
                             "run_id differs from this training's)",
                             hint="resume with the configuration in its config.json")
@@ -611,8 +673,12 @@ def train_main(config_path: str | None = None, out: str | None = None, *,
             raise ConfigError(f"train reads its {key} from a file, not from stdin (-)",
                               key=key, hint=f"save it to a file and pass --{key} FILE (the "
                               "run folder records the path and hash of every input)")
-    if resume and out is not None and config_path is None and set(given) <= set(RUN_INPUTS):
+    if resume and out is not None and config_path is None and \
+            set(given) <= {*RUN_INPUTS, "episodes"}:
+        episodes = given.pop("episodes", None)
         cfg = run_config(out, read_run(Path(out)), **given)
+        if episodes is not None:   # train on: the same run, longer (docs/learning.md)
+            cfg = resolve(cfg.replace(episodes=episodes))
     else:
         cfg = load_config(config_path, given, flags=True)
     run_dir = Path(out) if out is not None else default_run_dir(cfg)
