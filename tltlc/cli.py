@@ -356,12 +356,17 @@ def compile_cmd(
                 result = compile_text(text, display, Path(out) if out else None, **kw)
     except TltlcError as err:
         raise _fail(err) from None
+    for line in result.warnings:   # an unsatisfiable spec, unreachable cells
+        _warn(line)
     if to_stdout:   # the artifact alone: no summary
         sys.stdout.write(data.decode("utf-8"))
         return
     summary = result.summary()
     if json_out:
         sys.stdout.write(json.dumps(summary, indent=2, ensure_ascii=False) + "\n")
+    note = result.free_atoms_note()
+    if note is not None:
+        _warn(note)
     _print_summary(summary)
 
 

@@ -39,6 +39,21 @@ class CompileResult:
     out_dir: Path | None
     files: dict[str, Path]
     seconds: float
+    warnings: tuple[str, ...] = ()
+    """One line each: an unsatisfiable spec, a world's cells no agent reaches."""
+    free_atoms: tuple[str, ...] | None = None
+    """Compiled without a world: its atoms, checked against nothing (None with a world)."""
+
+    def free_atoms_note(self) -> str | None:
+        """The line that says which atoms a compile without a world checked against
+        nothing (a typo'd atom compiles): None with a world, or with no atom."""
+        if not self.free_atoms:
+            return None
+        n = len(self.free_atoms)
+        return (f"note: {self.spec.path}: compiled without a world, so "
+                f"{'its atom is' if n == 1 else f'its {n} atoms are'} checked against "
+                f"nothing: {_shown(list(self.free_atoms))}; --world FILE checks each "
+                "against a world")
 
     def summary(self) -> dict:
         f = self.fspa
@@ -55,6 +70,8 @@ class CompileResult:
             "trap_value": self.energy.trap_value,
             "files": {k: str(v) for k, v in self.files.items()},
             "seconds": round(self.seconds, 6),
+            "free_atoms": None if self.free_atoms is None else list(self.free_atoms),
+            "warnings": list(self.warnings),
         }
 
 
@@ -104,7 +121,42 @@ def compile_text(
         write_atomic(files["dot"], dot_data)
         if world_data is not None:
             write_atomic(files["energy_world"], world_data)
-    return CompileResult(spec, fspa, en, out, files, time.perf_counter() - t0)
+    return CompileResult(spec, fspa, en, out, files, time.perf_counter() - t0,
+                         *_findings(task, display_path, world_path))
+
+
+MAX_SHOWN = 12   # atoms or cells a line names
+
+
+def _shown(items: list[str]) -> str:
+    more = len(items) - MAX_SHOWN
+    return ", ".join(items[:MAX_SHOWN]) + (f" and {more} more" if more > 0 else "")
+
+
+def _findings(task: Task, display_path: str, world_path: str | None
+              ) -> tuple[tuple[str, ...], tuple[str, ...] | None]:
+    """(warnings, free atoms) of a compile: an unsatisfiable spec; with a world, its cells
+    no agent can reach; without one, the atoms nothing checked (a typo compiles)."""
+    from .automata.fspa import satisfiable
+
+    warnings: list[str] = []
+    if not satisfiable(task.fspa):
+        warnings.append(f"warning: {display_path}: the spec is unsatisfiable: no trace "
+                        "satisfies it (no final state of its automaton is reachable); "
+                        "`tltlc check` says more")
+    if world_path is None:
+        return tuple(warnings), tuple(task.fspa.predicates)
+    from .world.graph import unreachable_cells  # numpy: only with a world
+
+    world = task.need_world()
+    cells = unreachable_cells(world)
+    if cells:
+        labels = [world.graph.labels[v] for v in cells]
+        warnings.append(f"warning: {world_path}: {len(cells)} "
+                        f"{'cell' if len(cells) == 1 else 'cells'} no agent can reach "
+                        f"(walled off): {_shown(labels)}; block them (grid: blocked) or "
+                        "remove them, or open a way to them")
+    return tuple(warnings), None
 
 
 def _task(text: str, display_path: str, max_states: int, weights_path: str | None,
@@ -160,5 +212,5 @@ def compile_artifact(
         files[fmt] = target
     result = CompileResult(task.spec, task.fspa, task.energy,
                            None if out is None else files[fmt].parent, files,
-                           time.perf_counter() - t0)
+                           time.perf_counter() - t0, *_findings(task, display_path, world_path))
     return result, data

@@ -236,3 +236,22 @@ def _number(initial: int, roots: Sequence[int], lo: Sequence[int], hi: Sequence[
                 stack.append(hi[r])
                 stack.append(lo[r])
     return number
+
+
+def satisfiable(fspa: Fspa) -> bool:
+    """Does some non-empty trace reach a final state (a final state after one letter)?
+    (No world: the automaton's language is not empty.)"""
+    # every state but the initial one is entered by a letter (the automaton is explored
+    # from its initial state), so only a lone final initial state needs its edges read
+    if any(s.final for s in fspa.states if s.id != fspa.initial):
+        return True
+    if not fspa.states[fspa.initial].final:
+        return False
+    seen = {e.target for e in fspa.outgoing(fspa.initial)}
+    todo = list(seen)
+    while todo:
+        for e in fspa.outgoing(todo.pop()):
+            if e.target not in seen:
+                seen.add(e.target)
+                todo.append(e.target)
+    return any(fspa.states[q].final for q in seen)

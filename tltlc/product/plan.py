@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..automata.fspa import Fspa
+from ..automata.fspa import Fspa, satisfiable
 from ..automata.tables import CubeTable
 from ..errors import PlanError
 from ..world.model import World
@@ -40,24 +40,6 @@ class StartVerdict:
 
     kind: str
     reason: str
-
-
-def satisfiable(fspa: Fspa) -> bool:
-    """Does some non-empty trace reach a final state (a final state after one letter)?"""
-    # every state but the initial one is entered by a letter (the automaton is explored
-    # from its initial state), so only a lone final initial state needs its edges read
-    if any(s.final for s in fspa.states if s.id != fspa.initial):
-        return True
-    if not fspa.states[fspa.initial].final:
-        return False
-    seen = {e.target for e in fspa.outgoing(fspa.initial)}
-    todo = list(seen)
-    while todo:
-        for e in fspa.outgoing(todo.pop()):
-            if e.target not in seen:
-                seen.add(e.target)
-                todo.append(e.target)
-    return any(fspa.states[q].final for q in seen)
 
 
 def initial_state(world: World, fspa: Fspa, *, predicates: BoundPredicates | None = None

@@ -42,6 +42,19 @@ def reachable_from(start: int, neighbors: Sequence[Sequence[int | None]],
     return seen
 
 
+def unreachable_cells(world: World) -> list[int]:
+    """The vertices (not blocked) that no agent can reach from its start through the graph:
+    walled off, they hold no start and no request (the loader refuses those), so they only
+    make the world bigger than it plays."""
+    g = world.graph
+    present = {v for v, p in enumerate(g.present) if p}
+    seen: set[int] = set()
+    for a in world.agents:
+        if a.start not in seen:
+            seen |= reachable_from(a.start, g.neighbors, present)
+    return sorted(present - seen)
+
+
 def csr(world: World) -> tuple[np.ndarray, np.ndarray]:
     """The graph as compressed rows ``(indptr [V+1], indices)``: undirected, sorted."""
     nbrs = world.graph.neighbors
