@@ -244,18 +244,9 @@ def test_no_module_outside_the_learners_branches_on_a_learners_name():
 
 
 @dataclass(frozen=True)
-class ToyConfigLater:
+class ToyConfigLater(ToyConfig):
     """The toy's settings once a tltlc version after this one adds ``toy_decay``."""
 
-    name: ClassVar[str] = "toy"
-
-    explore: float = knob(0.3, ge=0, le=1, flag="--toy-explore",
-                          help="The toy's share of random actions")
-    """Toy: the probability of a uniformly random action."""
-    step: float = knob(0.25, gt=0)
-    """Toy: its learning rate."""
-    gamma: float = knob(0.9, gt=0, le=1)
-    """Toy: its discount factor."""
     decay: float = knob(0.0, ge=0, added="99.0.0")
     """Toy: a setting of a later version (runs before it were trained without it: 0)."""
 

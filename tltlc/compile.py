@@ -146,15 +146,11 @@ def _findings(task: Task, display_path: str, world_path: str | None
                         "`tltlc check` says more")
     if world_path is None:
         return tuple(warnings), tuple(task.fspa.predicates)
-    from .world.graph import unreachable_cells  # numpy: only with a world
+    from .world.graph import unreachable_text  # numpy: only with a world
 
-    world = task.need_world()
-    cells = unreachable_cells(world)
-    if cells:
-        labels = [world.graph.labels[v] for v in cells]
-        warnings.append(f"warning: {world_path}: {len(cells)} "
-                        f"{'cell' if len(cells) == 1 else 'cells'} no agent can reach "
-                        f"(walled off): {_shown(labels)}; block them (grid: blocked) or "
+    cells = unreachable_text(task.need_world(), MAX_SHOWN)
+    if cells is not None:
+        warnings.append(f"warning: {world_path}: {cells}; block them (grid: blocked) or "
                         "remove them, or open a way to them")
     return tuple(warnings), None
 

@@ -167,7 +167,16 @@ def knob_of(f: dataclasses.Field) -> Knob:
 
 def field_docs(cls: type) -> dict[str, str]:
     """The attribute docstrings of a dataclass (a string right after ``name: type = ...``),
-    whitespace folded."""
+    whitespace folded; those of the classes it extends too (its own win)."""
+    out: dict[str, str] = {}
+    for base in reversed(cls.__mro__[1:]):
+        if dataclasses.is_dataclass(base):
+            out.update(_own_field_docs(base))
+    out.update(_own_field_docs(cls))
+    return out
+
+
+def _own_field_docs(cls: type) -> dict[str, str]:
     try:
         tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
     except (OSError, TypeError, SyntaxError):  # pragma: no cover - no source

@@ -42,7 +42,7 @@ from ..product.plan import plan
 from ..product.reach import world_reach
 from ..product.search import DEFAULT_MAX_STATES, DeltaTable, world_graph
 from ..task import load_task
-from ..world.graph import unreachable_cells
+from ..world.graph import unreachable_text
 from ..world.model import World
 from ..world.predicates import BoundPredicates
 from .equivalence import equivalent, reach_after_one, world_equivalent
@@ -218,13 +218,9 @@ class _Checker:
     def world_findings(self, unsat: bool, valid: bool = False) -> bool:
         """Realizability, unreached states, the trap; returns whether it is realizable."""
         fspa, wname, H, ms = self.fspa, self.wname, self.H, self.max_states
-        cells = unreachable_cells(self.world)
-        if cells:
-            labels = [self.world.graph.labels[v] for v in cells]
-            self.add("warning", "unreachable-cells", f"{len(cells)} "
-                     f"{'cell' if len(cells) == 1 else 'cells'} of {wname} no agent can "
-                     f"reach (walled off): {', '.join(labels[:12])}"
-                     + (f" and {len(cells) - 12} more" if len(cells) > 12 else ""))
+        cells = unreachable_text(self.world)
+        if cells is not None:
+            self.add("warning", "unreachable-cells", f"{wname}: {cells}")
         realizable = False
         if not unsat:
             p = plan(self.world, fspa, max_states=ms, graph=self.graph)

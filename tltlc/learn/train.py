@@ -511,11 +511,11 @@ def _starting_state(out: Path, meta: RunMeta, ck_path: Path, resume: bool, curve
     record it): the checkpoint's when resuming (its curves copied into ``curves``; a run
     of run format 1 goes on in its format), else a fresh start (``config.json`` written)."""
     if resume:
-        ck, version, meta = _resume_state(out, meta, ck_path)
+        ck, version, meta, longer = _resume_state(out, meta, ck_path)
         for k, v in ck.curves.items():
             getattr(curves, k)[:ck.episode] = v
         meta = as_run_format(meta, version)
-        if read_run(out)["config"].get("episodes") != meta["config"]["episodes"]:
+        if longer:
             # trained on: the run becomes the run of the new length (its id with it). The
             # checkpoint first, then config.json, each atomic: the state is never lost
             write_checkpoint(ck_path, meta, ck.episode, ck.params, ck.rng_states,
@@ -559,9 +559,10 @@ def _interrupted(dirty: bool, e: int, E: int, ck_path: Path,
 
 
 def _resume_state(out: Path, meta: RunMeta, ck_path: Path
-                  ) -> tuple[Checkpoint, int, RunMeta]:
-    """The checkpoint to resume from, the run format of the run, and this training's
-    metadata as the run's files record it (:func:`_recorded`), checked: the same
+                  ) -> tuple[Checkpoint, int, RunMeta, bool]:
+    """The checkpoint to resume from, the run format of the run, this training's metadata
+    as the run's files record it (:func:`_recorded`), and whether it trains the run on
+    (more episodes than the run was trained for), checked: the same
     configuration and inputs as ``meta`` (this training's), in config.json and in the
     checkpoint (which :func:`~tltlc.learn.runs.read_checkpoint` ties to config.json)."""
     stored = read_run(out)
@@ -608,7 +609,7 @@ def _resume_state(out: Path, meta: RunMeta, ck_path: Path
     if ck.episode > meta["config"]["episodes"]:
         raise ArtifactError(f"{ck_path}: checkpoint at episode {ck.episode}, beyond the "
                             f"configured {meta['config']['episodes']}")
-    return ck, int(stored["version"]), meta
+    return ck, int(stored["version"]), meta, longer
 
 
 def _recorded(meta: RunMeta, stored: RunMeta) -> RunMeta:

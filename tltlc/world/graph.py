@@ -55,6 +55,19 @@ def unreachable_cells(world: World) -> list[int]:
     return sorted(present - seen)
 
 
+def unreachable_text(world: World, most: int = 12) -> str | None:
+    """``"3 cells no agent can reach (walled off): 2, 5, 8"`` (the first ``most`` named),
+    or None when every cell is reachable (:func:`unreachable_cells`)."""
+    cells = unreachable_cells(world)
+    if not cells:
+        return None
+    labels = [world.graph.labels[v] for v in cells]
+    more = len(labels) - most
+    return (f"{len(cells)} {'cell' if len(cells) == 1 else 'cells'} no agent can reach "
+            f"(walled off): {', '.join(labels[:most])}"
+            + (f" and {more} more" if more > 0 else ""))
+
+
 def csr(world: World) -> tuple[np.ndarray, np.ndarray]:
     """The graph as compressed rows ``(indptr [V+1], indices)``: undirected, sorted."""
     nbrs = world.graph.neighbors
