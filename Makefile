@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BASE := $(VENV)/.installed-base
 
-.PHONY: setup test test-fast demo docs-img docs-api generate identity bench reproduce suite lint clean
+.PHONY: setup test test-fast demo docs-img docs-api generate identity bench reproduce suite scale lint clean
 
 # the package alone (enough for the demo), then the development extras (tests, lint)
 $(BASE): pyproject.toml
@@ -98,6 +98,14 @@ suite: $(BASE)
 	mkdir -p results
 	cp build/suite/summary.md results/suite.md
 	cp build/suite/summary.json results/suite.json
+
+# the scale suite (specs/scale/scale.json: 6 to 12 robots, joint products of 10^12 and more):
+# each task trained with `tltlc train --seeds 32` and nothing else (the default recipe),
+# evaluated, and measured against issue 24's targets (success, makespan against the
+# sub-team optimum, peak memory, minutes): results/scale.md and results/scale.json
+# (experiments/scale.py; runs in build/scale, kept with SCALE_RESUME=1)
+scale: $(BASE)
+	$(BIN)/python experiments/scale.py --out build/scale $(if $(SCALE_RESUME),--resume,)
 
 lint: $(STAMP)
 	$(BIN)/ruff check tltlc tests benchmarks experiments

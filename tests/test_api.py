@@ -129,9 +129,14 @@ def _paper_env(**kwargs):
 
 
 def test_the_adapter_observes_what_train_observes() -> None:
+    from tltlc.learn.groups import resolve_observation
+    from tltlc.world.load import load_world
+
     env = _paper_env()
-    assert env.vec.observation == tltlc.TrainConfig.of(spec="s", world="w").observation.terms
-    assert env.vec.observation == "vertex+services+clock"
+    cfg = tltlc.TrainConfig.of(spec="s", world="w")
+    assert cfg.observation.terms == "auto"   # resolved per world: the paper's keeps the clock
+    resolved = resolve_observation(cfg, load_world(ROOT / "specs/paper/world.yaml"))
+    assert env.vec.observation == resolved.observation.terms == "vertex+services+clock"
     assert _paper_env(observation="vertex").vec.observation == "vertex"
 
 

@@ -27,6 +27,7 @@ from tltlc.game.rewards import (
     Rewards,
 )
 from tltlc.learn.config import TrainConfig
+from tltlc.learn.groups import resolve_observation
 from tltlc.learn.runs import load_game
 
 REWARD_KNOBS = ("gamma", "kappa", "phi_g", "phi_end", "C", "robustness_scale",
@@ -87,7 +88,10 @@ def test_train_config_reads_the_reward_defaults() -> None:
     got = TrainConfig.of(spec="s.tltl", world="w.yaml").to_json()
     want = field_defaults(RewardParams)
     assert got["reward"] == DEFAULT_REWARD
-    assert got["observation"] == DEFAULT_OBSERVATION
+    assert got["observation"] == "auto"   # resolved per world (tltlc.learn.groups)
+    cfg = TrainConfig.of(spec=str(PAPER / "spec.tltl"), world=str(PAPER / "world.yaml"))
+    assert resolve_observation(cfg, load_game(cfg).world).observation.terms == \
+        DEFAULT_OBSERVATION
     for knob in ("gamma", "kappa", "phi_g", "phi_end", "C"):
         assert got[knob] == want[knob], knob
     assert got["q_gamma"] == want["gamma"]

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from tltlc.automata.guards import GUARDS_UP_TO_PATHS, diagram_paths
+from tltlc.automata.product import component_states
 from tltlc.learn.config import load_config
 from tltlc.learn.preflight import ResourceError, check_train, parse_size, train_parts
 from tltlc.limits import MAX_FORMULA_NODES
@@ -198,8 +199,10 @@ def test_every_shipped_task_passes_preflight_and_keeps_its_guards(spec):
         # specs/warehouse (8x8, three robots): 30720 observations per agent and the
         # time-to-go table over 8^6 position tuples
         limit = "8G" if spec == "specs/warehouse/spec.tltl" else "2G"
-        check_train(cfg, world, task.fspa.num_states, len(task.fspa.predicates), limit)
-    assert diagram_paths(task.fspa.diagram) <= GUARDS_UP_TO_PATHS
+        check_train(cfg, world, task.fspa.num_states, len(task.fspa.predicates), limit,
+                    bound_states=component_states(task.fspa))
+    for fspa in getattr(task.fspa, "components", [task.fspa]):   # (a decomposed one: each)
+        assert diagram_paths(fspa.diagram) <= GUARDS_UP_TO_PATHS
 
 
 # ----------------------------------------------------------------- plan, check, compile
@@ -208,9 +211,8 @@ def test_every_shipped_task_passes_preflight_and_keeps_its_guards(spec):
 SUITE = ROOT / "specs" / "suite"
 
 
-@pytest.mark.parametrize("args", [
-    ("plan", str(SPEC), "--world", str(WORLD)),
-    ("check", str(SPEC), "--world", str(WORLD)),
+@pytest.mark.parametrize("args", [   # (check skips its world checks instead:
+    ("plan", str(SPEC), "--world", str(WORLD)),   # tests/test_preflight_world.py)
     ("compile", str(SPEC), "-o", "out"),
 ])
 def test_a_tiny_max_memory_refuses_plan_check_and_compile(tmp_path, args):

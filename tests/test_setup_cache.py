@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-import tltlc.game.env as env_module
 import tltlc.product.reach as reach_module
 import tltlc.product.togo as togo_module
 from tltlc.cli import app
@@ -80,7 +79,7 @@ def no_search_here(monkeypatch) -> None:
 
     monkeypatch.setattr(sc, "world_edges", refuse)
     monkeypatch.setattr(sc, "time_to_go", refuse)
-    monkeypatch.setattr(env_module, "time_to_go", refuse)       # VecEnv's own
+    monkeypatch.setattr(togo_module, "time_to_go", refuse)      # VecEnv's own
     monkeypatch.setattr(reach_module, "world_edges", refuse)    # Task.world_energy's own
 
 
@@ -386,7 +385,7 @@ def test_a_sweep_computes_a_task_set_up_once(tmp_path, monkeypatch, cached, coun
             return real_evaluate(*a, **k)
 
     with monkeypatch.context() as m:
-        m.setattr(env_module, "time_to_go", no_search)      # the shards' processes
+        m.setattr(togo_module, "time_to_go", no_search)     # the shards' processes
         m.setattr(reach_module, "world_edges", no_search)
         m.setattr(driver, "evaluate", evaluate)
         result = sweep(path, tmp_path / "out", progress=False)

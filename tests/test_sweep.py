@@ -209,7 +209,8 @@ def test_summary(swept):
     assert [t["name"] for t in s["tasks"]] == ["disjunction", "paper"]
     paper = s["tasks"][1]
     assert paper["optimal_makespan"] == 10
-    assert paper["settings_that_differ"] == ["algo", "reward", "observation", "memory"]
+    assert paper["settings_that_differ"] == ["algo", "reward", "togo", "observation",
+                                             "memory"]
     cols = {c["name"]: c for c in paper["configs"]}
     report = json.loads((out / "paper" / "gaps-paper" / "report.json").read_text())
     g = cols["gaps-paper"]
@@ -222,7 +223,7 @@ def test_summary(swept):
     assert "## paper" in md and "| | ppo-default | gaps-paper |" in md
     assert "| optimal |" in md and "| Wilson 95 % |" in md and "| greedy trap share |" in md
     assert "| memory (differs) | 1 | 10 |" in md
-    assert "Settings that differ: `algo`, `reward`, `observation`, `memory`." in md
+    assert "Settings that differ: `algo`, `reward`, `togo`, `observation`, `memory`." in md
     assert "## Timing" in md and "| paper/gaps-paper |" in md
     timing = json.loads((out / "timing.json").read_text())
     assert timing["runs"]["paper/gaps-paper"]["shards"] == 2

@@ -161,6 +161,11 @@ REWARD_TERMS = ("original", "robustness", "rho", "J", "Jw", "phi", "togo")
 OBSERVATION_PARTS = ("services", "clock")
 EXECUTORS = ("local", "ray")
 STYLES = ("auto", "full", "summary")
+DECOMPOSE = ("auto", "never", "always")
+_DECOMPOSE_HELP = ("auto, never or always: keep a conjunction's conjuncts (grouped by shared "
+                   "atoms) as separate automata stepped together instead of multiplying them "
+                   "out; auto does where their product has more than 1024 states "
+                   "(docs/semantics.md, Decomposed automata).")
 
 
 def _choices(values: Sequence[str]) -> Any:
@@ -330,6 +335,10 @@ def compile_cmd(
     max_memory: Annotated[
         Optional[str], typer.Option("--max-memory", help=_SEARCH_MEMORY)
     ] = None,
+    decompose: Annotated[
+        str, typer.Option("--decompose", help=_DECOMPOSE_HELP,
+                          autocompletion=_choices(DECOMPOSE))
+    ] = "auto",
 ) -> None:
     """Compile SPEC into fspa.json, energy.json and fspa.dot (or one artifact: --format).
 
@@ -348,7 +357,8 @@ def compile_cmd(
             assert spec is not None
             text, display = read_source(spec, _stdin() if spec == "-" else None)
         kw: dict[str, Any] = {"max_states": max_states, "weights_path": weights,
-                              "world_path": world, "formula": formula is not None}
+                              "world_path": world, "formula": formula is not None,
+                              "decompose": decompose}
         with memory_budget(max_memory, automaton=True):
             if fmt is not None:
                 result, data = compile_artifact(text, display, fmt,
@@ -395,11 +405,23 @@ def _print_summary(summary: dict) -> None:
 
     console = Console(stderr=True, highlight=False)
     table = Table(title=f"tltlc compile {summary['spec']}", show_header=False, box=None)
-    table.add_row("states", str(summary["states"]))
-    table.add_row("edges", str(summary["edges"]))
-    table.add_row("final", ", ".join(map(str, summary["final"])) or "none")
-    table.add_row("absorbing", ", ".join(map(str, summary["absorbing"])) or "none")
-    table.add_row("trap", "none" if summary["trap"] is None else str(summary["trap"]))
+    comps = summary.get("components")
+    if comps is not None:   # decomposed: the components, never multiplied out
+        table.add_row("automaton", summary["automaton"])
+        for k, c in enumerate(comps):
+            table.add_row(f"component {k}", f"{' & '.join(c['parts'])}: {c['states']} states, "
+                          f"{c['edges']} edges, final "
+                          f"{', '.join(map(str, c['final'])) or 'none'}, trap "
+                          f"{'none' if c['trap'] is None else c['trap']}")
+        table.add_row("J", "max over the components' J")
+    else:
+        table.add_row("automaton", f"{summary['automaton']} (--decompose "
+                      f"{summary['decompose']})")
+        table.add_row("states", str(summary["states"]))
+        table.add_row("edges", str(summary["edges"]))
+        table.add_row("final", ", ".join(map(str, summary["final"])) or "none")
+        table.add_row("absorbing", ", ".join(map(str, summary["absorbing"])) or "none")
+        table.add_row("trap", "none" if summary["trap"] is None else str(summary["trap"]))
     table.add_row("time", f"{summary['seconds'] * 1000:.1f} ms")
     table.add_row("wrote", ", ".join(summary["files"].values()))
     console.print(table)
@@ -416,19 +438,29 @@ def plan_cmd(
     max_memory: Annotated[
         Optional[str], typer.Option("--max-memory", help=_SEARCH_MEMORY)
     ] = None,
+    decompose: Annotated[
+        str, typer.Option("--decompose", help="auto, never or always, as for compile: plan "
+                          "searches one automaton, so a decomposed one is refused; never "
+                          "multiplies the conjuncts out.", autocompletion=_choices(DECOMPOSE))
+    ] = "auto",
 ) -> None:
     """The minimum-makespan team plan (breadth-first search over positions x FSPA state)."""
     from .analysis.core import unrealizable_core
     from .analysis.plan import format_plan
+    from .automata.decomposed import refuse_product
     from .product.plan import plan
     from .resources import memory_budget
     from .task import load_task
 
     _json[0] = json_out
     try:
+        _decompose_mode(decompose)
         with memory_budget(max_memory):
-            task = load_task(spec, world, stdin_text=_stdin() if spec == "-" else None)
-            result = plan(task.need_world(), task.fspa, max_states=max_states,
+            task = load_task(spec, world, stdin_text=_stdin() if spec == "-" else None,
+                             decompose=decompose)
+            fspa = refuse_product(task.fspa, "plan searches the monolithic automaton",
+                                  task.spec_path)
+            result = plan(task.need_world(), fspa, max_states=max_states,
                           predicates=task.predicates)
             # why not: the smallest set of conjuncts already unrealizable (docs/check.md)
             core = (None if result.realizable else
@@ -462,6 +494,11 @@ def check_cmd(
     max_memory: Annotated[
         Optional[str], typer.Option("--max-memory", help=_SEARCH_MEMORY)
     ] = None,
+    decompose: Annotated[
+        str, typer.Option("--decompose", help="auto, never or always, as for compile: check "
+                          "searches one automaton, so a decomposed one is refused; never "
+                          "multiplies the conjuncts out.", autocompletion=_choices(DECOMPOSE))
+    ] = "auto",
 ) -> None:
     """Check a spec against a world for CI: exit 0 clean, 1 on findings, 2 on bad input."""
     from .analysis.check import check_files
@@ -474,9 +511,11 @@ def check_cmd(
     if fmt not in CHECK_FORMATS:
         raise _fail(TltlcError(f"unknown --format {fmt!r}", hint="use text, json or github"))
     try:
-        with memory_budget(max_memory):
-            report = check_files(spec, world, max_states=max_states,
-                                 stdin_text=_stdin() if spec == "-" else None)
+        text = _stdin() if spec == "-" else None
+        _decompose_mode(decompose)
+        with memory_budget(max_memory):   # (a decomposed automaton: refused in one line)
+            report = check_files(spec, world, max_states=max_states, stdin_text=text,
+                                 decompose=decompose)
     except TltlcError as err:
         raise _fail(err) from None
     findings = report.findings
@@ -489,6 +528,11 @@ def check_cmd(
     if out:
         sys.stdout.write(out if out.endswith("\n") else out + "\n")
     raise typer.Exit(exit_code(findings, strict))
+
+
+def _decompose_mode(mode: str) -> None:
+    if mode not in DECOMPOSE:
+        raise TltlcError(f"unknown --decompose {mode!r}", hint="use auto, never or always")
 
 
 _RUN_PATH = "the path in RUN/config.json"

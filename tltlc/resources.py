@@ -21,8 +21,12 @@ only the inputs tell: the command opens a :func:`memory_budget`, and the world s
 (:mod:`tltlc.product.search`) and the automaton construction
 (:mod:`tltlc.automata.progression`) check against :func:`budget` before they start (what
 they allocate at once) and again as they grow (before each level, from what the next step
-will allocate). Without an open budget (library calls, training) nothing is checked.
-:func:`recorded_estimates` collects the estimates decided (benchmarks/preflight.py).
+will allocate). Without an open budget (library calls, training) a search that goes through
+:func:`search_memory` (the world energy's, the planner's) checks against the process's hard
+limits alone, and its refusal is a :class:`SearchMemoryError`, which the callers that can do
+without the search's result turn into a fallback (docs/performance.md, "Memory: every world
+search behind the preflight"). :func:`recorded_estimates` collects the estimates decided
+(benchmarks/preflight.py).
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ from contextvars import ContextVar
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import TltlcError
+from .errors import PlanError, TltlcError
 from .limits import size_text
 
 UNITS = {"": 1, "b": 1, "k": 1 << 10, "kb": 1 << 10, "kib": 1 << 10, "m": 1 << 20,
@@ -56,6 +60,15 @@ DOC = 'docs/learning.md, "Resource preflight"'
 class ResourceError(TltlcError):
     """A run whose estimated memory exceeds a hard limit of this process (``--max-memory``,
     the machine's memory, the cgroup's, ``ulimit -v``)."""
+
+
+class SearchMemoryError(ResourceError, PlanError):
+    """A world search refused for its memory (up front, or as it grows): a
+    :class:`ResourceError` (exit code 2, the limit named) that is also a
+    :class:`~tltlc.errors.PlanError`, a search that cannot be done, so that the callers that
+    can go on without its result (the training's world energy, ``evaluate``'s optimum,
+    ``check``'s world checks, ``compile``'s ``energy.world.json``) fall back as they do for a
+    search past ``--max-states``."""
 
 
 class MemoryWarning(UserWarning):
@@ -198,13 +211,14 @@ def address_space_limit() -> int | None:
     return soft if soft != resource.RLIM_INFINITY and soft > 0 else None
 
 
-def memory_limits(max_memory: str | int | None) -> list[Limit]:
+def memory_limits(max_memory: str | int | None, *, soft: bool = True) -> list[Limit]:
     """The limits an estimate is decided against (docs/learning.md, "Resource preflight").
 
     Hard: ``max_memory`` where given, else the machine's memory (``MemTotal + SwapTotal``);
     the cgroup's limit; ``RLIMIT_AS``. Soft, only without ``max_memory`` (the user's figure
-    replaces the machine's): ``MemAvailable`` plus what this process holds, and the cgroup's
-    limit less what its other processes use. A bad size is a :class:`ResourceError`."""
+    replaces the machine's) and with ``soft``: ``MemAvailable`` plus what this process
+    holds, and the cgroup's limit less what its other processes use. A bad size is a
+    :class:`ResourceError`."""
     out: list[Limit] = []
     held = (process_memory() or (0, 0))[0]
     info = meminfo()
@@ -223,7 +237,7 @@ def memory_limits(max_memory: str | int | None) -> list[Limit]:
     if vm is not None:
         out.append(Limit(vm, "the address-space limit, ulimit -v", True, address_space=True,
                          raise_it="raise ulimit -v"))
-    if max_memory is None:
+    if max_memory is None and soft:
         if "MemAvailable" in info:
             out.append(Limit(info["MemAvailable"] + held, "MemAvailable", False))
         if group is not None:
@@ -295,10 +309,11 @@ def estimate(parts: list[Part]) -> tuple[int, int]:
 
 
 def decide(task: str, parts: list[Part], limits: list[Limit], doc: str = DOC,
-           warn: bool = True) -> bool:
-    """Raise :class:`ResourceError` when the estimate of ``parts`` (:func:`estimate`)
-    exceeds a hard limit (naming the tightest), warn (:class:`MemoryWarning`, where
-    ``warn``) when it exceeds only a soft one; whether it exceeded a soft one."""
+           warn: bool = True, error: type[ResourceError] = ResourceError) -> bool:
+    """Raise ``error`` (:class:`ResourceError`) when the estimate of ``parts``
+    (:func:`estimate`) exceeds a hard limit (naming the tightest), warn
+    (:class:`MemoryWarning`, where ``warn``) when it exceeds only a soft one; whether it
+    exceeded a soft one."""
     if not parts:
         return False
     resident, mapped = estimate(parts)
@@ -319,7 +334,7 @@ def decide(task: str, parts: list[Part], limits: list[Limit], doc: str = DOC,
         _, need, lim = max(hard, key=lambda o: o[0])
         kind = "address space" if lim.address_space else "memory"
         raise_it = f", or {lim.raise_it}" if lim.raise_it else ""
-        raise ResourceError(
+        raise error(
             f"{big.field}: {task} needs about {size(need)} of {kind}, more than the "
             f"{size(lim.bytes)} available ({lim.source}); {largest}",
             hint=f"lower {big.change}{raise_it} ({doc})")
@@ -348,8 +363,9 @@ class Budget:
     #                           the message names it
     warned: bool = False
 
-    def check(self, task: str, parts: list[Part]) -> None:
-        if decide(task, parts, self.limits, warn=not self.warned):
+    def check(self, task: str, parts: list[Part], doc: str = DOC,
+              error: type[ResourceError] = ResourceError) -> None:
+        if decide(task, parts, self.limits, doc, warn=not self.warned, error=error):
             self.warned = True
 
 
@@ -362,15 +378,46 @@ def budget() -> Budget | None:
 
 
 @contextmanager
-def memory_budget(max_memory: str | int | None, *, automaton: bool = False
-                  ) -> Iterator[Budget | None]:
+def memory_budget(max_memory: str | int | None, *, automaton: bool = False,
+                  soft: bool = True) -> Iterator[Budget | None]:
     """Check the searches run inside against ``--max-memory`` and the process's limits
-    (:func:`memory_limits`); a bad size is refused here, before any work. ``automaton``:
-    the command's ``--max-states`` bounds the automaton construction (``compile``), the
-    setting its messages name."""
-    limits = memory_limits(max_memory)
+    (:func:`memory_limits`; without ``soft``, its hard limits alone); a bad size is refused
+    here, before any work. ``automaton``: the command's ``--max-states`` bounds the
+    automaton construction (``compile``), the setting its messages name."""
+    limits = memory_limits(max_memory, soft=soft)
     token = _BUDGET.set(Budget(limits, automaton) if limits else None)
     try:
         yield _BUDGET.get()
     finally:
         _BUDGET.reset(token)
+
+
+SEARCH_DOC = 'docs/performance.md, "Memory: every world search behind the preflight"'
+
+
+@contextmanager
+def search_memory() -> Iterator[Budget | None]:
+    """The budget of a world search that must never outgrow the process (the world
+    energy's, the planner's): the command's, where one is open, else one of the process's
+    hard limits alone (``memory_budget(None, soft=False)``: the machine's memory, the
+    cgroup's limit, ``ulimit -v``; no warning). A refusal inside, up front or as the search
+    grows, leaves as a :class:`SearchMemoryError`, with the same message and hint."""
+    try:
+        if budget() is not None:
+            yield budget()
+        else:
+            with memory_budget(None, soft=False) as b:
+                yield b
+    except SearchMemoryError:
+        raise
+    except ResourceError as err:
+        raise SearchMemoryError(err.message, hint=err.hint) from None
+
+
+def check_search(task: str, parts: list[Part]) -> None:
+    """Decide the up-front estimate of a world search (``parts``) against the open budget
+    (:func:`search_memory` opens one): a :class:`SearchMemoryError` over a hard limit, a
+    warning (once per budget) over a soft one; nothing without a budget (no limit known)."""
+    b = budget()
+    if b is not None:
+        b.check(task, parts, SEARCH_DOC, error=SearchMemoryError)

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 from .artifacts import json_bytes, read_source, sha256_bytes
 from .automata.energy import Energy, Weights, energy, load_weights
 from .automata.fspa import DEFAULT_MAX_STATES as DEFAULT_FSPA_MAX_STATES
-from .automata.fspa import Fspa, compile_formula
+from .automata.fspa import Fspa
 from .automata.serialize import fspa_json
 from .errors import ArtifactError, PlanError
 from .logic.parse import parse_formula, parse_spec
@@ -33,6 +33,7 @@ from .product.limits import DEFAULT_MAX_STATES
 from .world.model import World
 
 if TYPE_CHECKING:
+    from .automata.product import ProductFspa
     from .world.predicates import BoundPredicates
 
 # The world side (yaml, numpy, the product search) is imported inside the functions that
@@ -40,7 +41,16 @@ if TYPE_CHECKING:
 # of a ~270 ms call, measured with `python -X importtime`) or yaml.
 
 
-def fspa_sha256(fspa: Fspa) -> str:
+def decomposed_world_error(fspa: ProductFspa) -> PlanError:
+    """Why the world energy Jw (a world search over one automaton) has no table for a
+    decomposed automaton."""
+    return PlanError("the world energy Jw searches the monolithic automaton; this spec's "
+                     f"automaton is decomposed into {len(fspa.components)} components",
+                     hint="use a reward without Jw and phi (the default original+togo), or "
+                     "compile with --decompose never")
+
+
+def fspa_sha256(fspa: Fspa | ProductFspa) -> str:
     """sha256 of the automaton itself (the ``fspa.json`` content without its source path
     and tltlc version), so that it does not depend on where the spec lives."""
     obj = fspa_json(fspa, "", "")
@@ -63,7 +73,7 @@ class Task:
     spec: Spec
     text: str
     spec_path: str
-    fspa: Fspa
+    fspa: Fspa | ProductFspa  # (a decomposed automaton: tltlc.automata.product)
     weights: Weights
     energy: Energy
     sha256: dict[str, str]
@@ -90,6 +100,8 @@ class Task:
         or that error kept and raised, without the world search."""
         from .product.reach import world_energy
 
+        if not isinstance(self.fspa, Fspa):
+            raise decomposed_world_error(self.fspa)
         if max_states not in self._world_energy:
             if isinstance(edges, PlanError):
                 self._world_energy[max_states] = edges
@@ -107,6 +119,8 @@ class Task:
         """numpy bool ``[Q]``: the automaton's final states."""
         import numpy as np
 
+        if not isinstance(self.fspa, Fspa):
+            return self.fspa.final_mask
         return np.array([s.final for s in self.fspa.states])
 
     @functools.cached_property
@@ -114,6 +128,8 @@ class Task:
         """numpy bool ``[Q]``: the automaton's trap state (at most one True)."""
         import numpy as np
 
+        if not isinstance(self.fspa, Fspa):
+            return self.fspa.trap_mask
         return np.array([s.trap for s in self.fspa.states])
 
     @functools.cached_property
@@ -139,10 +155,11 @@ def _read_bytes(path: str | Path, what: str) -> bytes:
 def task_from_text(text: str, spec_path: str, world: str | Path | None = None,
                    weights: str | Path | None = None, *,
                    fspa_max_states: int = DEFAULT_FSPA_MAX_STATES,
-                   formula: bool = False) -> Task:
+                   formula: bool = False, decompose: str = "auto") -> Task:
     """The task of a spec given as text (``spec_path`` names it in messages); with
     ``formula``, the text is one formula, without definitions or ``spec`` keyword
-    (``tltlc compile -f``)."""
+    (``tltlc compile -f``). ``decompose``: ``auto``, ``never`` or ``always``, whether the
+    automaton is the product of the conjuncts' automata (:mod:`tltlc.automata.product`)."""
     spec = (Spec(parse_formula(text, spec_path), (), spec_path, text) if formula
             else parse_spec(text, spec_path))
     w = bound = wbytes = None
@@ -152,10 +169,18 @@ def task_from_text(text: str, spec_path: str, world: str | Path | None = None,
 
         w = load_world(world)
         bound = check_spec_against_world(spec, w, spec_path=spec_path)
-    fspa = compile_formula(spec.formula, max_states=fspa_max_states)
+    from .automata.product import compile_spec, product_energy
+
+    fspa = compile_spec(spec.formula, decompose, max_states=fspa_max_states)
     if w is not None and bound is not None and tuple(bound.names) != tuple(fspa.predicates):
         bound = bind_atoms(fspa.predicate_nodes, w, fspa.predicates)  # pragma: no cover
-    wts = load_weights(Path(weights), fspa) if weights is not None else Weights()
+    if weights is not None and not isinstance(fspa, Fspa):
+        raise ArtifactError(f"{weights}: edge weights name the edges of one automaton; this "
+                            f"spec's automaton is decomposed into {len(fspa.components)} "
+                            "components", hint="compile with --decompose never to weigh its "
+                            "edges, or leave out --weights")
+    wts = (load_weights(Path(weights), fspa) if weights is not None and isinstance(fspa, Fspa)
+           else Weights())
     sha = {"spec": sha256_bytes(text.encode("utf-8"))}
     if world is not None:
         wbytes = _read_bytes(world, "world")
@@ -163,16 +188,18 @@ def task_from_text(text: str, spec_path: str, world: str | Path | None = None,
     sha["fspa"] = fspa_sha256(fspa)
     if weights is not None:
         sha["weights"] = sha256_bytes(_read_bytes(weights, "weights"))
-    return Task(spec, text, spec_path, fspa, wts, energy(fspa, wts), sha, w,
+    en = product_energy(fspa) if not isinstance(fspa, Fspa) else energy(fspa, wts)
+    return Task(spec, text, spec_path, fspa, wts, en, sha, w,
                 None if world is None else str(world), wbytes, bound)
 
 
 def load_task(spec: str | Path, world: str | Path | None = None,
               weights: str | Path | None = None, *, stdin_text: str | None = None,
-              fspa_max_states: int = DEFAULT_FSPA_MAX_STATES) -> Task:
+              fspa_max_states: int = DEFAULT_FSPA_MAX_STATES, decompose: str = "auto") -> Task:
     """The task of the spec file ``spec`` (``-``: ``stdin_text``) in ``world``."""
     text, shown = read_source(str(spec), stdin_text)
-    return task_from_text(text, shown, world, weights, fspa_max_states=fspa_max_states)
+    return task_from_text(text, shown, world, weights, fspa_max_states=fspa_max_states,
+                          decompose=decompose)
 
 
 def changed_inputs(recorded: Mapping[str, str], current: Mapping[str, str]) -> list[str]:

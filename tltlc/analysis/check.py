@@ -13,6 +13,14 @@ Infos: an atom that is vacuous in the world (guidance atoms such as ``go(s)`` ar
 by design), atoms no trajectory makes true (or false), FSPA states no run reaches, no trap
 (or none the world reaches), and the optimal makespan.
 
+The checks that search the joint product of the world and the automaton (:data:`WORLD_CHECKS`)
+run only where that search fits the memory limit: its estimate
+(:func:`~tltlc.product.reach.world_search_parts`) is decided before anything of it is
+allocated, and its levels as it grows. Where it does not fit, they are skipped, and one
+warning (``world-checks-skipped``) says why and which; the checks of the automaton alone (and
+the world's unreachable cells) still run (docs/performance.md, "Memory: every world search
+behind the preflight").
+
 Each sub-formula is judged once per source position: a definition used twice is one
 position, and all its uses are replaced together. Both constants are tried, the classical
 one first (``false`` where the sub-formula occurs positively, ``true`` where negatively;
@@ -31,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..automata.decomposed import refuse_product
 from ..automata.fspa import DEFAULT_MAX_STATES as DEFAULT_FSPA_MAX_STATES
 from ..automata.fspa import Fspa, compile_formula
 from ..automata.nnf import NNF
@@ -39,8 +48,9 @@ from ..logic import syntax as S
 from ..logic.parse import deep_recursion
 from ..logic.printer import predicate_text, to_text
 from ..product.plan import plan
-from ..product.reach import world_reach
-from ..product.search import DEFAULT_MAX_STATES, DeltaTable, world_graph
+from ..product.reach import check_world_search, world_reach
+from ..product.search import DEFAULT_MAX_STATES, DeltaTable, WorldGraph, world_graph
+from ..resources import ResourceError, search_memory
 from ..task import load_task
 from ..world.graph import unreachable_text
 from ..world.model import World
@@ -50,6 +60,12 @@ from .report import SEVERITIES, Finding, exit_code, format_github, format_json, 
 from .traces import prefix_verdicts, run_table, sample_world_traces
 
 MAX_SITES = 10_000            # occurrences walked in the expanded formula
+
+# the findings that need the joint search of the world and the automaton, in the order
+# check makes them: what a skipped world search leaves out
+WORLD_CHECKS = ("unrealizable", "makespan", "satisfied-at-start", "unreached-states",
+                "trap-unreachable", "atom-never-true", "atom-always-true", "vacuous-in-world",
+                "vacuous-atom-in-world")
 
 
 # ------------------------------------------------------------------------ sites
@@ -170,8 +186,16 @@ def check(spec: S.Spec, world: World, fspa: Fspa | None = None, *,
     here."""
     c = _Checker(spec, world, fspa, max_states, fspa_max_states, predicates)
     unsat, valid = c.automaton_findings()
-    realizable = c.world_findings(unsat, valid)
-    c.atom_findings()
+    realizable = False
+    if c.graph is not None:
+        try:
+            realizable = c.world_findings(unsat, valid)
+            c.atom_findings()
+        except ResourceError as err:   # a level of the search would not fit
+            c.skip_world(err, stopped=True)
+            realizable = False
+    else:
+        c.world_alone_findings()
     if not (unsat or valid):
         c.vacuity_findings(realizable)
     return _sorted(c.findings)
@@ -189,10 +213,31 @@ class _Checker:
         self.H = world.horizon
         self.findings: list[Finding] = []
         self.top = _where(spec.formula)
-        self.graph = world_graph(world, self.fspa, predicates, max_states=max_states)
         self.constant_atoms: dict[str, bool] = {}
         self.sites = _sites(spec.formula)
         self.limit_hit = 0
+        self.skipped: str | None = None   # why the world checks were skipped
+        self.checked: set[str] = set()    # the WORLD_CHECKS made (found or not)
+        self.graph: WorldGraph | None = None
+        try:   # the joint search's estimate, before anything of it is allocated
+            with search_memory():
+                check_world_search(world, self.fspa.num_states, "tltlc check",
+                                   max_states=max_states)
+                self.graph = world_graph(world, self.fspa, predicates, max_states=max_states)
+        except ResourceError as err:
+            self.skip_world(err)
+
+    def skip_world(self, err: ResourceError, stopped: bool = False) -> None:
+        """Leave out the checks that search the joint product (:data:`WORLD_CHECKS`): one
+        warning that names the estimate, the limit and the checks left out (``stopped``:
+        the search was refused as it grew, after the findings made so far)."""
+        self.skipped = err.message
+        left = [c for c in WORLD_CHECKS if c not in self.checked]
+        how = "stopped as it grew" if stopped else "skipped"
+        hint = f" ({err.hint})" if err.hint else ""
+        self.add("warning", "world-checks-skipped", f"the checks that search the joint "
+                 f"product of {self.wname} and the automaton were {how}: {err.message}"
+                 f"{hint}; not checked: {', '.join(left)}")
 
     def add(self, severity: str, code: str, message: str, where: dict | None = None,
             **kw) -> None:
@@ -215,12 +260,21 @@ class _Checker:
         return unsat, valid
 
     # ------------------------------------------------------------------- the world
+    def world_alone_findings(self) -> None:
+        """What is found without the joint search: the world's unreachable cells, and an
+        automaton without a trap."""
+        cells = unreachable_text(self.world)
+        if cells is not None:
+            self.add("warning", "unreachable-cells", f"{self.wname}: {cells}")
+        if self.fspa.trap is None:
+            self.add("info", "no-trap", "the automaton has no trap: no trace is rejected for "
+                     "good before it ends, so the trap penalty of the rewards never applies")
+
     def world_findings(self, unsat: bool, valid: bool = False) -> bool:
         """Realizability, unreached states, the trap; returns whether it is realizable."""
         fspa, wname, H, ms = self.fspa, self.wname, self.H, self.max_states
-        cells = unreachable_text(self.world)
-        if cells is not None:
-            self.add("warning", "unreachable-cells", f"{wname}: {cells}")
+        assert self.graph is not None
+        self.world_alone_findings()
         realizable = False
         if not unsat:
             p = plan(self.world, fspa, max_states=ms, graph=self.graph)
@@ -236,16 +290,16 @@ class _Checker:
                              f"satisfied at the start in {wname}: the first state x_0 drives "
                              "the automaton into a final state, so every episode succeeds "
                              "before a step and there is nothing to train")
+            self.checked.update(("unrealizable", "makespan", "satisfied-at-start"))
         reach = world_reach(self.world, fspa, max_states=ms, graph=self.graph)
+        self.checked.update(("unreached-states", "trap-unreachable", "atom-never-true",
+                             "atom-always-true"))
         unreached = [s.id for s in fspa.states if s.id not in reach.states]
         if unreached:
             self.add("info", "unreached-states", f"{len(unreached)} of {fspa.num_states} "
                      f"automaton states are reached by no run in {wname} within the horizon: "
                      + ", ".join(map(str, unreached)))
-        if fspa.trap is None:
-            self.add("info", "no-trap", "the automaton has no trap: no trace is rejected for "
-                     "good before it ends, so the trap penalty of the rewards never applies")
-        elif fspa.trap not in reach.states:
+        if fspa.trap is not None and fspa.trap not in reach.states:
             self.add("info", "trap-unreachable", f"no run in {wname} reaches the trap (state "
                      f"{fspa.trap}) within the horizon")
         letters = reach.letters
@@ -274,9 +328,10 @@ class _Checker:
     def vacuity_findings(self, world_checks: bool) -> None:
         """Each subformula replaced by true and by false: vacuous in logic (same language)
         or, where the task is realizable, in the world (same verdicts on its trajectories)."""
-        if not world_checks:
+        if not world_checks and self.skipped is None:   # (else world-checks-skipped says)
             self.add("info", "world-vacuity-skipped", "the world vacuity checks are skipped: "
                      f"the task is not realizable in {self.wname}")
+        world_checks = world_checks and self.graph is not None and self.skipped is None
         self.world_checks = world_checks
         self.nnf = NNF({a: i for i, a in enumerate(S.predicates(self.spec.formula))})
         self.root_id = self.nnf.of(self.spec.formula)
@@ -285,31 +340,34 @@ class _Checker:
         self.world_same: dict[int, bool | None] = {}  # NNF id -> same verdicts on the world
         self.screened: dict[int, bool] = {}
         self.reported: set[int] = set()               # NNF ids of reported replacements
-        self.base_table = DeltaTable(self.fspa, self.graph.predicates)
+        self.base_table = (DeltaTable(self.fspa, self.graph.predicates)
+                           if world_checks and self.graph is not None else None)
         self.samples = self._samples() if world_checks else None
         for s in self.sites:
             self._site(s)
         if self.limit_hit:
             self.add("info", "search-limit", f"{self.limit_hit} vacuity checks were left "
                      "undecided: their automaton or world search exceeded the state limit "
-                     "(--max-states)")
+                     "(--max-states) or the memory limit")
 
     def _samples(self) -> tuple[np.ndarray, np.ndarray] | None:
         """World trajectories on which the task's verdicts are known: a replacement that
         changes one of them is neither vacuous in logic nor in the world, without building
         its DFA."""
         g, t = self.graph, self.base_table
+        assert g is not None and t is not None
         try:
             letters_ids = sample_world_traces(g, t, self.H, max_states=self.max_states)
             t.extend(g.letter_truth)
             return g.letter_truth[letters_ids], run_table(t, letters_ids)
-        except PlanError:
+        except (PlanError, ResourceError):   # past --max-states, or over the memory limit
             return None
 
     def _refuted(self, nid: int, g: S.Formula) -> bool:
         if nid not in self.screened:
-            self.screened[nid] = self.samples is not None and bool(np.any(
-                prefix_verdicts(g, self.samples[0], self.graph.predicates) != self.samples[1]))
+            self.screened[nid] = self.samples is not None and self.graph is not None and \
+                bool(np.any(prefix_verdicts(g, self.samples[0], self.graph.predicates)
+                            != self.samples[1]))
         return self.screened[nid]
 
     def _automaton(self, nid: int, g: S.Formula) -> Fspa | None:
@@ -332,12 +390,12 @@ class _Checker:
         if nid not in self.world_same:
             a = self._automaton(nid, g)
             r: bool | None = None
-            if a is not None:
+            if a is not None and self.graph is not None and self.base_table is not None:
                 try:
                     r = world_equivalent(self.graph, self.base_table,
                                          DeltaTable(a, self.graph.predicates), self.H,
                                          self.max_states)
-                except PlanError:
+                except (PlanError, ResourceError):   # --max-states, or the memory limit
                     self.limit_hit += 1
             self.world_same[nid] = r
         return bool(self.world_same[nid])
@@ -417,13 +475,17 @@ class CheckReport:
 
 def check_files(spec_path: str, world_path: str, *, max_states: int = DEFAULT_MAX_STATES,
                 fspa_max_states: int = DEFAULT_FSPA_MAX_STATES,
-                stdin_text: str | None = None) -> CheckReport:
-    """Read, parse, compile and check; every input problem is a TltlcError (exit code 2)."""
+                stdin_text: str | None = None, decompose: str = "auto") -> CheckReport:
+    """Read, parse, compile and check; every input problem is a TltlcError (exit code 2).
+    A spec whose automaton is decomposed (``decompose``, :mod:`tltlc.automata.product`) is
+    refused in one line: the checks search one automaton."""
     t0 = time.perf_counter()
     # unknown predicates: SpecError at their position
     task = load_task(spec_path, world_path, stdin_text=stdin_text,
-                     fspa_max_states=fspa_max_states)
+                     fspa_max_states=fspa_max_states, decompose=decompose)
     world = task.need_world()
-    findings = check(task.spec, world, task.fspa, max_states=max_states,
+    fspa = refuse_product(task.fspa, "check searches the monolithic automaton",
+                          task.spec_path)
+    findings = check(task.spec, world, fspa, max_states=max_states,
                      fspa_max_states=fspa_max_states, predicates=task.predicates)
-    return CheckReport(task.spec, world, task.fspa, tuple(findings), time.perf_counter() - t0)
+    return CheckReport(task.spec, world, fspa, tuple(findings), time.perf_counter() - t0)

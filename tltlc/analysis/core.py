@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..automata.decomposed import refuse_product
 from ..automata.fspa import DEFAULT_MAX_STATES as DEFAULT_FSPA_MAX_STATES
 from ..automata.fspa import Fspa, compile_formula
 from ..automata.tables import CubeTable
@@ -354,8 +355,10 @@ def unrealizable_core(task: Task, *, whole: Plan | None = None,
     :class:`~tltlc.errors.PlanError` past it). Every planner call is bounded by
     ``max_states`` states, and there are at most ``max_calls`` of them."""
     world = task.need_world()
+    fspa = refuse_product(task.fspa, "the unrealizable core searches the monolithic "
+                          "automaton", task.spec_path)
     if whole is None:
-        whole = plan(world, task.fspa, max_states=max_states, predicates=task.predicates)
+        whole = plan(world, fspa, max_states=max_states, predicates=task.predicates)
     if whole.realizable:
         return None
     parts = conjuncts(task.spec, world)
@@ -376,7 +379,7 @@ def unrealizable_core(task: Task, *, whole: Plan | None = None,
 
     if len(reps) == 1:
         return core(full, reason, True, True, 0, False, 0)
-    graph = world_graph(world, task.fspa, task.predicates, max_states=max_states)
+    graph = world_graph(world, fspa, task.predicates, max_states=max_states)
     s = _Search(world, graph, formulas, reps, max_states=max_states,
                 fspa_max_states=fspa_max_states)
     s.unrealizable.append(full)

@@ -22,8 +22,13 @@ thin arrow per pair of states, with two heads where the edges go both ways.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from .fspa import Fspa
 from .guards import GUARDS_UP_TO_EDGES, GUARDS_UP_TO_PATHS, guard_lines, guards_fit
+
+if TYPE_CHECKING:
+    from .product import ProductFspa
 
 #: past this many edges an automaton is drawn along a breadth-first tree (above), and
 #: ``tltlc render fspa`` draws its summary unless asked for every guard (``--style full``);
@@ -101,18 +106,43 @@ def fspa_to_dot(fspa: Fspa, J: dict[int, float | None] | None = None,
     Edges leaving one state share a colour (their guards too), so that a guard can be told
     to belong to its edge; edges into the trap are red, self-loops light grey and dashed.
     ``summary``: no guards, no self-loops, one arrow per pair of states (module doc)."""
-    size = 0.5 if J is None and Jw is None else (0.62 if J is None or Jw is None else 0.72)
+    size = _size(J, Jw)
     lines = [
         "digraph fspa {",
         "  rankdir=LR;",
         NODESEP,
+        *_defaults(size),
+        '  __init [shape=point, label="", width=0.08, style=filled, fillcolor=black];',
+        f"  __init -> q{fspa.initial} [penwidth=1.4];",
+    ]
+    body, large = _body(fspa, J, Jw, summary, "q", "  ", size)
+    if summary:
+        lines[1:1] = _summary_title(fspa.num_states, len(fspa.edge_pairs()))
+        if large:
+            lines[lines.index(NODESEP)] = NODESEP_SUMMARY
+    lines.extend(body)
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def _size(J: dict[int, float | None] | None, Jw: dict[int, float | None] | None) -> float:
+    return 0.5 if J is None and Jw is None else (0.62 if J is None or Jw is None else 0.72)
+
+
+def _defaults(size: float) -> list[str]:
+    return [
         f'  graph [fontname="{FONT}", fontsize=11];',
         f'  node [shape=circle, fontname="{FONT}", width={size}, fixedsize=true,'
         ' style=filled, fillcolor=white, penwidth=1.4];',
         f'  edge [fontname="{FONT}", fontsize=9, arrowsize=0.7, penwidth=1.1];',
-        '  __init [shape=point, label="", width=0.08, style=filled, fillcolor=black];',
-        f"  __init -> q{fspa.initial} [penwidth=1.4];",
     ]
+
+
+def _body(fspa: Fspa, J: dict[int, float | None] | None, Jw: dict[int, float | None] | None,
+          summary: bool, prefix: str, indent: str, size: float) -> tuple[list[str], bool]:
+    """The states' and edges' lines of one automaton (its nodes named ``prefix`` + id), and
+    whether it is large (:data:`LARGE_PAST_EDGES`)."""
+    lines = []
     for s in fspa.states:
         attrs = [f"label={_state_label(s.id, s.trap, J, Jw)}"]
         if s.final:
@@ -121,7 +151,7 @@ def fspa_to_dot(fspa: Fspa, J: dict[int, float | None] | None = None,
         if s.trap:
             attrs.append(f'color={TRAP_COLOR}, fontcolor={TRAP_COLOR}, fillcolor="{TRAP_FILL}",'
                          ' penwidth=2.2, xlabel=<<font color="red">trap</font>>')
-        lines.append(f"  q{s.id} [{', '.join(attrs)}];")
+        lines.append(f"{indent}{prefix}{s.id} [{', '.join(attrs)}];")
     trap = {s.id for s in fspa.states if s.trap}
     pairs = fspa.edge_pairs()
     sources = sorted({q for q, t in pairs if q != t})
@@ -129,17 +159,13 @@ def fspa_to_dot(fspa: Fspa, J: dict[int, float | None] | None = None,
     large = len(pairs) > LARGE_PAST_EDGES
     parent = tree_parents(fspa) if large else None
     if summary:
-        lines[1:1] = _summary_title(fspa.num_states, len(pairs))
-        if large:
-            lines[lines.index(NODESEP)] = NODESEP_SUMMARY
-        lines.extend(_summary_edges(pairs, trap, colour, parent))
-        lines.append("}")
-        return "\n".join(lines) + "\n"
+        lines.extend(_summary_edges(pairs, trap, colour, parent, prefix, indent))
+        return lines, large
     labelled = guards_fit(len(pairs), fspa.diagram)
     if not labelled:
-        lines.append(f"  // {len(pairs)} edges: guards left out past {GUARDS_UP_TO_EDGES} "
-                     f"edges or {GUARDS_UP_TO_PATHS} diagram paths (fspa.json's diagram "
-                     "holds them)")
+        lines.append(f"{indent}// {len(pairs)} edges: guards left out past "
+                     f"{GUARDS_UP_TO_EDGES} edges or {GUARDS_UP_TO_PATHS} diagram paths "
+                     "(fspa.json's diagram holds them)")
     edges = fspa.edges if labelled else [None] * len(pairs)
     for (source, target), e in zip(pairs, edges, strict=True):
         attrs = []
@@ -155,7 +181,41 @@ def fspa_to_dot(fspa: Fspa, J: dict[int, float | None] | None = None,
             attrs.append(f'color="{colour[source]}", fontcolor="{colour[source]}"')
         if parent is not None and source != target and parent.get(target) != source:
             attrs.append("constraint=false")
-        lines.append(f"  q{source} -> q{target} [{', '.join(attrs)}];")
+        lines.append(f"{indent}{prefix}{source} -> {prefix}{target} [{', '.join(attrs)}];")
+    return lines, large
+
+
+def product_to_dot(prod: ProductFspa, J: list[dict[int, float | None]] | None = None, *,
+                   summary: bool = False) -> str:
+    """A decomposed automaton: one cluster per component (labelled with its conjuncts),
+    each drawn as :func:`fspa_to_dot` draws one automaton (its own initial arrow, final
+    states, trap, J from ``J[c]``); nodes ``c<k>q<id>``. The product's states are tuples of
+    one state per component; it is never drawn multiplied out."""
+    size = _size(None if J is None else J[0], None)
+    sizes = ", ".join(str(c.num_states) for c in prod.components)
+    note = (f"{len(prod.components)} components of {sizes} states (product "
+            f"{prod.num_codes} codes): a state is one state of each, final where every "
+            "component is, trapped where one is")
+    lines = [
+        "digraph fspa {",
+        f'  label="{_esc(note)}\\l"; labelloc=t; labeljust=l;',
+        "  rankdir=LR;",
+        NODESEP,
+        *_defaults(size),
+    ]
+    for k, comp in enumerate(prod.components):
+        prefix = f"c{k}q"
+        title = f"component {k}: " + " & ".join(prod.parts[k])
+        lines.append(f"  subgraph cluster_c{k} {{")
+        lines.append(f'    label="{_esc(title)}"; labeljust=l; style=rounded; '
+                     'color=gray60;')
+        lines.append(f'    __init{k} [shape=point, label="", width=0.08, style=filled, '
+                     'fillcolor=black];')
+        lines.append(f"    __init{k} -> {prefix}{comp.initial} [penwidth=1.4];")
+        body, _ = _body(comp, None if J is None else J[k], None, summary, prefix, "    ",
+                        size)
+        lines.extend(body)
+        lines.append("  }")
     lines.append("}")
     return "\n".join(lines) + "\n"
 
@@ -168,7 +228,8 @@ def _summary_title(states: int, edges: int) -> list[str]:
 
 
 def _summary_edges(pairs: tuple[tuple[int, int], ...], trap: set[int],
-                   colour: dict[int, str], parent: dict[int, int] | None) -> list[str]:
+                   colour: dict[int, str], parent: dict[int, int] | None,
+                   prefix: str = "q", indent: str = "  ") -> list[str]:
     """One thin arrow per unordered pair of states, with two heads when both directions are
     edges, in the direction of the pair's first edge (of its tree edge, in a large drawing,
     where only the breadth-first tree's edges constrain the ranks); self-loops left out."""
@@ -189,5 +250,5 @@ def _summary_edges(pairs: tuple[tuple[int, int], ...], trap: set[int],
         attrs.append(f'color="{TRAP_EDGE_COLOR if t in trap else colour[q]}"')
         if parent is not None and parent.get(t) != q:
             attrs.append("constraint=false")
-        out.append(f"  q{q} -> q{t} [{', '.join(attrs)}];")
+        out.append(f"{indent}{prefix}{q} -> {prefix}{t} [{', '.join(attrs)}];")
     return out

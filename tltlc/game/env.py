@@ -40,16 +40,19 @@ import numpy as np
 
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
+from ..automata.product import ProductFspa
 from ..logic import syntax as S
 from ..logic.parse import parse_formula
 from ..logic.robustness import robustness_of_prefixes
+from ..product.bound import TimeToGoBound
 from ..product.dynamics import Dynamics, GameError, describe_action, num_actions
 from ..product.reach import world_energy
 from ..product.search import bound_predicates
-from ..product.togo import TimeToGo, time_to_go
+from ..product.togo import TimeToGo, time_to_go_of
 from ..task import load_task
 from ..world.graph import distances
 from ..world.model import World
+from .product_tables import ProductTables
 from .rewards import (
     DEFAULT_REWARD,
     ENV_OBSERVATION,
@@ -111,10 +114,11 @@ class VecEnv:
     their terms, text, constants and text); :meth:`of` takes the text forms and keywords.
     """
 
-    def __init__(self, world: World, fspa: Fspa, energy: Energy,
+    def __init__(self, world: World, fspa: Fspa | ProductFspa, energy: Energy,
                  rewards: Rewards = Rewards(), observation: Observation = Observation(), *,
                  energy_world: Mapping[int, float | None] | None = None,
-                 predicates: Any = None, togo: TimeToGo | None = None, tables: str = "auto",
+                 predicates: Any = None, togo: TimeToGo | TimeToGoBound | None = None,
+                 tables: str = "auto",
                  auto_reset: bool = False):
         if not isinstance(rewards, Rewards) or not isinstance(observation, Observation):
             raise GameError("VecEnv takes a Rewards and an Observation (tltlc.game.rewards)",
@@ -128,7 +132,9 @@ class VecEnv:
         self.reward = rewards.text
         if predicates is None:   # (bound once: the task's, or the FSPA's parsed ones here)
             predicates = bound_predicates(world, fspa)
-        if energy_world is None and any(t in NEEDS_ENERGY_WORLD for t in self.terms):
+        if isinstance(fspa, ProductFspa):   # (before any world search: one line)
+            ProductTables.refuse(fspa, rewards.params, self.terms)
+        elif energy_world is None and any(t in NEEDS_ENERGY_WORLD for t in self.terms):
             # J over the edges the world can take, with the weights of ``energy``
             energy_world = dict(world_energy(world, fspa, energy.weights,
                                              predicates=predicates).J)
@@ -142,8 +148,14 @@ class VecEnv:
         self.predicates = predicates
         if go_range is None:
             go_range = _largest_distance(world)
-        self.fs = FspaTables(fspa, energy, energy_world, self.params, world.go, go_range,
-                             self.terms, self.horizon)
+        if isinstance(fspa, ProductFspa):
+            if tables == "joint":
+                raise GameError("joint tables need the monolithic automaton; this spec's "
+                                "automaton is decomposed", hint="use tables='direct' or 'auto'")
+            self.fs: Any = ProductTables(fspa, energy.trap_value, self.params, self.terms)
+        else:
+            self.fs = FspaTables(fspa, energy, energy_world, self.params, world.go, go_range,
+                                 self.terms, self.horizon)
         self._want_rho = "rho" in self.terms
         self._want_phi = "phi" in self.terms
         self._want_rob = "robustness" in self.terms
@@ -161,8 +173,12 @@ class VecEnv:
         self._plain_obs = not (self._own or self._clock)
         self._want_togo = "togo" in self.terms
         if self._want_togo:
-            self.togo = togo if togo is not None else time_to_go(world, fspa,
-                                                                 predicates=predicates)
+            self.togo = togo if togo is not None else time_to_go_of(
+                world, fspa, self.params.togo, predicates=predicates)
+            self.togo_kind = "bound" if isinstance(self.togo, TimeToGoBound) else "exact"
+            # one potential per agent (the bound's own tables) or one for the team
+            self._togo_agent = (self.togo_kind == "bound"
+                                and self.params.togo_share == "agent")
             # Phi where success cannot be reached: below every episode that ends otherwise
             # (docs/rewards.md, "togo"), so that the trap returns less than idling
             self.togo_dead = -(self.togo.finite_max + (1.0 + step_cost) * self.horizon + 1.0)
@@ -177,12 +193,13 @@ class VecEnv:
         # x_0 as the history stores it: a joint index, or the predicate values
         self._x0 = v0[0] if j0 is None else int(j0[0])
         if self._want_togo:
-            self._togo0 = (float(self._togo_potential(start, np.array([self._q0]))[0])
-                           if not self.fs.terminal[self._q0] else 0.0)
+            self._togo0: Any = (self._togo_potential(start, np.array([self._q0]))[0]
+                                if not self.fs.terminal[self._q0] else 0.0)
         self.B = 0
 
     @classmethod
-    def of(cls, world: World, fspa: Fspa, energy: Energy, reward: str = DEFAULT_REWARD,
+    def of(cls, world: World, fspa: Fspa | ProductFspa, energy: Energy,
+           reward: str = DEFAULT_REWARD,
            energy_world: Mapping[int, float | None] | None = None, *,
            gamma: float = _P.gamma, kappa: float = _P.kappa, phi_g: str = _P.phi_g,
            go_range: float | None = None, phi_end: str = _P.phi_end, C: float = _P.C,
@@ -190,7 +207,8 @@ class VecEnv:
            robustness_clip: float = _P.robustness_clip,
            step_cost: float = _P.step_cost, order: bool = _P.order,
            auto_reset: bool = False, tables: str = "auto", predicates: Any = None,
-           observation: str = ENV_OBSERVATION, togo: TimeToGo | None = None) -> VecEnv:
+           observation: str = ENV_OBSERVATION, togo: TimeToGo | TimeToGoBound | None = None,
+           togo_mode: str = _P.togo, togo_share: str = _P.togo_share) -> VecEnv:
         """A :class:`VecEnv` from the text forms: ``reward`` (``"original+rho+J"``) and its
         constants (:class:`~tltlc.game.rewards.RewardParams`) by keyword, ``observation``
         (``"vertex+services+clock"``). :class:`Episode`, :func:`make_env` and the
@@ -200,7 +218,7 @@ class VecEnv:
                                 go_range=go_range, phi_end=phi_end,
                                 robustness_scale=robustness_scale,
                                 robustness_clip=robustness_clip, step_cost=step_cost,
-                                order=order)
+                                order=order, togo=togo_mode, togo_share=togo_share)
         return cls(world, fspa, energy, rewards, observed, energy_world=energy_world,
                    predicates=predicates, togo=togo, tables=tables, auto_reset=auto_reset)
 
@@ -239,7 +257,13 @@ class VecEnv:
         return self.pos + V * code
 
     def _togo_potential(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
-        d = self.togo(pos, q)
+        """``Phi = -D`` (``[N]``), or per agent ``-H_i`` (``[N, n]``, ``togo_share:
+        agent``); ``togo_dead`` where success cannot be reached."""
+        if self._togo_agent:
+            assert isinstance(self.togo, TimeToGoBound)
+            d = self.togo.per_agent(pos, q)
+        else:
+            d = self.togo(pos, q)
         return np.where(np.isfinite(d), -d, self.togo_dead)
 
     # ------------------------------------------------------------------ tables
@@ -252,7 +276,8 @@ class VecEnv:
         n_pos = math.prod(sizes)
         n_joint = n_pos << len(w.requests)
         entries = n_joint * (self.fs.Q * 3 + self.fs.k)
-        self.joint = tables == "joint" or (tables == "auto" and entries <= MAX_JOINT_ENTRIES)
+        self.joint = not isinstance(self.fspa, ProductFspa) and (
+            tables == "joint" or (tables == "auto" and entries <= MAX_JOINT_ENTRIES))
         if not self.joint:
             return
         V = w.graph.num_vertices
@@ -378,7 +403,8 @@ class VecEnv:
         self.done = np.full(B, bool(self.fs.terminal[self._q0]))
         self.phi = np.full(B, self._phi0)
         if self._want_togo:
-            self.togo_phi = np.full(B, self._togo0)
+            self.togo_phi = np.tile(np.asarray(self._togo0, dtype=np.float64),
+                                    (B, 1) if self._togo_agent else B)
         if self._own:
             self.own = np.zeros((B, self.n), dtype=np.int64)
         if self.joint:
@@ -580,7 +606,8 @@ class VecEnv:
             s.phi = np.where(active, s.phi, self.phi)
         if self._want_togo:
             assert s.togo is not None
-            s.togo = np.where(active, s.togo, self.togo_phi)
+            s.togo = np.where(active[:, None] if s.togo.ndim == 2 else active, s.togo,
+                              self.togo_phi)
         if self._own:
             assert s.own is not None
             s.own = np.where(active[:, None], s.own, self.own)
@@ -649,7 +676,8 @@ class VecEnv:
         self.done = np.where(rows, bool(self.fs.terminal[self._q0]), self.done)
         self.phi = np.where(rows, self._phi0, self.phi)
         if self._want_togo:
-            self.togo_phi = np.where(rows, self._togo0, self.togo_phi)
+            self.togo_phi = np.where(rows[:, None] if self.togo_phi.ndim == 2 else rows,
+                                     self._togo0, self.togo_phi)
         if self._own:
             self.own = np.where(rows[:, None], 0, self.own)
         if self.joint:
@@ -683,7 +711,7 @@ class Episode:
     starting with ``x_0``.
     """
 
-    def __init__(self, world: World, fspa: Fspa, energy: Energy,
+    def __init__(self, world: World, fspa: Fspa | ProductFspa, energy: Energy,
                  reward: str = DEFAULT_REWARD, **kwargs: Any):
         kwargs.pop("auto_reset", None)
         self.env = VecEnv.of(world, fspa, energy, reward, **kwargs)

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..automata.decomposed import refuse_product
 from ..automata.energy import Energy, energy
 from ..automata.fspa import Fspa
 from ..errors import TltlcError
@@ -156,5 +157,7 @@ def parallel_env_from_files(spec_path: str, world_path: str, reward: str = DEFAU
     """:func:`parallel_env` of a spec file and a world file, through the one task loader
     (:func:`tltlc.task.load_task`: the same checks and errors as ``tltlc train``)."""
     task = load_task(spec_path, world_path, weights_path)
-    return parallel_env(task.need_world(), task.fspa, reward, energy_table=task.energy,
+    fspa = refuse_product(task.fspa, "the PettingZoo adapter steps one automaton",
+                          task.spec_path)
+    return parallel_env(task.need_world(), fspa, reward, energy_table=task.energy,
                         render_mode=render_mode, predicates=task.predicates, **kwargs)

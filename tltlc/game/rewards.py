@@ -43,6 +43,8 @@ TERMS = ("original", "robustness", "rho", "J", "Jw", "phi", "togo")
 NEEDS_ENERGY_WORLD = ("Jw", "phi")
 PHI_PROGRESS = ("go", "rho", "go-mean")
 PHI_END = ("zero", "hold")
+TOGO_KINDS = ("auto", "exact", "bound")   # the togo potential: the planner's D, or its bound
+TOGO_SHARES = ("team", "agent")           # one potential for the team, or one per agent
 # The one default of every reward knob: VecEnv, make_env, the PettingZoo adapter and
 # TrainConfig (tltlc train) all read their defaults from here (tests/test_defaults.py), so
 # the game a user builds is the game `tltlc train` trains on. They are the default recipe's
@@ -116,6 +118,12 @@ class RewardParams:
     # raise original's payments to (K_s, K_t) when a step cost or our shaping is on; off by
     # default until a recipe that keeps the order is measured on the task suite
     order: bool = knob(False)
+    # the time-to-go of ``togo``: ``exact`` (the planner's table), ``bound`` (the lower
+    # bound of tltlc.product.bound, no joint search) or ``auto`` (exact where its table fits)
+    togo: str = knob("auto", choices=TOGO_KINDS, noun="time-to-go", before="exact")
+    # ``togo`` with the bound: ``team`` (Phi = -LB for every agent) or ``agent`` (agent i's
+    # own bound, Phi_i = -max_c H_{c,i}: potential shaping per agent)
+    togo_share: str = knob("team", choices=TOGO_SHARES, noun="sharing", before="team")
 
     def check(self) -> None:
         """Every constant within its declared bounds (:mod:`tltlc.knobs`)."""

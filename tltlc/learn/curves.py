@@ -32,7 +32,7 @@ class Curves:
     @classmethod
     def empty(cls, E: int, S: int, horizon: int, Q: int) -> Curves:
         def small(m: int) -> type:
-            return np.int16 if m < 1 << 15 else np.int32
+            return np.int16 if m < 1 << 15 else np.int32 if m < 1 << 31 else np.int64
 
         def nan() -> np.ndarray:
             return np.full((E, S), np.nan, dtype=np.float32)

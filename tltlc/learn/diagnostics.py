@@ -23,10 +23,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..automata.product import ProductFspa, StateVector
 from ..errors import TltlcError
 from ..game.rewards import DEFAULT_OBSERVATION, OURS, parse_reward
 
@@ -75,6 +76,10 @@ class StateInfo:
         none = self.Jw_none
         return np.array([none if v is None else float(v) for v in self.Jw])
 
+    def trap_at(self, q: np.ndarray) -> np.ndarray:
+        """The trap flags of the states ``q`` (an array)."""
+        return np.asarray(self.trap)[q]
+
     def end_energy(self) -> tuple[np.ndarray, str]:
         """``(float64 [Q], name)``: Jw if known, else J, with None counted as 1 + the
         largest finite value (the rewards' convention, ``Energy.trap_value``)."""
@@ -82,9 +87,48 @@ class StateInfo:
         return (jw, "Jw") if jw is not None else (self.J_array(), "J")
 
 
+DENSE_CODES = 1 << 22   # a decomposed automaton's J as one array up to this many codes
+
+
+class ProductStateInfo(StateInfo):
+    """The :class:`StateInfo` of a decomposed automaton: its per-state tables are computed
+    per code (:class:`~tltlc.automata.product.StateVector`, ``ProductJ``), never built for
+    every code; no Jw (a world search over one automaton)."""
+
+    @property
+    def num_states(self) -> int:
+        return len(self.final)
+
+    def J_array(self) -> Any:
+        """J per code: an array for up to ``DENSE_CODES`` codes, else computed per look-up
+        (a :class:`~tltlc.automata.product.StateVector`)."""
+        fspa = self.final._fspa   # type: ignore[attr-defined]
+        none = self.J_none
+
+        def of(q: np.ndarray) -> np.ndarray:
+            e = fspa.energy_of(q)
+            return np.where(np.isfinite(e), e, none)
+
+        if fspa.num_codes <= DENSE_CODES:
+            return of(np.arange(fspa.num_codes, dtype=np.int64))
+        return StateVector(of, fspa.num_codes)
+
+    def Jw_array(self) -> None:
+        return None
+
+    def trap_at(self, q: np.ndarray) -> np.ndarray:
+        return np.asarray(self.trap[np.asarray(q)])  # type: ignore[call-overload]
+
+
 def state_info(game) -> StateInfo:
     """The :class:`StateInfo` of a :class:`~tltlc.learn.runs.Game`. Jw comes from the
     task's world energy (cached on the task; None if the world search refuses)."""
+    if isinstance(game.fspa, ProductFspa):
+        fspa = game.fspa
+        final, trap = fspa.final_mask, fspa.trap_mask
+        final._fspa = fspa   # type: ignore[attr-defined]  # (J_array's automaton)
+        return ProductStateInfo(game.energy.J, None, final, trap,   # type: ignore[arg-type]
+                                float(game.energy.trap_value), None)
     Q = game.fspa.num_states
     J = tuple(game.energy.J.get(q) for q in range(Q))
     Jw: tuple[float | None, ...] | None = None
@@ -113,11 +157,12 @@ def end_states(q: np.ndarray, info: StateInfo) -> list[dict]:
     q = np.asarray(q).reshape(-1)
     if q.size == 0:
         return []
-    counts = np.bincount(q, minlength=info.num_states)
-    order = sorted(np.flatnonzero(counts), key=lambda s: (-int(counts[s]), int(s)))
+    states, found = np.unique(q, return_counts=True)   # (a product's codes: no bincount)
+    counts = dict(zip(states.tolist(), found.tolist(), strict=True))
+    order = sorted(counts, key=lambda s: (-counts[s], s))
     return [{"state": int(s), "count": int(counts[s]), "share": int(counts[s]) / q.size,
              "J": _num(info.J[s]), "Jw": None if info.Jw is None else _num(info.Jw[s]),
-             "final": info.final[s], "trap": info.trap[s]} for s in order]
+             "final": bool(info.final[s]), "trap": bool(info.trap[s])} for s in order]
 
 
 def format_end_state(row: Mapping, jw: bool = True) -> str:

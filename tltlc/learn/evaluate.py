@@ -5,8 +5,9 @@ In deployment every agent acts from its own vertex and its own memory node only
 
 - the **greedy** rollout: argmax node, argmax action. Success (the FSPA reaches a final
   state), steps, and **optimal**: success within the planner's optimal makespan
-  (:func:`tltlc.product.plan.plan`), and the robustness of its trajectory (the spec's
-  formula on the predicate values of ``x_0 .. x_T``, :func:`tltlc.robustness_batch`);
+  (:func:`tltlc.product.plan.plan`; null where the planner's search does not fit its
+  memory or ``max_states``: :func:`optimum`), and the robustness of its trajectory (the
+  spec's formula on the predicate values of ``x_0 .. x_T``, :func:`tltlc.robustness_batch`);
 - ``K`` **stochastic** rollouts (the trained distributions: Boltzmann at ``tau`` for policy
   graphs, epsilon-greedy for Q-learning), from the seed's evaluation stream: the success
   probability.
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,11 +33,15 @@ import numpy as np
 from .. import __version__
 from ..allocator import keep_freed_memory
 from ..artifacts import json_bytes, write_atomic
-from ..errors import ArtifactError
+from ..automata.product import ProductFspa
+from ..errors import ArtifactError, PlanError
 from ..game.env import VecEnv
 from ..game.rewards import Observation, Rewards
 from ..logic.robustness import DEFAULT_RHO_MAX, robustness_of_prefixes
+from ..product.bound import time_to_go_bound
 from ..product.plan import plan
+from ..product.search import DEFAULT_MAX_STATES
+from ..resources import ResourceError, memory_budget
 from .config import run_config
 from .diagnostics import (
     TRAINING_TAIL,
@@ -47,7 +53,7 @@ from .diagnostics import (
 )
 from .policy_graph import Controllers, greedy, run_policy_graphs
 from .preflight import check_evaluate
-from .records import Report
+from .records import Rate, Report
 from .reports import (
     REPORT_FORMAT,
     REPORT_VERSION,
@@ -103,16 +109,62 @@ def trajectory_robustness(game, pos: np.ndarray, fin: np.ndarray, steps: np.ndar
                                   list(game.fspa.predicates))
 
 
+@dataclass(frozen=True)
+class Optimum:
+    """What the planner says of a run's task (:func:`optimum`): the optimal ``makespan``,
+    or None with the ``reason`` (one sentence); ``known`` whether a greedy rollout can be
+    judged optimal: True where the planner decided (a plan, or none within the horizon:
+    then no rollout is optimal), False where its search did not fit (``optimal_rate`` and
+    each seed's ``optimal`` are then null). (A makespan lower bound, for tasks whose optimum
+    is not known, belongs here beside ``reason``: not computed yet.)"""
+
+    makespan: int | None
+    reason: str | None
+    known: bool
+
+
+def optimum(game, max_states: int = DEFAULT_MAX_STATES) -> Optimum:
+    """The optimal makespan of ``game``'s task (:func:`tltlc.product.plan.plan`, within
+    ``max_states`` and the memory budget open around it), or why there is none: the
+    planner's reason where no plan reaches a final state within the horizon, or the refusal
+    of its search (its memory, ``max_states``), after which the evaluation goes on without
+    an optimum."""
+    if isinstance(game.fspa, ProductFspa):
+        return Optimum(None, "the planner searches one automaton; this spec's automaton is "
+                       f"decomposed into {len(game.fspa.components)} components", False)
+    try:
+        best = plan(game.world, game.fspa, predicates=game.predicates, max_states=max_states)
+    except (PlanError, ResourceError) as err:   # ResourceError: a --max-memory limit
+        return Optimum(None, f"the planner's search for the optimal makespan did not fit: "
+                       f"{err.message}", False)
+    if best.realizable:
+        return Optimum(best.makespan, None, True)
+    return Optimum(None, best.reason, True)
+
+
+def start_lower_bound(game, env) -> int | None:
+    """A lower bound of the optimal makespan where the planner gives none: the time-to-go
+    bound (:mod:`tltlc.product.bound`) at the first state; None where it says success
+    cannot be reached."""
+    env.reset(1)
+    lb = time_to_go_bound(game.world, game.fspa)(env.pos, env.q)[0]
+    return int(lb) if np.isfinite(lb) else None
+
+
 def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
              spec: str | Path | None = None, world: str | Path | None = None,
-             max_memory: str | int | None = None) -> Report:
+             max_memory: str | int | None = None,
+             max_states: int = DEFAULT_MAX_STATES) -> Report:
     """Evaluate the run in ``run_dir`` in deployment mode; writes ``report.json``.
 
     The report records what it was computed from (:mod:`tltlc.learn.reports`): the run's
     id, the fingerprints of its policy.npz and curves.npz, and its own digest.
     ``episodes`` is the number ``K`` of stochastic rollouts per seed (0: greedy only);
     ``spec`` and ``world``, where given, replace the files the run records (moved
-    elsewhere: checked by hash, :func:`~tltlc.learn.config.run_config`)."""
+    elsewhere: checked by hash, :func:`~tltlc.learn.config.run_config`). The world searches
+    (the planner's optimum, ``max_states`` at most, and the world energy Jw of the
+    diagnostics) run within ``max_memory`` (else the process's limits); where one does not
+    fit, the report goes without it (:func:`optimum`; ``best_Jw`` null)."""
 
     keep_freed_memory()   # the rollouts' temporaries stay in the heap (tltlc/allocator.py)
     run = Path(run_dir)
@@ -127,12 +179,13 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
     ctrl = controllers_of(policy)
     seeds = [int(s) for s in policy["seeds"]]
     S = len(seeds)
-    best = plan(game.world, game.fspa, predicates=game.predicates)
-    makespan = best.makespan if best.realizable else None
+    with memory_budget(max_memory):   # the searches below check their memory against it
+        best = optimum(game, max_states)
+        info = state_info(game)       # (Jw: None where its world search does not fit)
+    makespan = best.makespan
 
     env = VecEnv(game.world, game.fspa, game.energy, Rewards.parse("original"),
                  Observation.parse(cfg.observation.terms), predicates=game.predicates)
-    info = state_info(game)
     tables = {k: v for k, v in (("J", info.J_array()), ("Jw", info.Jw_array()))
               if v is not None}
     lowest = {k: np.full(S, np.inf) for k in tables}
@@ -141,10 +194,12 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
         for k, low in lowest.items():
             np.minimum(low, tables[k][env.q], out=low)
 
+    lower = makespan if makespan is not None else start_lower_bound(game, env)
     q, steps, (pos, fin) = rollout(ctrl, env, np.arange(S), record=True, on_step=reached)
     success = game.final[q]
     trapped = game.trap[q]
     optimal = success & (steps <= makespan) if makespan is not None else np.zeros(S, bool)
+    judged = best.known   # False: the optimum is not known, so neither is "optimal"
     rob = trajectory_robustness(game, pos, fin, steps)
 
     K = int(episodes)
@@ -175,10 +230,12 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
         "episodes_trained": cfg.run.episodes,
         "evaluation_episodes": K,
         "optimal_makespan": makespan,
+        "optimal_reason": best.reason,
+        "makespan_lower_bound": lower,
+        "time_to_go": (cfg.reward.togo if "togo" in cfg.reward.terms.split("+") else None),
         "horizon": game.world.horizon,
-        "optimal_rate": {"value": k_opt / S, "count": k_opt, "wilson95": list(wilson(k_opt, S))},
-        "greedy_success_rate": {"value": k_succ / S, "count": k_succ,
-                                "wilson95": list(wilson(k_succ, S))},
+        "optimal_rate": _rate(k_opt, S) if judged else None,
+        "greedy_success_rate": _rate(k_succ, S),
         "greedy_trap_rate": float(trapped.mean()),
         "greedy_mean_steps": float(steps.mean()),
         "greedy_mean_steps_success": float(steps[success].mean()) if k_succ else None,
@@ -192,7 +249,8 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
         "training_end_states": where["training_end_states"],
         "per_seed": [
             {"seed": seeds[j], "greedy_success": bool(success[j]), "greedy_steps": int(steps[j]),
-             "optimal": bool(optimal[j]), "greedy_robustness": float(rob[j]),
+             "optimal": bool(optimal[j]) if judged else None,
+             "greedy_robustness": float(rob[j]),
              "stochastic_success": float(stoch[j]) if K else None,
              "greedy_end_state": int(q[j]), "greedy_best_J": as_number(lowest["J"][j])}
             for j in range(S)],
@@ -202,6 +260,10 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
     if write:
         write_atomic(run / "report.json", json_bytes(report))
     return report
+
+
+def _rate(k: int, n: int) -> Rate:
+    return {"value": k / n, "count": k, "wilson95": list(wilson(k, n))}
 
 
 def _where_episodes_end(run: Path, seeds: list[int], q: np.ndarray, trapped: np.ndarray,
@@ -228,7 +290,7 @@ def _where_episodes_end(run: Path, seeds: list[int], q: np.ndarray, trapped: np.
             k = max(1, math.ceil(TRAINING_TAIL * E))
             rows = last_q[E - k:]
             tail = {"episodes": [E - k + 1, E], "states": end_states(rows, info)}
-            tail_trap = float(np.asarray(info.trap)[rows].mean())
+            tail_trap = float(info.trap_at(rows).mean())
     out["trap_share"] = {"greedy": float(trapped.mean()), "training": tail_trap}
     out["training_end_states"] = tail
     return out

@@ -6,8 +6,9 @@ flat name (:func:`~tltlc.knobs.knob`) and its documentation (the string under it
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from ..game.rewards import (
     DEFAULT_OBSERVATION,
@@ -87,6 +88,18 @@ class RewardSettings:
     1999; the shaped return then differs from the unshaped one by the constant -Phi(s_0))
     or ``hold`` (the potential of the state the episode ends in, so that the progress
     made by the end is paid for; docs/rewards.md)."""
+    togo: str = like(RewardParams, "togo", flag="--togo",
+                     help="The time-to-go of the togo reward: auto (exact where its table "
+                     "fits, else the bound), exact or bound")
+    """The time-to-go of the ``togo`` reward term: ``exact`` (the planner's table over
+    every position tuple), ``bound`` (a lower bound from each agent's own distances and the
+    automaton, no joint search: docs/rewards.md, "The time-to-go bound") or ``auto`` (exact
+    where its table certainly fits, else the bound; the run's config.json records which)."""
+    togo_share: str = like(RewardParams, "togo_share", flag="--togo-share",
+                           help="With the bound: team (one potential) or agent (each agent's "
+                           "own bound as its potential)")
+    """With the time-to-go bound: ``team`` (every agent's potential is ``-LB``) or
+    ``agent`` (agent ``i``'s potential is its own bound ``-H_i``: shaping per agent)."""
     order: bool = like(RewardParams, "order")
     """Keep the order of outcomes (docs/rewards.md): when the reward has a shaping term of
     ours (``phi``, ``Jw``, ``robustness``) or the learner a step cost, the ``original``
@@ -97,18 +110,32 @@ class RewardSettings:
     paper's rewards without a step cost always pay C."""
 
 
+OBSERVATION_AUTO = "auto"
+CLOCK_TABLE_BYTES = 64 << 20   # auto keeps the clock while a seed's policy tables fit this
+
+
+def parse_observation_setting(text: str) -> tuple[bool, bool] | None:
+    """The setting's text: ``auto``, or an observation of :func:`parse_observation`."""
+    return None if text == OBSERVATION_AUTO else parse_observation(text)
+
+
 @dataclass(frozen=True)
 class ObservationSettings:
     """What each agent observes."""
 
-    terms: str = knob(DEFAULT_OBSERVATION, flat="observation", parse=parse_observation,
+    terms: str = knob(OBSERVATION_AUTO, flat="observation", parse=parse_observation_setting,
                       before="vertex", flag="--observation",
                       help="What each agent observes: vertex (the paper's), plus +services "
-                      "(its own finished services) and/or +clock (the step)",
-                      complete="observation")
+                      "(its own finished services) and/or +clock (the step); auto: "
+                      "vertex+services+clock where its policy tables are small enough, else "
+                      "vertex+services", complete="observation")
     """What each agent observes at deployment and in training: ``vertex`` (the paper's
     O_i = V_i), plus ``+services`` (its own finished services) and/or ``+clock`` (the step
-    number); docs/learning.md, "Observations"."""
+    number); docs/learning.md, "Observations". ``auto`` (the default) is
+    ``vertex+services+clock`` where the clocked policy tables take at most
+    ``CLOCK_TABLE_BYTES`` per seed (every suite task), else ``vertex+services`` (a team of
+    6-12 robots on a big grid: the clock multiplies the tables by the horizon); the run's
+    config.json records the observation it resolved to."""
 
 
 @dataclass(frozen=True)
@@ -123,3 +150,41 @@ class GraphConfig:
                       help="Boltzmann temperature of the policy graphs (PPO: at the start)")
     """Boltzmann temperature of the policy graphs: probabilities are softmax(theta / tau)
     (the paper: 1)."""
+
+
+def resolve_observation(cfg: Any, world: Any) -> Any:
+    """``cfg`` with an ``auto`` observation resolved for ``world`` (anything else as it
+    is): ``vertex+services+clock`` where one seed's policy tables with the clock (40 bytes
+    x agents x memory x observations x (actions + memory), as the preflight counts them)
+    take at most ``CLOCK_TABLE_BYTES``, else ``vertex+services``."""
+    if cfg.observation.terms != OBSERVATION_AUTO:
+        return cfg
+    from ..game.env import num_observations
+    from ..product.dynamics import num_actions
+
+    n = len(world.agents)
+    A = max(num_actions(world, i) for i in range(n))
+    M = cfg.graph.memory
+    clocked = 40 * n * M * num_observations(world, DEFAULT_OBSERVATION) * (A + M)
+    terms = DEFAULT_OBSERVATION if clocked <= CLOCK_TABLE_BYTES else "vertex+services"
+    return dataclasses.replace(cfg, observation=dataclasses.replace(cfg.observation,
+                                                                    terms=terms))
+
+
+def resolve_settings(cfg: Any, game: Any) -> Any:
+    """``cfg`` with its ``auto`` settings resolved for ``game`` as a training resolves
+    them (:func:`resolve_observation`, :func:`resolve_togo`)."""
+    return resolve_togo(resolve_observation(cfg, game.world), game)
+
+
+def resolve_togo(cfg: Any, game: Any) -> Any:
+    """``cfg`` with ``togo: auto`` resolved for ``game`` (a :class:`~tltlc.learn.runs.Game`):
+    ``exact`` where the planner's table certainly fits, else ``bound``
+    (:func:`tltlc.product.togo.togo_kind`), so that config.json records the time-to-go the
+    run used; unchanged without the ``togo`` reward or with ``exact``/``bound``."""
+    if cfg.reward.togo != "auto" or "togo" not in parse_reward(cfg.reward.terms):
+        return cfg
+    from ..product.togo import togo_kind
+
+    kind = togo_kind(game.world, game.fspa, "auto")
+    return dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, togo=kind))

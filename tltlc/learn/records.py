@@ -9,8 +9,8 @@ from __future__ import annotations
 from typing import Any, NotRequired, TypedDict
 
 
-class GameShape(TypedDict):
-    """``config.json``'s ``game``: the shape of the game a run was trained on."""
+class _GameShape(TypedDict):
+    """``config.json``'s ``game``: what every run has."""
 
     world: str
     formula: str
@@ -19,6 +19,13 @@ class GameShape(TypedDict):
     observations: int
     horizon: int
     fspa_states: int
+
+
+class GameShape(_GameShape, total=False):
+    """``config.json``'s ``game``: the shape of the game a run was trained on (the keys
+    below only where they apply, and in runs written since they exist)."""
+
+    components: list[int]   # a decomposed automaton: its components' sizes
 
 
 class RunMeta(TypedDict):
@@ -50,7 +57,7 @@ class SeedRow(TypedDict):
     seed: int
     greedy_success: bool
     greedy_steps: int
-    optimal: bool
+    optimal: bool | None          # None: the optimal makespan is not known (version 3)
     greedy_robustness: float
     stochastic_success: float | None
     greedy_end_state: int
@@ -58,8 +65,9 @@ class SeedRow(TypedDict):
 
 
 class Report(TypedDict):
-    """``report.json`` (``tltlc.report`` version 2; version 1 lacks ``run_id``,
-    ``tltlc_version``, ``files`` and ``content_sha256``)."""
+    """``report.json`` (``tltlc.report`` version 3; version 2 lacks ``optimal_reason`` and
+    always has an ``optimal_rate``; version 1 also lacks ``run_id``, ``tltlc_version``,
+    ``files`` and ``content_sha256``)."""
 
     format: str
     version: int
@@ -73,8 +81,11 @@ class Report(TypedDict):
     episodes_trained: int
     evaluation_episodes: int
     optimal_makespan: int | None
+    optimal_reason: str | None    # why optimal_makespan is None (version 3)
+    makespan_lower_bound: int | None   # the optimum, else the time-to-go bound (version 3)
+    time_to_go: str | None        # the togo reward's time-to-go: exact or bound (version 3)
     horizon: int
-    optimal_rate: Rate
+    optimal_rate: Rate | None     # None: the optimal makespan is not known (version 3)
     greedy_success_rate: Rate
     greedy_trap_rate: float
     greedy_mean_steps: float
@@ -91,8 +102,10 @@ class Report(TypedDict):
 
 
 def keys(record: type) -> tuple[str, ...]:
-    """The keys of a record, in declaration order."""
-    return tuple(record.__annotations__)
+    """The keys a record must have, in declaration order (``NotRequired`` ones left out:
+    files written before such a key existed lack it)."""
+    required = getattr(record, "__required_keys__", frozenset(record.__annotations__))
+    return tuple(k for k in record.__annotations__ if k in required)
 
 
 RUN_KEYS = keys(RunMeta)

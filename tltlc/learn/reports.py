@@ -4,9 +4,13 @@ by side, the settings in which runs differ, and the Wilson interval of their rat
 A report of version 2 records what it was computed from: its run's id (``run_id``, of the
 run's ``config.json``) and the fingerprints of the ``policy.npz`` and ``curves.npz`` it read
 (:func:`~tltlc.learn.runs.npz_fingerprint`), and the sha256 of its own content
-(``content_sha256``, :func:`report_digest`). :func:`read_report` refuses a report of another
-run and one that lacks a key; :func:`report_is_current` says whether it is still the
-evaluation of the files in the run folder, unedited (the sweep reuses only such a report).
+(``content_sha256``, :func:`report_digest`). Version 3 adds ``optimal_reason`` (why
+``optimal_makespan`` is null) and lets ``optimal_rate`` and each seed's ``optimal`` be null
+where the optimum is not known (the planner's search did not fit: docs/formats.md,
+"report.json"). :func:`read_report` refuses a report of another run and one that lacks a key
+of its version, and reads versions 1 and 2; :func:`report_is_current` says whether it is
+still the evaluation of the files in the run folder, unedited (the sweep reuses only such a
+report, of the current version).
 """
 
 from __future__ import annotations
@@ -22,13 +26,15 @@ from ..artifacts import load_json_file, sha256_bytes
 from ..errors import ArtifactError
 from ..limits import clip
 from .diagnostics import TOP_STATES, format_end_state
-from .records import PER_SEED_KEYS, REPORT_KEYS, Report, RunMeta
+from .records import PER_SEED_KEYS, REPORT_KEYS, Rate, Report, RunMeta
 from .runs import OldRunWarning, npz_fingerprint, writer_of
 
 REPORT_FORMAT = "tltlc.report"
-REPORT_VERSION = 2
-REPORT_VERSIONS = (1, 2)
-# the keys of a report of version 2, in the order evaluate writes them (records.Report)
+REPORT_VERSION = 3
+REPORT_VERSIONS = (1, 2, 3)
+# the keys a report of version 3 has and one of version 2 lacks (records.Report holds every
+# key of version 3, in the order evaluate writes them)
+NEW_IN_3 = ("optimal_reason", "makespan_lower_bound", "time_to_go")
 REPORT_FILES = ("policy.npz", "curves.npz")   # the run files a report is computed from
 UNSIGNED = ("run", "content_sha256")   # not in the digest: where the run lies is no result
 
@@ -48,10 +54,11 @@ def report_files(run: Path) -> dict[str, str | None]:
 
 
 def read_report(path: Path, meta: RunMeta | None = None) -> Report:
-    """``report.json`` at ``path``, checked: its format and version; in version 2 every key
-    (and every key of each ``per_seed`` row; a missing one is an error naming it) and, with
-    the run's ``config.json`` as ``meta``, that it is this run's report (the same run id).
-    A report of version 1 is read with an :class:`~tltlc.learn.runs.OldRunWarning`."""
+    """``report.json`` at ``path``, checked: its format and version; from version 2 every
+    key of its version (and every key of each ``per_seed`` row; a missing one is an error
+    naming it) and, with the run's ``config.json`` as ``meta``, that it is this run's report
+    (the same run id). A report of version 2 is read as it is (it lacks
+    ``optimal_reason``); one of version 1 with an :class:`~tltlc.learn.runs.OldRunWarning`."""
     obj = load_json_file(path, "report", missing_hint="run `tltlc evaluate RUN` first")
     for key in ("format", "version"):
         if isinstance(obj, dict) and key not in obj:
@@ -73,7 +80,7 @@ def read_report(path: Path, meta: RunMeta | None = None) -> Report:
         return cast(Report, obj)   # (version 1: the keys it has)
     hint = "the file is damaged or was edited; run `tltlc evaluate RUN` to write it again"
     for key in REPORT_KEYS:
-        if key not in obj:
+        if key not in obj and not (version < 3 and key in NEW_IN_3):
             raise ArtifactError(f"{path}: key {key} is missing", hint=hint)
     rows = obj["per_seed"]
     if not isinstance(rows, list):
@@ -97,8 +104,10 @@ def report_is_current(report: Report, run: Path) -> str | None:
     the files now in ``run``; None where it is: of version 2, its content unedited (its
     ``content_sha256``), its run folder ``run``, its files' fingerprints those of the files
     there."""
-    if report.get("version") != REPORT_VERSION:
-        return "it predates reports that record their run"
+    version = report.get("version")
+    if version != REPORT_VERSION:
+        return ("it predates reports that record their run" if version == 1 else
+                f"it is of report version {version}, before optimal_reason")
     if report.get("content_sha256") != report_digest(report):
         return "its content does not match its content_sha256 (it was edited)"
     if report.get("run") != str(run):
@@ -181,15 +190,17 @@ def format_reports(reports: Sequence[Report], labels: Sequence[str] | None = Non
         ("reward", [r["reward"] for r in reports]),
         ("seeds", [str(r["seeds"]) for r in reports]),
         ("episodes", [str(r["episodes_trained"]) for r in reports]),
-        ("optimal rate", [_pct(r["optimal_rate"]["value"]) for r in reports]),
-        ("  Wilson 95%", ["[" + ", ".join(_pct(x) for x in r["optimal_rate"]["wilson95"]) + "]"
-                          for r in reports]),
+        ("optimal rate", [_rate_value(r.get("optimal_rate")) for r in reports]),
+        ("  Wilson 95%", [_rate_interval(r.get("optimal_rate")) for r in reports]),
         ("greedy success", [_pct(r["greedy_success_rate"]["value"]) for r in reports]),
         ("stochastic success", [_pct(r["stochastic_success_rate"]) for r in reports]),
         ("greedy steps (success)", ["-" if r["greedy_mean_steps_success"] is None
                                     else f"{r['greedy_mean_steps_success']:.2f}"
                                     for r in reports]),
         ("optimal makespan", [str(r["optimal_makespan"]) for r in reports]),
+        ("makespan lower bound", [str(r.get("makespan_lower_bound", "-")) for r in reports]),
+        ("time-to-go", [str(r.get("time_to_go") or "-") for r in reports]),
+        # (a makespan lower bound, where the optimum is not known, belongs in a row here)
         ("robustness mean", [f"{r['robustness']['mean']:.3f}" for r in reports]),
         ("robustness > 0", [_pct(r["robustness"]["positive"]) for r in reports]),
     ]
@@ -211,7 +222,18 @@ def format_reports(reports: Sequence[Report], labels: Sequence[str] | None = Non
             lines.append("  ".join("-" * w for w in widths))
     if differ is not None:
         lines.append("settings that differ: " + (", ".join(differ) if differ else "none"))
+    lines += [f"{label}: no optimal makespan: {r['optimal_reason']}"
+              for label, r in zip(labels, reports, strict=True) if r.get("optimal_reason")]
     return "\n".join(lines)
+
+
+def _rate_value(rate: Rate | None) -> str:
+    """A rate's value, or ``unknown`` (a report whose optimum is not known)."""
+    return "unknown" if rate is None else _pct(rate["value"])
+
+
+def _rate_interval(rate: Rate | None) -> str:
+    return "-" if rate is None else "[" + ", ".join(_pct(x) for x in rate["wilson95"]) + "]"
 
 
 def _ends(states: Sequence[dict] | None, jw: bool, top: int = TOP_STATES) -> list[str]:

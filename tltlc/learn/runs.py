@@ -47,6 +47,7 @@ from .. import __version__
 from ..artifacts import json_bytes, load_json_file, sha256_bytes, write_atomic
 from ..automata.energy import Energy
 from ..automata.fspa import Fspa
+from ..automata.product import ProductFspa
 from ..errors import ArtifactError
 from ..game.env import VecEnv, num_observations
 from ..game.rewards import NEEDS_ENERGY_WORLD, Observation, Rewards, parse_reward
@@ -59,12 +60,14 @@ from ..limits import (
     json_loads,
 )
 from ..logic.syntax import Spec
+from ..product.bound import TimeToGoBound
 from ..product.togo import TimeToGo
 from ..schema import Array
 from ..task import Task, changed_inputs, load_task
 from ..world.model import World
 from .algos import algorithm
 from .config import PATH_FIELDS, TrainConfig, config_from_json, required_settings
+from .groups import resolve_observation
 from .lock import LOCK_FILE, RunLock, close_inherited_locks  # noqa: F401 (re-exported)
 from .packing import MASK, ROWS
 from .records import GAME_KEYS, RUN_KEYS, RunMeta
@@ -121,7 +124,7 @@ class Game:
 
     task: Task
     reward: str
-    togo: TimeToGo | None = field(default=None, compare=False, repr=False)
+    togo: TimeToGo | TimeToGoBound | None = field(default=None, compare=False, repr=False)
 
     @property
     def world(self) -> World:
@@ -132,7 +135,7 @@ class Game:
         return self.task.spec
 
     @property
-    def fspa(self) -> Fspa:
+    def fspa(self) -> Fspa | ProductFspa:
         return self.task.fspa
 
     @property
@@ -167,10 +170,12 @@ class Game:
         return dict(self.task.world_energy().J)
 
     def env(self, cfg: TrainConfig) -> VecEnv:
+        cfg = resolve_observation(cfg, self.world)   # (auto: as a training resolves it)
         r = cfg.reward
         rewards = Rewards.parse(r.terms, gamma=cfg.discount, C=r.C, kappa=r.kappa,
                                 phi_g=r.phi_g, phi_end=r.phi_end,
-                                step_cost=cfg.algorithm.step_cost(cfg), order=r.order)
+                                step_cost=cfg.algorithm.step_cost(cfg), order=r.order,
+                                togo=r.togo, togo_share=r.togo_share)
         return VecEnv(self.world, self.fspa, self.energy, rewards,
                       Observation.parse(cfg.observation.terms),
                       energy_world=self.energy_world, predicates=self.predicates,
@@ -267,6 +272,9 @@ def run_metadata(cfg: TrainConfig, game: Game) -> RunMeta:
         },
         "seeds": cfg.seed_list,
     }
+    if isinstance(game.fspa, ProductFspa):   # decomposed: the components' sizes
+        meta["game"]["components"] = [c.num_states for c in game.fspa.components]
+
     meta["run_id"] = run_id(meta)
     return meta
 
@@ -689,8 +697,11 @@ def _check_run(path: Path, obj: dict) -> None:
     if not isinstance(na, list) or len(na) != len(agents) or \
             not all(_is_int(k, 1, 1 << 20) for k in na):
         raise bad("game.num_actions", na, f"{len(agents)} positive integers, one per agent")
-    for key in ("observations", "horizon", "fspa_states"):
+    for key in ("observations", "horizon"):
         if not _is_int(game.get(key), 1, 1 << 24):
+            raise bad(f"game.{key}", game.get(key), "a positive integer")
+    for key in ("fspa_states",):   # (a decomposed automaton's codes: up to 2^62)
+        if not _is_int(game.get(key), 1, 1 << 62):
             raise bad(f"game.{key}", game.get(key), "a positive integer")
 
 

@@ -50,12 +50,14 @@ import numpy as np
 
 from .. import __version__
 from ..artifacts import json_bytes, sha256_bytes, write_atomic
+from ..automata.product import ProductFspa
 from ..errors import PlanError, TltlcError
 from ..limits import Refused, check_regular, count_text
 from ..product.dynamics import num_actions
 from ..product.limits import DEFAULT_MAX_STATES
 from ..product.reach import world_edges
-from ..product.togo import MAX_TOGO_ENTRIES, TimeToGo, time_to_go
+from ..product.togo import MAX_TOGO_ENTRIES, TimeToGo, time_to_go, togo_kind
+from ..task import decomposed_world_error
 from ..world.model import World
 from .config import TrainConfig
 from .runs import Game
@@ -77,10 +79,14 @@ MEMBERS = {"edges": ("edges",),
 NPY_SLACK = 4096           # bytes a member may hold beyond its array (the .npy header)
 
 
-def needs(cfg: TrainConfig) -> tuple[str, ...]:
+def needs(cfg: TrainConfig, game: Game) -> tuple[str, ...]:
     """The pieces a training of ``cfg`` uses: the world edges always (its end energy), the
-    time-to-go table with the ``togo`` reward."""
-    return ("edges", "togo") if "togo" in cfg.reward.terms.split("+") else ("edges",)
+    exact time-to-go table with the ``togo`` reward where it uses the exact one (its
+    bound, :mod:`tltlc.product.bound`, costs less than reading a file: never cached)."""
+    if "togo" in cfg.reward.terms.split("+") and \
+            togo_kind(game.world, game.fspa, cfg.reward.togo) == "exact":
+        return ("edges", "togo")
+    return ("edges",)
 
 
 def work(world: World) -> int:
@@ -156,7 +162,7 @@ def prepare(game: Game, cfg: TrainConfig, folder: Path | None, *, progress: bool
     big = always or work(game.world) >= CACHE_MIN_WORK
     path = cache_path(folder, address) if folder is not None and big else None
     known = load(path, game, inputs) if path is not None else {}
-    want = needs(cfg) if path is not None or not pool else ("edges",)
+    want = needs(cfg, game) if path is not None or not pool else ("edges",)
     missing = [p for p in want if p not in known]
     shown = progress and path is not None
     line_open = False
@@ -196,12 +202,15 @@ def prepare(game: Game, cfg: TrainConfig, folder: Path | None, *, progress: bool
 def compute_piece(game: Game, piece: str) -> Any:
     """One piece of the set-up, computed as the training would without the cache."""
     if piece == "edges":
+        if isinstance(game.fspa, ProductFspa):   # Jw's search needs the monolithic automaton
+            return decomposed_world_error(game.fspa)
         try:
             return frozenset(world_edges(game.world, game.fspa, DEFAULT_MAX_STATES,
                                          predicates=game.predicates))
         except PlanError as exc:   # a world too large to search: no Jw (kept, and cached)
             return exc
     if piece == "togo":
+        assert not isinstance(game.fspa, ProductFspa)   # (needs() asks for exact tables only)
         return time_to_go(game.world, game.fspa, predicates=game.predicates)
     raise ValueError(f"no set-up piece {piece!r}")  # pragma: no cover - a caller's bug
 

@@ -25,9 +25,19 @@ from typing import Any, NoReturn, cast
 import numpy as np
 
 from ..artifacts import json_bytes, write_atomic
+from ..automata.product import ProductFspa, component_states
 from ..errors import ArtifactError, PlanError, TaskError, TltlcError
 from ..filenames import path_under, safe_filename
-from ..product.plan import plan, start_verdict
+from ..game.rewards import parse_reward
+from ..product.plan import (
+    SATISFIED_AT_START,
+    TRAPPED_AT_START,
+    UNSATISFIABLE,
+    StartVerdict,
+    plan,
+    start_verdict,
+)
+from ..product.togo import togo_kind
 from ..resources import ResourceError, memory_budget
 from .config import (
     PATH_FIELDS,
@@ -49,6 +59,7 @@ from .diagnostics import (
     state_info,
     success_fall,
 )
+from .groups import resolve_observation, resolve_togo
 from .preflight import check_train
 from .progress import Display, clock, heartbeat_seconds
 from .records import RunMeta
@@ -281,9 +292,13 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
         heartbeat_seconds()        # a bad TLTLC_HEARTBEAT_SECONDS: refused before any write
     out = Path(out_dir)
     game = load_game(cfg)
+    cfg = resolve_observation(cfg, game.world)   # (auto: the clock where its tables fit)
+    asked_togo = cfg.reward.togo
+    cfg = resolve_togo(cfg, game)                # (auto: exact where its table fits)
     refuse_decided(game, cfg)
     # before any array: refuse settings whose memory exceeds the limit (docs/learning.md)
-    check_train(cfg, game.world, game.fspa.num_states, len(game.fspa.predicates), max_memory)
+    check_train(cfg, game.world, game.fspa.num_states, len(game.fspa.predicates), max_memory,
+                bound_states=component_states(game.fspa))
     meta = run_metadata(cfg, game)
     meta["config"] = portable_config_json(cfg, out)   # paths relative to the run folder
     given: list[str] = []
@@ -295,6 +310,13 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
                 warn(unknown)
             elif progress:
                 sys.stderr.write(unknown + "\n")
+    note = togo_note(game, cfg, asked_togo)
+    if note is not None:
+        given.append(note)
+        if warn is not None:
+            warn(note)
+        elif progress:
+            sys.stderr.write(note + "\n")
     # a run folder this call creates and that ends with no run (no config.json: the call
     # ended during or before its set-up) is removed: its set-up cache under the lock, the
     # folder once the lock is gone, if nothing else is in it
@@ -324,6 +346,20 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
                 out.rmdir()
             except OSError:   # something else is in it: left alone
                 pass
+
+
+def togo_note(game: Game, cfg: TrainConfig, asked: str) -> str | None:
+    """The line that says a ``togo`` reward uses the time-to-go bound (None: no ``togo``, or
+    the exact table); ``asked``: the setting as given (``auto`` or ``bound``)."""
+    if "togo" not in parse_reward(cfg.reward.terms):
+        return None
+    if togo_kind(game.world, game.fspa, cfg.reward.togo) != "bound":
+        return None
+    why = ("chosen" if asked == "bound" else
+           "the exact table would not fit" + (" (the automaton is decomposed)"
+                                              if isinstance(game.fspa, ProductFspa) else ""))
+    return (f"note: time-to-go: the bound (no joint search; {why}), potential per "
+            f"{'agent' if cfg.reward.togo_share == 'agent' else 'team'} (docs/rewards.md)")
 
 
 def _set_up(game: Game, cfg: TrainConfig, folder: Path, progress: bool, resume: bool,
@@ -492,13 +528,20 @@ class _Training:
             write_checkpoint(self.ck_path, meta, e, last_params, last_rng, curves.arrays(e))
             table, name = self.end_energy()
             files.update(write_run_files(out, meta, None, curves.arrays(e),
-                                         {"end_energy": table,
-                                          "end_energy_name": np.array(name)}))
+                                         _end_energy_arrays(table, name)))
             self.write_metrics(e)
         files["checkpoint"] = self.ck_path
         files["metrics"] = out / METRICS_FILE
         return RunResult(out, self.cfg, e, seconds, cpu, steps, e - start,
                          success_rate(curves, e), None, files, 1, tuple(self.given))
+
+
+def _end_energy_arrays(table: Any, name: str) -> dict[str, np.ndarray]:
+    """curves.npz's end-energy members: the table where it is an array (a decomposed
+    automaton's with more codes than an array holds is computed again by its readers)."""
+    if not isinstance(table, np.ndarray):
+        return {}
+    return {"end_energy": table, "end_energy_name": np.array(name)}
 
 
 def _finished(cfg: TrainConfig, out: Path, game: Game, meta: RunMeta, curves: Curves,
@@ -511,8 +554,7 @@ def _finished(cfg: TrainConfig, out: Path, game: Game, meta: RunMeta, curves: Cu
     if missing:
         table, name = state_info(game).end_energy()
         if "curves.npz" in missing:
-            write_run_files(out, meta, None, curves.arrays(E),
-                            {"end_energy": table, "end_energy_name": np.array(name)})
+            write_run_files(out, meta, None, curves.arrays(E), _end_energy_arrays(table, name))
         if METRICS_FILE in missing:
             write_atomic(out / METRICS_FILE,
                          metrics_csv(curves.arrays(E), table, name,
@@ -522,11 +564,35 @@ def _finished(cfg: TrainConfig, out: Path, game: Game, meta: RunMeta, curves: Cu
                      tuple(given), already_finished=True, completed=missing)
 
 
+def product_start_verdict(game: Game) -> StartVerdict | None:
+    """:func:`~tltlc.product.plan.start_verdict` of a decomposed automaton: unsatisfiable
+    where some component accepts nothing (or the components provably share no length:
+    :func:`~tltlc.automata.decomposed.product_satisfiable`), trapped or satisfied in
+    ``q_0 = δ(q_init, x_0)``."""
+    from ..automata.decomposed import product_satisfiable
+
+    fspa = game.fspa
+    assert isinstance(fspa, ProductFspa)
+    if product_satisfiable(fspa) is False:
+        return StartVerdict("unsatisfiable", UNSATISFIABLE)
+    w = game.world
+    starts = np.array([[a.start for a in w.agents]], dtype=np.int64)
+    truth = game.predicates.truth(starts, np.zeros((1, len(w.requests)), dtype=bool))
+    letter = truth.astype(np.int64) @ (np.int64(1) << np.arange(truth.shape[1], dtype=np.int64))
+    q0 = fspa.step_letters(np.array([fspa.initial]), letter)
+    if fspa.trap_of(q0)[0]:
+        return StartVerdict("trap", TRAPPED_AT_START)
+    if fspa.final_of(q0)[0]:
+        return StartVerdict("satisfied", SATISFIED_AT_START)
+    return None
+
+
 def refuse_decided(game: Game, cfg: TrainConfig) -> None:
     """Raise :class:`~tltlc.errors.TaskError` for a task decided before any step
     (:func:`tltlc.product.plan.start_verdict`): there is nothing to learn."""
     try:
-        verdict = start_verdict(game.world, game.fspa, predicates=game.predicates)
+        verdict = (product_start_verdict(game) if isinstance(game.fspa, ProductFspa) else
+                   start_verdict(game.world, game.fspa, predicates=game.predicates))
     except PlanError:   # pragma: no cover - a world the first-state check cannot evaluate
         return
     if verdict is None:
@@ -567,6 +633,10 @@ def refuse_unrealizable(game: Game, cfg: TrainConfig, max_memory: str | int | No
     from ..analysis.core import unrealizable_core
 
     world = f"world {game.world.name!r}"
+    if isinstance(game.fspa, ProductFspa):   # the planner searches one automaton
+        return (f"note: {cfg.inputs.spec}: whether the task is realizable in {world} is not "
+                f"known (the planner searches one automaton; this one is decomposed into "
+                f"{len(game.fspa.components)} components); training anyway")
     try:
         with memory_budget(max_memory):
             best = plan(game.world, game.fspa, predicates=game.predicates,
@@ -706,10 +776,15 @@ def _recorded(meta: RunMeta, stored: RunMeta) -> RunMeta:
     ``before`` value, which :func:`_resume_state` compared), and keeps its settings and so
     its run id."""
     extra = [k for k in meta["config"] if k not in stored["config"]]
-    if not extra:
+    # what config.json's game says since (the time-to-go's kind): a run without it had
+    # the exact one, which the settings' ``before`` values already compared
+    extra_game = [k for k in meta["game"] if k not in stored.get("game", {})]
+    if not extra and not extra_game:
         return meta
     out = cast(RunMeta, dict(meta))
     out["config"] = {k: v for k, v in meta["config"].items() if k not in extra}
+    out["game"] = {k: v for k, v in meta["game"].items()  # type: ignore[typeddict-item]
+                   if k not in extra_game}
     if "run_id" in meta:
         out["run_id"] = run_id(out)
     return out

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ArtifactError
+from ..automata.fspa import Fspa
+from ..errors import ArtifactError, PlanError
 from ..game.env import VecEnv
 from ..game.rewards import Observation, Rewards
 from ..product.plan import plan, step_servers
@@ -93,10 +94,16 @@ def greedy_trajectory(run_dir: str | Path, seed: int | None = None, *,
                            [int(v) for v in pos[0, t + 1]])
         services.extend(sorted(((t, i, index[name]) for i, name in who.items()),
                                key=lambda e: (e[2], e[1])))
-    best = plan(game.world, game.fspa, predicates=game.predicates)
+    best = None
+    if isinstance(game.fspa, Fspa):   # (a decomposed automaton: no planner, no optimum)
+        try:
+            got = plan(game.world, game.fspa, predicates=game.predicates)
+            best = got.makespan if got.realizable else None
+        except PlanError:   # a world too large to search: the trajectory without it
+            best = None
     return Trajectory(str(run), seed, cfg.algo, cfg.reward.terms, pos[0, :T + 1].copy(),
                       tuple(services), T, bool(game.final[q[0]]), bool(game.trap[q[0]]),
-                      best.makespan if best.realizable else None)
+                      best)
 
 
 def _ranges(values: list[int]) -> str:

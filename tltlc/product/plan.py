@@ -1,5 +1,12 @@
 """The minimum-makespan team plan (docs/check.md): breadth-first product search until the
-automaton reaches a final state, then the trajectory read back level by level."""
+automaton reaches a final state, then the trajectory read back level by level.
+
+Its memory is checked before each level's arrays (:mod:`tltlc.product.search`) against the
+command's budget or, without one, the process's hard limits
+(:func:`~tltlc.resources.search_memory`); a refusal is a
+:class:`~tltlc.resources.SearchMemoryError`. There is no up-front estimate: the search stops
+at the first final state, so how much of the joint product it visits is not known before
+(docs/performance.md, "Memory: every world search behind the preflight")."""
 
 from __future__ import annotations
 
@@ -11,6 +18,7 @@ import numpy as np
 from ..automata.fspa import Fspa, satisfiable
 from ..automata.tables import CubeTable
 from ..errors import PlanError
+from ..resources import ResourceError, search_memory
 from ..world.model import World
 from ..world.predicates import BoundPredicates
 from .search import (
@@ -139,9 +147,15 @@ def plan(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES,
          predicates: BoundPredicates | None = None) -> Plan:
     """The minimum-makespan team plan whose trajectory drives ``fspa`` into a final state
     within the horizon (``world.horizon`` unless given). Raises :class:`PlanError` when the
-    search needs more than ``max_states`` states. ``predicates``: ``fspa``'s predicates
+    search needs more than ``max_states`` states, and its subclass
+    :class:`~tltlc.resources.SearchMemoryError` when its next level would not fit the
+    memory limit (module docstring). ``predicates``: ``fspa``'s predicates
     bound to ``world`` (a :class:`~tltlc.task.Task`'s), else bound here (unless ``graph``
     is given)."""
+    if not isinstance(fspa, Fspa):   # a decomposed automaton (tltlc.automata.product)
+        raise PlanError("the planner searches one automaton; this spec's automaton is "
+                        f"decomposed into {len(fspa.components)} components",
+                        hint="compile with --decompose never to search the monolithic one")
     return _plan(world, fspa, max_states=max_states, horizon=horizon, graph=graph,
                  predicates=predicates, past_horizon=True)
 
@@ -161,6 +175,14 @@ def plan_within_horizon(world: World, fspa: Fspa, *, max_states: int = DEFAULT_M
 def _plan(world: World, fspa: Fspa, *, max_states: int, horizon: int | None,
           graph: WorldGraph | None, predicates: BoundPredicates | None,
           past_horizon: bool) -> Plan:
+    with search_memory():
+        return _search(world, fspa, max_states=max_states, horizon=horizon, graph=graph,
+                       predicates=predicates, past_horizon=past_horizon)
+
+
+def _search(world: World, fspa: Fspa, *, max_states: int, horizon: int | None,
+            graph: WorldGraph | None, predicates: BoundPredicates | None,
+            past_horizon: bool) -> Plan:
     t0 = time.perf_counter()
     H = world.horizon if horizon is None else int(horizon)
     g = graph if graph is not None else world_graph(world, fspa, predicates,
@@ -198,7 +220,7 @@ def _plan(world: World, fspa: Fspa, *, max_states: int, horizon: int | None,
         try:
             rep, eidx, nid, (nq,) = ps.successors(t, pid[fi], [q[fi]])
             first, _ = ps.new_states(ps.encode(nid, [nq]))
-        except PlanError:
+        except (PlanError, ResourceError):   # past --max-states, or over the memory limit
             if not beyond:
                 raise
             return unrealizable(f"no team plan reaches a final state within the horizon ({H} "

@@ -28,6 +28,7 @@ Its users: :mod:`tltlc.product.plan` (the minimum-makespan team plan) and
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,6 +42,9 @@ from ..world.model import World
 from ..world.predicates import BoundPredicates, bind_atoms, bind_predicates
 from .dynamics import Dynamics
 from .limits import DEFAULT_MAX_STATES
+
+if TYPE_CHECKING:
+    from ..automata.product import ProductFspa
 
 MAX_PREDICATES = 62  # letters are int64 bitmasks
 _CHUNK_ROWS = 1 << 21  # rows of (frontier x joint outcome) handled at once
@@ -89,7 +93,7 @@ def _limit_error(what: str, max_states: int) -> PlanError:
 # ------------------------------------------------------------------------ world graph
 
 
-def bound_predicates(world: World, fspa: Fspa,
+def bound_predicates(world: World, fspa: Fspa | ProductFspa,
                      predicates: BoundPredicates | None = None) -> BoundPredicates:
     """``fspa``'s predicates bound to ``world``: ``predicates`` where the caller has them
     (a :class:`~tltlc.task.Task`'s, bound once), else its parsed predicates bound here."""

@@ -30,9 +30,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..automata.fspa import Fspa
+from ..automata.product import ProductFspa
 from ..errors import PlanError
 from ..world.model import World
 from ..world.predicates import BoundPredicates
+from .bound import TimeToGoBound, time_to_go_bound
 from .limits import DEFAULT_MAX_STATES
 from .search import DeltaTable, WorldGraph, lookup_codes, world_graph
 
@@ -163,3 +165,49 @@ def time_to_go(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES
             break
         D[:, live] = new
     return TimeToGo(D, g)
+
+
+def exact_fits(world: World, fspa: Fspa | ProductFspa, *,
+               max_states: int = DEFAULT_MAX_STATES,
+               max_entries: int = MAX_TOGO_ENTRIES) -> bool:
+    """Does the exact table certainly fit its bounds? A monolithic automaton, and at most
+    ``max_states`` position tuples (the product of the agents' reach sizes: an upper bound
+    of the reachable ones) with at most ``max_entries`` table entries. It depends only on
+    the task, so the choice of ``togo: auto`` is the same on every machine."""
+    if isinstance(fspa, ProductFspa):
+        return False
+    return exact_table_fits(world, fspa.num_states, max_states=max_states,
+                            max_entries=max_entries)
+
+
+def exact_table_fits(world: World, Q: int, *, max_states: int = DEFAULT_MAX_STATES,
+                     max_entries: int = MAX_TOGO_ENTRIES) -> bool:
+    """:func:`exact_fits` for an automaton of ``Q`` states (monolithic or not)."""
+    tuples = 1
+    for a in world.agents:
+        tuples *= len(set(a.reach) | {a.start})
+        if tuples > max_states:
+            return False
+    return tuples * Q <= max_entries
+
+
+def togo_kind(world: World, fspa: Fspa | ProductFspa, mode: str = "auto") -> str:
+    """``exact`` or ``bound``: the time-to-go the ``togo`` reward of setting ``mode``
+    (``auto``, ``exact``, ``bound``) uses; ``auto`` is exact where :func:`exact_fits`."""
+    if mode == "auto":
+        return "exact" if exact_fits(world, fspa) else "bound"
+    if mode == "exact" and isinstance(fspa, ProductFspa):
+        raise PlanError("togo: exact needs the monolithic automaton; this spec's automaton is "
+                        f"decomposed into {len(fspa.components)} components",
+                        hint="use togo: bound (or auto), or compile with --decompose never")
+    return mode
+
+
+def time_to_go_of(world: World, fspa: Fspa | ProductFspa, mode: str = "auto", *,
+                  predicates: BoundPredicates | None = None) -> TimeToGo | TimeToGoBound:
+    """The time-to-go of the ``togo`` reward: :func:`time_to_go` or the bound of
+    :mod:`tltlc.product.bound`, as :func:`togo_kind` says."""
+    if togo_kind(world, fspa, mode) == "exact":
+        assert isinstance(fspa, Fspa)
+        return time_to_go(world, fspa, predicates=predicates)
+    return time_to_go_bound(world, fspa)

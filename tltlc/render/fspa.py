@@ -25,13 +25,17 @@ import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..artifacts import read_json, sha256_bytes, write_atomic
-from ..automata.dot import LARGE_PAST_EDGES, fspa_to_dot
+from ..automata.dot import LARGE_PAST_EDGES, fspa_to_dot, product_to_dot
 from ..automata.fspa import Fspa
 from ..automata.serialize import READS, fspa_from_json
 from ..errors import ArtifactError
 from . import RenderError, output_path
+
+if TYPE_CHECKING:
+    from ..automata.product import ProductFspa
 
 FSPA_FORMATS = (".svg", ".png", ".pdf", ".dot")
 STYLES = ("auto", "full", "summary")
@@ -67,8 +71,9 @@ class FspaRender:
 # ------------------------------------------------------------------------- inputs
 
 
-def load_fspa(path: str | Path) -> tuple[Fspa, bytes, Path]:
-    """``fspa.json`` (or a folder holding one) -> (automaton, its bytes, its path)."""
+def load_fspa(path: str | Path) -> tuple[Fspa | ProductFspa, bytes, Path]:
+    """``fspa.json`` (or a folder holding one) -> (automaton, its bytes, its path); version 3
+    gives a decomposed automaton (its components checked by the reader)."""
 
     p = Path(path)
     if p.is_dir():
@@ -76,9 +81,10 @@ def load_fspa(path: str | Path) -> tuple[Fspa, bytes, Path]:
     obj = read_json(p, "tltlc.fspa", READS)
     try:
         fspa = fspa_from_json(obj, str(p))
-        ids = [s.id for s in fspa.states]
-        if ids != list(range(len(ids))) or not 0 <= fspa.initial < len(ids):
-            raise ValueError("state ids are not 0..N-1")
+        if isinstance(fspa, Fspa):
+            ids = [s.id for s in fspa.states]
+            if ids != list(range(len(ids))) or not 0 <= fspa.initial < len(ids):
+                raise ValueError("state ids are not 0..N-1")
     except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
         raise ArtifactError(f"{p}: malformed tltlc.fspa artifact ({exc!s})",
                             hint="recompile the spec with `tltlc compile`") from None
@@ -101,6 +107,29 @@ def _energy_next_to(fspa_path: Path, fspa_bytes: bytes, name: str
     except (KeyError, TypeError, ValueError, AttributeError):
         return None, f"note: {p}: malformed energy table; its J is left out"
     return J, None
+
+
+def _component_energies(fspa_path: Path, fspa_bytes: bytes, count: int
+                        ) -> tuple[list[dict[int, float | None]] | None, str | None]:
+    """The components' J tables of ``energy.json`` version 2 beside a version-3
+    ``fspa.json``, if it is there and belongs to it; (J per component, note)."""
+    p = fspa_path.parent / "energy.json"
+    if not p.exists():
+        return None, None
+    try:
+        obj = read_json(p, "tltlc.energy", (2,))
+        if obj.get("fspa_sha256") != sha256_bytes(fspa_bytes):
+            return None, f"note: {p} belongs to another fspa.json; its J is left out"
+        comps = obj["components"]
+        if not isinstance(comps, list) or len(comps) != count:
+            raise ValueError("one J table per component")
+        Js = [{int(k): (None if v is None else float(v)) for k, v in c["J"].items()}
+              for c in comps]
+    except ArtifactError as err:
+        return None, f"note: {err.message}; its J is left out"
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return None, f"note: {p}: malformed energy table; its J is left out"
+    return Js, None
 
 
 def run_dot(source: str, fmt: str, dot: str, timeout: float = DOT_TIMEOUT_S,
@@ -146,7 +175,17 @@ def render_fspa(fspa_path: str | Path, out: str | Path | None = None, *,
     to_stdout = str(out) == STDOUT
     target = (Path("fspa.svg") if to_stdout else
               output_path(out if out is not None else path.with_name("fspa.svg"), FSPA_FORMATS))
-    notes = []
+    notes: list[str] = []
+    if not isinstance(fspa, Fspa):   # decomposed: one cluster per component
+        Js, note = _component_energies(path, data, len(fspa.components))
+        notes += [note] if note else []
+        edges = sum(len(c.edge_pairs()) for c in fspa.components)
+        if style == "auto":
+            style = "summary" if edges > LARGE_PAST_EDGES else "full"
+        source = product_to_dot(fspa, Js, summary=style == "summary")
+        what = (f"{len(fspa.components)} components, {sum(c.num_states for c in fspa.components)}"
+                f" states and {edges} edges ({style})")
+        return _draw(source, target, to_stdout, timeout, what, style, edges), notes
     J, note = _energy_next_to(path, data, "energy.json")
     if note:
         notes.append(note)
@@ -157,24 +196,30 @@ def render_fspa(fspa_path: str | Path, out: str | Path | None = None, *,
     if style == "auto":
         style = "summary" if edges > LARGE_PAST_EDGES else "full"
     source = fspa_to_dot(fspa, J, Jw, summary=style == "summary")
+    what = f"{fspa.num_states} states and {edges} edges ({style})"
+    return _draw(source, target, to_stdout, timeout, what, style, edges), notes
+
+
+def _draw(source: str, target: Path, to_stdout: bool, timeout: float, what: str, style: str,
+          edges: int) -> FspaRender:
+    """Write ``source`` (DOT) to ``target`` as its suffix says, through ``dot``."""
     fmt = target.suffix.lower().lstrip(".")
     if fmt == "dot":
         write_atomic(target, source.encode("utf-8"))
-        return FspaRender(target, True, target, style), notes
+        return FspaRender(target, True, target, style)
     dot = shutil.which("dot")
     if dot is None:
         if to_stdout:
             raise RenderError("Graphviz `dot` not found: no SVG to print", hint=INSTALL_HINT)
         dot_path = target.with_suffix(".dot")
         write_atomic(dot_path, source.encode("utf-8"))
-        return FspaRender(dot_path, False, target, style), notes
-    what = f"{fspa.num_states} states and {edges} edges ({style})"
+        return FspaRender(dot_path, False, target, style)
     hint = (f"raise --timeout, or write the source with -o {target.with_suffix('.dot').name}"
             " and lay it out elsewhere")
     if style == "full" and edges > LARGE_PAST_EDGES:
         hint = "draw the summary (--style summary), " + hint
     picture = run_dot(source, fmt, dot, timeout, what, hint)
     if to_stdout:
-        return FspaRender(Path(STDOUT), True, target, style, picture), notes
+        return FspaRender(Path(STDOUT), True, target, style, picture)
     write_atomic(target, picture)
-    return FspaRender(target, True, target, style), notes
+    return FspaRender(target, True, target, style)

@@ -34,9 +34,10 @@ from ..errors import ArtifactError, TltlcError
 from ..filenames import path_under, safe_filename
 from ..learn.config import TrainConfig, config_from_json
 from ..learn.evaluate import evaluate
+from ..learn.groups import resolve_settings
 from ..learn.records import Report
 from ..learn.reports import read_report, report_is_current, run_settings
-from ..learn.runs import RunLock, read_run
+from ..learn.runs import Game, RunLock, read_run
 from ..learn.setup_cache import SETUP_DIR
 from ..learn.train import TrainingInterrupted, heartbeat_seconds, train
 from ..limits import MAX_SWEEP_RUNS
@@ -164,7 +165,9 @@ def _preflight(sw: Sweep, plan: list[tuple[Task, Config, TrainConfig, Path]],
                                 f"{conf.name})", hint=RESUME_HINT + ", or choose another --out")
         if (run / "config.json").exists():
             stored = config_from_json(read_run(run)["config"], str(run / "config.json"))
-            mine, theirs = cfg.to_json(), stored.to_json()
+            game = Game(load_task(task.spec, task.world, task.weights), cfg.reward.terms)
+            mine = resolve_settings(cfg, game).to_json()   # (auto settings, as trained)
+            theirs = stored.to_json()
             diff = [k for k in mine if mine[k] != theirs.get(k)]
             if diff:
                 raise ArtifactError(
@@ -242,7 +245,8 @@ class _Driver:
                 "resumed": f"resumed from episode {result.resumed_from}, done in "
                            f"{clock(seconds)}",
                 "reused": "reused (finished)" + (", evaluated" if evaluated else "")}[status]
-        self.bar.end(f"sweep: {label} {what}; optimal {opt['count']}/{report['seeds']}, "
+        known = f"{opt['count']}/{report['seeds']}" if opt is not None else "unknown"
+        self.bar.end(f"sweep: {label} {what}; optimal {known}, "
                      f"greedy success {report['greedy_success_rate']['count']}/"
                      f"{report['seeds']}")
         return RunOutcome(task.name, conf.name, run, status, evaluated, seconds, report)

@@ -66,7 +66,7 @@ def training_outcomes(curves: Path) -> dict[str, Any]:
 
 
 def _comparisons(sweep: Sweep, mine: Sequence[Entry]) -> list[dict[str, Any]]:
-    by = {e.config: e.report.get("optimal_rate") or {} for e in mine}
+    by: dict[str, Any] = {e.config: e.report.get("optimal_rate") or {} for e in mine}
     out = []
     for a, b in sweep.report.compare:
         ra, rb = by.get(a), by.get(b)
@@ -87,7 +87,8 @@ def _target(sweep: Sweep, mine: Sequence[Entry]) -> dict[str, Any] | None:
     e = next((e for e in mine if e.config == conf), None)
     if e is None:
         return None
-    lo = (e.report.get("optimal_rate") or {}).get("wilson95", [0.0])[0]
+    rate: Any = e.report.get("optimal_rate") or {}   # (None: the optimum is not known)
+    lo = rate.get("wilson95", [0.0])[0]
     return {"config": conf, "lower_bound": bound, "wilson_low": lo, "met": lo >= bound}
 
 

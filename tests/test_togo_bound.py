@@ -1,0 +1,185 @@
+"""The time-to-go bound of tltlc.product.bound: a lower bound of the planner's exact table on
+every state of every suite task, its cubes sound against the letters the world really
+produces, and its tables equal to a naive breadth-first search of the relaxed game."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tltlc.game.env import VecEnv
+from tltlc.game.rewards import Observation, Rewards
+from tltlc.product.bound import relaxed_time_to_go, situations, time_to_go_bound
+from tltlc.product.dynamics import Dynamics
+from tltlc.product.togo import time_to_go, togo_kind
+from tltlc.task import load_task, task_from_text
+
+ROOT = Path(__file__).resolve().parents[1]
+SUITE = json.loads((ROOT / "specs/suite/suite.json").read_text())
+TASKS = SUITE["tasks"] if isinstance(SUITE, dict) else SUITE
+
+
+def _task(t, **kw):
+    return load_task(ROOT / t["spec"], ROOT / t["world"], **kw)
+
+
+@pytest.mark.parametrize("t", TASKS, ids=[t["name"] for t in TASKS])
+def test_bound_never_exceeds_the_exact_time_to_go(t):
+    task = _task(t)
+    D = time_to_go(task.world, task.fspa, predicates=task.predicates)
+    LB = time_to_go_bound(task.world, task.fspa)
+    P, Q = D.table.shape
+    pos = D.graph.pos[:P]
+    tight = finite = 0
+    for q in range(Q):
+        lb, d = LB(pos, np.full(P, q)), D.table[:, q]
+        assert (lb <= d).all(), (t["name"], q)
+        # where success is reachable the bound is finite; where the bound is inf, so is D
+        assert np.isfinite(lb[np.isfinite(d)]).all()
+        m = np.isfinite(d)
+        finite += int(m.sum())
+        tight += int((lb[m] == d[m]).sum())
+        per = LB.per_agent(pos, np.full(P, q))
+        assert per.shape == (P, len(task.world.agents))
+        assert (per[np.isfinite(d)] <= d[np.isfinite(d), None]).all()
+    assert tight > 0   # the bound is not trivially 0 anywhere
+
+
+def test_bound_is_exact_for_one_agent_on_a_corridor():
+    world = """format: tltlc.world
+version: 1
+name: corridor
+graph: {grid: {rows: 1, cols: 6}}
+requests: {a: {at: [5]}, b: {at: [0]}}
+agents: {r1: {start: 2, services: [a, b]}}
+horizon: 30
+"""
+    p = ROOT / "build" / "test-bound-corridor.yaml"
+    p.parent.mkdir(exist_ok=True)
+    p.write_text(world)
+    task = task_from_text("spec go(a) T (do(a) & (go(b) T do(b)))", "x.tltl", p)
+    H, informative = relaxed_time_to_go(task.world, task.fspa, 0)
+    assert informative
+    D = time_to_go(task.world, task.fspa, predicates=task.predicates)
+    env = VecEnv(task.world, task.fspa, task.energy, Rewards.parse("original"), Observation(),
+                 predicates=task.predicates)
+    env.reset(1)
+    q0 = int(env.q[0])
+    # by hand: 3 steps to 5, serve a, 5 steps to 0, serve b = 10
+    assert H[q0, 2] == 10 == D(np.array([[2]]), np.array([q0]))[0]
+
+
+@pytest.mark.parametrize("name", ["paper", "three-shared", "handover", "four-robots"])
+def test_cubes_hold_every_letter_the_world_produces(name):
+    """Every letter of every joint step, projected on agent i's (v', served), lies in the
+    cube of that situation: the relaxation's premise, checked by enumerating the others'
+    positions and actions (small worlds)."""
+    t = next(t for t in TASKS if t["name"] == name)
+    task = _task(t)
+    w, fspa = task.world, task.fspa
+    dyn = Dynamics.of(w)
+    n = len(w.agents)
+    rng = np.random.default_rng(0)
+    k = len(fspa.predicates)
+    weights = np.int64(1) << np.arange(k, dtype=np.int64)
+    for i in range(n):
+        care, val = situations(w, fspa.predicate_nodes, fspa.predicates, i)
+        # random joint states and actions (every agent inside its reach)
+        B = 20000
+        pos = np.stack([rng.choice(np.array(a.reach), B) for a in w.agents], axis=1)
+        act = np.stack([rng.integers(0, dyn.num_actions[j], B) for j in range(n)], axis=1)
+        new, bits = dyn.step(pos, act)
+        letters = task.predicates.truth(new, dyn.finished_bool(bits)) @ weights
+        srv = dyn.serve[i][pos[:, i], act[:, i]] + 1
+        c, v = care[new[:, i], srv], val[new[:, i], srv]
+        assert ((letters & c) == v).all(), (name, i)
+
+
+def _naive_H(task, i):
+    """The relaxed game of agent i by breadth-first search backwards over (q, v), each
+    successor set found by enumerating every letter of the cube with Fspa.step."""
+    w, fspa = task.world, task.fspa
+    dyn = Dynamics.of(w)
+    care, val = situations(w, fspa.predicate_nodes, fspa.predicates, i)
+    k = len(fspa.predicates)
+    V = w.graph.num_vertices
+    finals = {s.id for s in fspa.states if s.final}
+    traps = {s.id for s in fspa.states if s.trap}
+    succ: dict[tuple[int, int], set[tuple[int, int]]] = {}
+    for v in w.agents[i].reach:
+        for a in range(int(dyn.num_actions[i])):
+            v2 = int(dyn.move[i, v, a])
+            s2 = int(dyn.serve[i, v, a]) + 1
+            cr, vl = int(care[v2, s2]), int(val[v2, s2])
+            free = [j for j in range(k) if not (cr >> j) & 1]
+            for q in range(fspa.num_states):
+                if q in finals or q in traps:
+                    continue
+                for bitsets in itertools.product((0, 1), repeat=len(free)):
+                    x = vl | sum(b << j for b, j in zip(bitsets, free, strict=True))
+                    q2 = fspa.diagram.step(q, x)
+                    succ.setdefault((q2, v2), set()).add((q, v))
+    H = np.full((fspa.num_states, V), np.inf)
+    todo = deque()
+    for q in finals:
+        for v in range(V):
+            H[q, v] = 0
+            todo.append((q, v))
+    while todo:
+        q2, v2 = todo.popleft()
+        for q, v in succ.get((q2, v2), ()):
+            if H[q, v] == np.inf:
+                H[q, v] = H[q2, v2] + 1
+                todo.append((q, v))
+    return H
+
+
+@pytest.mark.parametrize("name", ["paper", "sequence-hazard", "four-robots"])
+def test_tables_equal_a_naive_search(name):
+    t = next(t for t in TASKS if t["name"] == name)
+    task = _task(t)
+    for i in range(len(task.world.agents)):
+        H, _ = relaxed_time_to_go(task.world, task.fspa, i)
+        reach = list(task.world.agents[i].reach)
+        np.testing.assert_array_equal(H[:, reach], _naive_H(task, i)[:, reach])
+
+
+def test_decomposed_bound_below_the_monolithic_exact_table():
+    """sequence-hazard decomposed (2 components) against its monolithic exact table, on
+    the states random rollouts reach: the same actions in both games."""
+    t = next(t for t in TASKS if t["name"] == "sequence-hazard")
+    mono, prod = _task(t, decompose="never"), _task(t, decompose="always")
+    assert type(prod.fspa).__name__ == "ProductFspa"
+    D = time_to_go(mono.world, mono.fspa, predicates=mono.predicates)
+    LB = time_to_go_bound(prod.world, prod.fspa)
+    e1 = VecEnv(mono.world, mono.fspa, mono.energy, Rewards.parse("original"), Observation(),
+                predicates=mono.predicates)
+    e2 = VecEnv(prod.world, prod.fspa, prod.energy, Rewards.parse("original"), Observation(),
+                predicates=prod.predicates)
+    e1.reset(256)
+    e2.reset(256)
+    rng = np.random.default_rng(1)
+    checked = 0
+    for _ in range(40):
+        act = (rng.random((256, e1.n)) * e1.dyn.num_actions).astype(np.int64)
+        _, _, d1, _ = e1.step(act)
+        _, _, d2, _ = e2.step(act)
+        np.testing.assert_array_equal(d1, d2)
+        live = ~e1.done
+        if live.any():
+            assert (LB(e2.pos[live], e2.q[live]) <= D(e1.pos[live], e1.q[live])).all()
+            checked += int(live.sum())
+    assert checked > 1000
+
+
+def test_auto_picks_exact_on_the_suite_and_the_bound_for_products():
+    for t in TASKS:
+        task = _task(t)
+        assert togo_kind(task.world, task.fspa, "auto") == "exact", t["name"]
+    prod = _task(TASKS[2], decompose="always")
+    assert togo_kind(prod.world, prod.fspa, "auto") == "bound"

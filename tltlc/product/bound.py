@@ -1,0 +1,329 @@
+"""A time-to-go that needs no joint search: a lower bound of the planner's exact ``D``
+composed from each agent's own distances and the automaton (docs/rewards.md, "togo").
+
+For agent ``i`` alone, the *relaxed game* has states ``(q, v)`` (an automaton state and
+the agent's vertex) and one step per world step: the agent takes one of its actions from
+``v`` (a move, ε, or a serve of one of its requests where it stands), landing on ``v'``,
+and the automaton reads any letter that the world *could* produce with agent ``i`` at
+``v'`` having served ``s_i`` (or nothing), whatever the other agents do:
+
+- an atom that depends on agent ``i`` only (``at(i, x)``, ``in(i, z)``, ``dist(i, .)``
+  comparisons, ``go(s)``/``do(s)`` of a request whose one owner is ``i``) has the value it
+  has there;
+- ``go(s)`` of a shared request (``serve: all``) that ``i`` owns is false where
+  ``i``'s own distance to ``l(s)`` already makes it false, else either; ``do(s)`` is
+  false unless ``i`` served ``s``, else either;
+- ``go(s)``/``do(s)`` of a ``serve: any`` request that ``i`` owns is true where ``i``'s own
+  part makes it true, else either; ``in(any, z)`` is true where ``v'`` is in ``z``, else
+  either;
+- every other atom (another agent's, a comparison of several agents' terms) is either.
+
+Each such set of letters is a cube; ``q`` may go to every state that some letter of the
+cube leads to. ``H_i(q, v)`` is the fewest steps from ``(q, v)`` to a final state of this
+relaxed game (``inf`` where none is reachable; 0 in a final state), computed backwards by
+Bellman sweeps over the whole ``[Q, V]`` array.
+
+**What it bounds.** A team trajectory from ``(p, q)`` that succeeds in ``D(p, q)`` steps
+gives agent ``i`` a path of its own with letters inside the cubes above (the real letter is
+one of the letters the cube allows), so ``H_i(q, p_i) <= D(p, q)`` for every agent, and
+
+    LB(p, q) = max_i H_i(q, p_i) <= D(p, q).
+
+For a decomposed automaton (:mod:`tltlc.automata.product`) every component must be final at
+the success, so ``LB = max_c max_i H_{c,i}(q_c, p_i)``, the tables computed per component
+over its own predicates. ``tests/test_togo_bound.py`` checks ``LB <= D`` on every state of
+every suite task's exact table.
+
+**Cost.** Per component and agent one ``[Q_c, V]`` table; a sweep gathers, per class of
+the agent's situations (distinct cubes, a handful), the component's edges between the
+classes' vertices: time ``O(sweeps x sum_c edges_c x V x actions)`` and memory
+``O(n x V x sum_c Q_c)``, linear in agents, vertices and automaton states; no position
+tuple of two agents is ever formed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..automata.fspa import Fspa
+from ..automata.product import ProductFspa
+from ..errors import PlanError
+from ..logic import syntax as S
+from ..world.model import World
+from ..world.predicates import bind_atoms
+from .dynamics import Dynamics
+
+_CHUNK = 1 << 22       # (edge, entry) pairs gathered at a time
+
+
+def _agents_of(p: S.Predicate, world: World) -> tuple[set[int], bool]:
+    """The agents whose state the atom reads (owners of the requests of its go/do, the
+    agents of at/in/dist; every agent for in(any, .)), and whether it reads do()."""
+    agents: set[int] = set()
+    reads_do = False
+    stack: list[object] = [p.term] if isinstance(p, S.Atom) else [p.left, p.right]
+    n = len(world.agents)
+    while stack:
+        t = stack.pop()
+        if isinstance(t, S.Call):
+            a0 = t.args[0] if t.args else None
+            if t.name in ("go", "do") and isinstance(a0, S.Name):
+                r = world.request_index(a0.id)
+                if r is not None:
+                    agents |= set(world.requests[r].owners)
+                reads_do |= t.name == "do"
+            elif isinstance(a0, S.Name):
+                i = world.agent_index(a0.id)
+                agents |= set(range(n)) if i is None else {i}
+            stack.extend(t.args[1:])
+        elif isinstance(t, S.Arith):
+            stack += [t.left, t.right]
+        elif isinstance(t, S.Neg):
+            stack.append(t.operand)
+    return agents, reads_do
+
+
+def _call_of(p: S.Predicate) -> tuple[str, str] | None:
+    """``(name, first argument)`` of an atom that is one bare call, else None."""
+    if isinstance(p, S.Atom) and isinstance(p.term, S.Call) and p.term.args \
+            and isinstance(p.term.args[0], S.Name):
+        return p.term.name, p.term.args[0].id
+    return None
+
+
+def situations(world: World, atoms: Sequence[S.Predicate], names: Sequence[str], i: int
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Agent ``i``'s situations ``(v', s_i)`` (every vertex, and the requests it can serve
+    there) as cubes over ``atoms``: ``care [V, 1 + R]`` and ``val`` (int64 bitmasks; column
+    0 of the second axis: nothing served, ``1 + s``: request ``s`` served)."""
+    V, R = world.graph.num_vertices, len(world.requests)
+    care = np.zeros((V, 1 + R), dtype=np.int64)
+    val = np.zeros((V, 1 + R), dtype=np.int64)
+    starts = np.array([a.start for a in world.agents], dtype=np.int64)
+    pos = np.tile(starts, (V, 1))
+    pos[:, i] = np.arange(V)
+    c1 = float(world.go)
+    for j, (p, name) in enumerate(zip(atoms, names, strict=True)):
+        bit = np.int64(1) << j
+        agents, reads_do = _agents_of(p, world)
+        call = _call_of(p)
+        if agents <= {i}:      # this agent's alone: its exact value
+            bound = bind_atoms([p], world, [name])
+            for col in range(1 + R):
+                fin = np.zeros((V, R), dtype=bool)
+                if col and reads_do:
+                    fin[:, col - 1] = True
+                truth = bound.values(pos, fin)[:, 0] > 0
+                care[:, col] |= bit
+                val[:, col] |= np.where(truth, bit, 0)
+            continue
+        if call is None or i not in agents:
+            continue           # another agent's, or several agents' terms: either value
+        fn, arg = call
+        if fn == "in":          # in(any, z): true where this agent is in z
+            mask = np.zeros(V, dtype=bool)
+            mask[list(world.zone(arg) or ())] = True
+            care[mask, :] |= bit
+            val[mask, :] |= bit
+            continue
+        r = world.request_index(arg)
+        if r is None or fn not in ("go", "do"):
+            continue
+        req = world.requests[r]
+        if fn == "go":
+            d = _own_distance(world, i, req.at)
+            if req.any_of:      # true where this owner alone makes it true
+                sure = c1 - d > 0
+                care[sure, :] |= bit
+                val[sure, :] |= bit
+            else:               # shared: false where this owner is too far
+                off = c1 - d <= 0
+                care[off, :] |= bit
+        else:                   # do(s)
+            for col in range(1 + R):
+                served = col == 1 + r
+                if req.any_of and served:
+                    care[:, col] |= bit
+                    val[:, col] |= bit
+                elif not req.any_of and not served:
+                    care[:, col] |= bit
+    return care, val
+
+
+def _own_distance(world: World, i: int, at: Sequence[int]) -> np.ndarray:
+    from ..world.graph import distances
+
+    d = distances(world)[i][:, list(at)].min(axis=1)
+    return np.where(np.isfinite(d), d, float(world.graph.num_vertices))
+
+
+def _successor_sets(fspa: Fspa, care: np.ndarray, val: np.ndarray
+                    ) -> list[list[frozenset[int]]]:
+    """For each cube ``(care[c], val[c])`` and state ``q``: the states some letter of the
+    cube leads to from ``q`` (a walk of ``q``'s diagram that takes both branches of the
+    variables the cube leaves free)."""
+    nodes = fspa.diagram.nodes
+    roots = fspa.diagram.roots
+    return [_leaves_of_cube(nodes, roots, cr, vl)
+            for cr, vl in zip(care.tolist(), val.tolist(), strict=True)]
+
+
+def _leaves_of_cube(nodes: Sequence[tuple[int, int, int]], roots: Sequence[int], cr: int,
+                    vl: int) -> list[frozenset[int]]:
+    """Per root, the leaves some letter of the cube ``(cr, vl)`` reaches (memoized per
+    diagram node)."""
+    memo: dict[int, frozenset[int]] = {}
+
+    def leaves(r: int) -> frozenset[int]:
+        if r < 0:
+            return frozenset((-r - 1,))
+        got = memo.get(r)
+        if got is not None:
+            return got
+        v, lo, hi = nodes[r]
+        if (cr >> v) & 1:
+            got = leaves(hi if (vl >> v) & 1 else lo)
+        else:
+            got = leaves(lo) | leaves(hi)
+        memo[r] = got
+        return got
+
+    return [leaves(r) for r in roots]
+
+
+def relaxed_time_to_go(world: World, fspa: Fspa, i: int, dyn: Dynamics | None = None
+                       ) -> tuple[np.ndarray, bool]:
+    """``H_i [Q, V]`` of the module docstring for agent ``i`` (float64, ``inf`` where no
+    final state is reachable), and whether agent ``i``'s situations constrain the
+    automaton at all (False: every letter is possible everywhere, ``H_i`` is the
+    automaton's own distance)."""
+    dyn = dyn or Dynamics.of(world)
+    V, Q = world.graph.num_vertices, fspa.num_states
+    care, val = situations(world, fspa.predicate_nodes, fspa.predicates, i)
+    informative = bool(care.any())
+    # the agent's distinct (v, v', served) steps
+    nA = int(dyn.num_actions[i])
+    src = np.repeat(np.arange(V, dtype=np.int64), nA)
+    act = np.tile(np.arange(nA, dtype=np.int64), V)
+    dst = dyn.move[i][src, act]
+    srv = dyn.serve[i][src, act] + 1
+    reach = np.zeros(V, dtype=bool)
+    reach[list(world.agents[i].reach)] = True
+    keep = reach[src]
+    src, dst, srv = src[keep], dst[keep], srv[keep]
+    triples = np.unique(np.stack([src, dst, srv], axis=1), axis=0)
+    src, dst, srv = triples[:, 0], triples[:, 1], triples[:, 2]
+    cube = np.stack([care[dst, srv], val[dst, srv]], axis=1)
+    ucubes, cls = np.unique(cube, axis=0, return_inverse=True)
+    cls = cls.reshape(-1)
+    succ = _successor_sets(fspa, ucubes[:, 0], ucubes[:, 1])
+    final = np.array([s.final for s in fspa.states])
+    trap = np.array([s.trap for s in fspa.states])
+    live = ~(final | trap)
+    H = np.full((Q, V), np.inf)
+    H[final] = 0.0
+    # per class: its edges (q -> q', q live) sorted by q, and its steps (v -> v')
+    plans = []
+    for c in range(len(ucubes)):
+        eq = [(q, t) for q in np.flatnonzero(live).tolist() for t in sorted(succ[c][q])]
+        if not eq:
+            continue
+        e = np.array(eq, dtype=np.int64)
+        steps = np.flatnonzero(cls == c)
+        plans.append((e[:, 0], e[:, 1], src[steps], dst[steps]))
+    while True:
+        best = np.full((Q, V), np.inf)
+        for eq_src, eq_dst, v_src, v_dst in plans:
+            starts = np.flatnonzero(np.r_[True, eq_src[1:] != eq_src[:-1]])
+            qs = eq_src[starts]
+            # G[q, v'] = min over the class's successors q' of q of H[q', v'], for the
+            # class's distinct landing vertices v' (edges x vertices, chunked) ...
+            dests, at = np.unique(v_dst, return_inverse=True)
+            G = np.empty((len(qs), len(dests)))
+            per = max(1, _CHUNK // max(1, len(eq_src)))
+            for lo in range(0, len(dests), per):
+                cand = H[eq_dst[:, None], dests[None, lo:lo + per]]     # [edges, vertices]
+                G[:, lo:lo + per] = np.minimum.reduceat(cand, starts, axis=0)
+            # ... then per source vertex the least over its steps (sorted by source)
+            vstarts = np.flatnonzero(np.r_[True, v_src[1:] != v_src[:-1]])
+            red = np.minimum.reduceat(G[:, at.reshape(-1)], vstarts, axis=1)
+            block = np.ix_(qs, v_src[vstarts])
+            best[block] = np.minimum(best[block], red)
+        new = np.where(live[:, None], np.minimum(H, best + 1.0), H)
+        if np.array_equal(new, H):
+            return H, informative
+        H = new
+
+
+@dataclass
+class TimeToGoBound:
+    """``LB(p, q)`` of the module docstring: the tables ``H[c] [n, Q_c, V]`` per component
+    (one for a monolithic automaton), and which agents each component's relaxation
+    constrains (``informative [K, n]``). Called like the exact
+    :class:`~tltlc.product.togo.TimeToGo`."""
+
+    tables: list[np.ndarray]
+    informative: np.ndarray
+    product: ProductFspa | None = None
+
+    def _qs(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=np.int64)
+        return q[:, None] if self.product is None else self.product.decode(q)
+
+    def __call__(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """``LB`` of the states ``(pos [N, n], q [N])`` (``inf``: no success reachable)."""
+        qs = self._qs(q)
+        n = pos.shape[1]
+        out = np.zeros(len(qs))
+        for c, H in enumerate(self.tables):
+            for i in range(n):
+                np.maximum(out, H[i, qs[:, c], pos[:, i]], out=out)
+        return out
+
+    def per_agent(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """``[N, n]``: each agent's own bound, ``max_c H_{c,i}(q_c, p_i)`` over the
+        components its situations constrain (0 where none does; ``inf`` where some
+        component cannot reach acceptance)."""
+        qs = self._qs(q)
+        N, n = pos.shape
+        out = np.zeros((N, n))
+        dead = np.zeros(N, dtype=bool)
+        for c, H in enumerate(self.tables):
+            for i in range(n):
+                h = H[i, qs[:, c], pos[:, i]]
+                dead |= ~np.isfinite(h)
+                if self.informative[c, i]:
+                    np.maximum(out[:, i], h, out=out[:, i])
+        out[dead] = np.inf
+        return out
+
+    @property
+    def finite_max(self) -> float:
+        m = 0.0
+        for H in self.tables:
+            fin = H[np.isfinite(H)]
+            if fin.size:
+                m = max(m, float(fin.max()))
+        return m
+
+
+def time_to_go_bound(world: World, fspa: Fspa | ProductFspa) -> TimeToGoBound:
+    """The :class:`TimeToGoBound` of ``fspa`` (or of each component of a product) in
+    ``world``."""
+    dyn = Dynamics.of(world)
+    comps = list(fspa.components) if isinstance(fspa, ProductFspa) else [fspa]
+    n = len(world.agents)
+    tables, informative = [], np.zeros((len(comps), n), dtype=bool)
+    for c, comp in enumerate(comps):
+        per = []
+        for i in range(n):
+            H, inf = relaxed_time_to_go(world, comp, i, dyn)
+            per.append(H)
+            informative[c, i] = inf
+        tables.append(np.stack(per))
+    if not tables:  # pragma: no cover - an automaton has a state
+        raise PlanError("no automaton to bound")
+    return TimeToGoBound(tables, informative, fspa if isinstance(fspa, ProductFspa) else None)
