@@ -100,6 +100,8 @@ def measure(task: dict, out: Path, resume: bool) -> dict:
             cfg = json.loads((run / "config.json").read_text())
             row["game"] = cfg.get("game")
             row["observation"] = cfg["config"].get("observation")
+            row["config"] = {k: cfg["config"].get(k) for k in ("togo", "togo_share",
+                                                                "ppo_lambda", "episodes")}
     done.write_text(json.dumps(row, indent=1))
     return row
 
@@ -152,7 +154,7 @@ def markdown(tasks: list[dict], rows: list[dict]) -> str:
         lines.append(
             f"| {task['name']} | {task['agents']} | {task['grid']} | "
             f"{task['joint_tuples']:.2e} | {ref}{kind} | {automaton} | "
-            f"{game.get('togo', '-')} | {row.get('observation', '-')} | "
+            f"{(row.get('config') or {}).get('togo', '-')} | {row.get('observation', '-')} | "
             + (f"{100 * v['success']:.1f} % ({mark(ok['success'])})" if v["success"] is not None
                else f"failed (train rc {row['train_rc']})")
             + f" | {'-' if steps is None else f'{steps:.2f}'} | "

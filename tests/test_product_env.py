@@ -102,3 +102,57 @@ def test_product_training_runs_and_evaluates(tmp_path, monkeypatch):
     assert len(meta["game"]["components"]) >= 2
     rep = evaluate(out, 2)
     assert rep["seeds"] == 2 and rep["optimal_makespan"] is None
+
+
+# ----------------------------------------------------------------- a coarser clock
+
+
+def test_coarse_clock_observation_codes():
+    """``+clock/c``: the env's codes are those of the step counted in units of c (by hand:
+    the code of step t is the code of step c * (t // c) of the plain clock), the text
+    round-trips, and the table has ceil(H / c) clock values."""
+    from tltlc.game.env import num_observations
+
+    t = next(t for t in TASKS if t["name"] == "paper")
+    task = load_task(ROOT / t["spec"], ROOT / t["world"])
+    w = task.world
+    plain = VecEnv(w, task.fspa, task.energy, Rewards.parse("original"),
+                   Observation.parse("vertex+services+clock"), predicates=task.predicates)
+    coarse = VecEnv(w, task.fspa, task.energy, Rewards.parse("original"),
+                    Observation.parse("vertex+services+clock/4"), predicates=task.predicates)
+    assert coarse.observation == "vertex+services+clock/4"
+    P = plain.observation_period
+    assert coarse.observation_period == P == w.graph.num_vertices * (1 << plain.K)
+    H = w.horizon
+    assert coarse.num_observations == num_observations(w, coarse.observation) == P * -(-H // 4)
+    rng = np.random.default_rng(3)
+    o1, o2 = plain.reset(32), coarse.reset(32)
+    for step in range(H):
+        t = min(step, H - 1)
+        assert ((o1 - o2) == P * (t - t // 4)).all()
+        assert (o2 < coarse.num_observations).all()
+        act = (rng.random((32, plain.n)) * plain.dyn.num_actions).astype(np.int64)
+        o1, *_ = plain.step(act)
+        o2, *_ = coarse.step(act)
+
+
+@pytest.mark.parametrize("text", ["vertex+clock/0", "vertex+clock/x", "vertex+clock/",
+                                  "vertex+clock/2+clock", "clock/8"])
+def test_bad_clock_units_are_refused(text):
+    with pytest.raises(GameError):
+        Observation.parse(text)
+
+
+def test_auto_observation_coarsens_the_clock_on_the_scale_tasks_only():
+    from tltlc.learn.config import load_config
+    from tltlc.learn.groups import resolve_observation
+    from tltlc.world.load import load_world
+
+    for t in json.loads((ROOT / "specs/scale/scale.json").read_text()):
+        cfg = load_config(None, {"spec": str(ROOT / t["spec"]), "world": str(ROOT / t["world"])})
+        got = resolve_observation(cfg, load_world(ROOT / t["world"])).observation.terms
+        assert got.startswith("vertex+services+clock/"), (t["name"], got)
+    for t in TASKS:   # the suite keeps the clock of every step
+        cfg = load_config(None, {"spec": str(ROOT / t["spec"]), "world": str(ROOT / t["world"])})
+        got = resolve_observation(cfg, load_world(ROOT / t["world"])).observation.terms
+        assert got == "vertex+services+clock", t["name"]

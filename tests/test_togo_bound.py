@@ -32,7 +32,7 @@ def _task(t, **kw):
 def test_bound_never_exceeds_the_exact_time_to_go(t):
     task = _task(t)
     D = time_to_go(task.world, task.fspa, predicates=task.predicates)
-    LB = time_to_go_bound(task.world, task.fspa)
+    LB = time_to_go_bound(task.world, task.fspa, split=False)   # over the automaton itself
     P, Q = D.table.shape
     pos = D.graph.pos[:P]
     tight = finite = 0
@@ -74,12 +74,16 @@ horizon: 30
     assert H[q0, 2] == 10 == D(np.array([[2]]), np.array([q0]))[0]
 
 
-@pytest.mark.parametrize("name", ["paper", "three-shared", "handover", "four-robots"])
+SCALE = {t["name"]: t for t in json.loads((ROOT / "specs/scale/scale.json").read_text())}
+
+
+@pytest.mark.parametrize("name", ["paper", "three-shared", "handover", "four-robots",
+                                  "warehouse", "twelve-robots", "bench-triples"])
 def test_cubes_hold_every_letter_the_world_produces(name):
-    """Every letter of every joint step, projected on agent i's (v', served), lies in the
-    cube of that situation: the relaxation's premise, checked by enumerating the others'
-    positions and actions (small worlds)."""
-    t = next(t for t in TASKS if t["name"] == name)
+    """Every letter of random joint steps, projected on agent i's (v', served), lies in
+    the cube of that situation: the relaxation's premise. The scale tasks bring in(any, z)
+    and in(r, z) atoms (twelve-robots: G !in(any, hazard))."""
+    t = next((t for t in TASKS if t["name"] == name), None) or SCALE[name]
     task = _task(t)
     w, fspa = task.world, task.fspa
     dyn = Dynamics.of(w)
@@ -98,6 +102,9 @@ def test_cubes_hold_every_letter_the_world_produces(name):
         srv = dyn.serve[i][pos[:, i], act[:, i]] + 1
         c, v = care[new[:, i], srv], val[new[:, i], srv]
         assert ((letters & c) == v).all(), (name, i)
+        if name == "twelve-robots":   # the hazard zone is determined where the agent is in it
+            hz = [j for j, p in enumerate(fspa.predicates) if p == "in(any, hazard)"]
+            assert hz and (care[list(w.zone("hazard") or ()), 0] >> hz[0] & 1).all()
 
 
 def _naive_H(task, i):
@@ -177,9 +184,61 @@ def test_decomposed_bound_below_the_monolithic_exact_table():
     assert checked > 1000
 
 
+@pytest.mark.parametrize("t", TASKS, ids=[t["name"] for t in TASKS])
+def test_the_bound_over_the_formulas_components_is_a_bound_too(t):
+    """The default bound of a monolithic automaton is computed over its formula's
+    components, which the env steps beside it (``tracked``): on the states random
+    rollouts reach, it stays below the exact table, and the env's potential is its own."""
+    task = _task(t)
+    D = time_to_go(task.world, task.fspa, predicates=task.predicates)
+    LB = time_to_go_bound(task.world, task.fspa)
+    env = VecEnv(task.world, task.fspa, task.energy,
+                 Rewards.parse("original+togo", togo="bound", togo_share="team"),
+                 Observation(), predicates=task.predicates, togo=LB)
+    env.reset(256)
+    rng = np.random.default_rng(2)
+    for _ in range(task.world.horizon):
+        live = ~env.done
+        if not live.any():
+            break
+        codes = env.bound_codes()
+        lb = LB(env.pos[live], codes[live])
+        assert (lb <= D(env.pos[live], env.q[live])).all()
+        np.testing.assert_array_equal(env.togo_phi[live],
+                                      np.where(np.isfinite(lb), -lb, env.togo_dead))
+        act = (rng.random((256, env.n)) * env.dyn.num_actions).astype(np.int64)
+        env.step(act)
+
+
 def test_auto_picks_exact_on_the_suite_and_the_bound_for_products():
     for t in TASKS:
         task = _task(t)
         assert togo_kind(task.world, task.fspa, "auto") == "exact", t["name"]
     prod = _task(TASKS[2], decompose="always")
     assert togo_kind(prod.world, prod.fspa, "auto") == "bound"
+
+
+def test_vectorized_look_ups_equal_a_loop_over_components_and_agents():
+    """LB and per_agent gather every component and agent at once; a plain loop over them
+    gives the same numbers (twelve-robots: 9 components, 12 agents)."""
+    t = SCALE["twelve-robots"]
+    task = _task(t)
+    LB = time_to_go_bound(task.world, task.fspa)
+    rng = np.random.default_rng(5)
+    N, n = 300, len(task.world.agents)
+    pos = np.stack([rng.choice(np.array(a.reach), N) for a in task.world.agents], axis=1)
+    qs = np.stack([rng.integers(0, c.num_states, N) for c in task.fspa.components], axis=1)
+    codes = task.fspa.encode(qs)
+    team = np.zeros(N)
+    per = np.zeros((N, n))
+    dead = np.zeros(N, dtype=bool)
+    for c, H in enumerate(LB.tables):
+        for i in range(n):
+            h = H[i, qs[:, c], pos[:, i]]
+            team = np.maximum(team, h)
+            dead |= ~np.isfinite(h)
+            if LB.informative[c, i]:
+                per[:, i] = np.maximum(per[:, i], h)
+    per[dead] = np.inf
+    np.testing.assert_array_equal(LB(pos, codes), team)
+    np.testing.assert_array_equal(LB.per_agent(pos, codes), per)

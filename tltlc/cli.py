@@ -190,7 +190,8 @@ def _complete_reward(incomplete: str) -> list[str]:
 
 
 def _complete_observation(incomplete: str) -> list[str]:
-    return _terms(incomplete, ("vertex",), OBSERVATION_PARTS)
+    got = _terms(incomplete, ("vertex",), OBSERVATION_PARTS)
+    return (["auto"] + got) if "auto".startswith(incomplete) else got
 
 
 app = typer.Typer(

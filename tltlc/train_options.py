@@ -28,8 +28,8 @@ OPTIONS = (
     ('togo_share',
      '--togo-share',
      'str',
-     'team',
-     "With the bound: team (one potential) or agent (each agent's own bound as its potential).",
+     'agent',
+     "With the bound: agent (each agent's own bound as its potential) or team (one potential).",
      None,
      None),
     ('observation',
@@ -37,8 +37,8 @@ OPTIONS = (
      'str',
      'auto',
      "What each agent observes: vertex (the paper's), plus +services (its own finished services) "
-     'and/or +clock (the step); auto: vertex+services+clock where its policy tables are small '
-     'enough, else vertex+services.',
+     'and/or +clock (the step; clock/c: in units of c steps); auto: vertex+services+clock where '
+     'its policy tables are small enough, else a coarser clock.',
      None,
      'observation'),
     ('memory', '--memory', 'int', '1', 'Memory nodes M of the policy graphs (ppo, gaps).', 1, None),

@@ -62,6 +62,7 @@ from .rewards import (
     Observation,
     RewardParams,
     Rewards,
+    clock_every,
     parse_observation,
 )
 
@@ -97,6 +98,7 @@ class _Step:
     phi: np.ndarray
     togo: np.ndarray | None = None
     own: np.ndarray | None = None
+    bq: np.ndarray | None = None    # the time-to-go bound's own codes, where it tracks them
 
 
 class VecEnv:
@@ -179,6 +181,9 @@ class VecEnv:
             # one potential per agent (the bound's own tables) or one for the team
             self._togo_agent = (self.togo_kind == "bound"
                                 and self.params.togo_share == "agent")
+            # a bound over the components of the formula, stepped beside the automaton
+            self._bprod = (self.togo.product if isinstance(self.togo, TimeToGoBound)
+                           and self.togo.tracked else None)
             # Phi where success cannot be reached: below every episode that ends otherwise
             # (docs/rewards.md, "togo"), so that the trap returns less than idling
             self.togo_dead = -(self.togo.finite_max + (1.0 + step_cost) * self.horizon + 1.0)
@@ -193,7 +198,11 @@ class VecEnv:
         # x_0 as the history stores it: a joint index, or the predicate values
         self._x0 = v0[0] if j0 is None else int(j0[0])
         if self._want_togo:
-            self._togo0: Any = (self._togo_potential(start, np.array([self._q0]))[0]
+            self._bq0 = (int(self._bprod.step_letters(np.array([self._bprod.initial]),
+                                                      self.fs.letters(v0))[0])
+                         if self._bprod is not None else 0)
+            self._togo0: Any = (self._togo_potential(start, np.array([self._q0]),
+                                                     np.array([self._bq0]))[0]
                                 if not self.fs.terminal[self._q0] else 0.0)
         self.B = 0
 
@@ -234,7 +243,8 @@ class VecEnv:
         V = w.graph.num_vertices
         self.K = max((len(a.services) for a in w.agents), default=0) if self._own else 0
         self.num_observations = num_observations(w, self.observation)
-        # with a clock, o = (o without it) + observation_period * t; else 0
+        # with a clock, o = (o without it) + observation_period * (t // every); else 0
+        self._every = self.observed.every
         self.observation_period = V * (1 << self.K) if self._clock else 0
         if self._own:
             # for the flat (agent, vertex, action) index of Dynamics: the request the
@@ -253,12 +263,24 @@ class VecEnv:
         V = self.world.graph.num_vertices
         code = self.own if self._own else 0
         if self._clock:
-            code = code + (np.minimum(self.t, self.horizon - 1) << self.K)[:, None]
+            t = np.minimum(self.t, self.horizon - 1)
+            if self._every > 1:
+                t = t // self._every
+            code = code + (t << self.K)[:, None]
         return self.pos + V * code
 
-    def _togo_potential(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
+    def bound_codes(self) -> np.ndarray:
+        """The states the time-to-go bound reads: its own components' codes where it
+        tracks them (``TimeToGoBound.tracked``), else the automaton's."""
+        return self.bq if getattr(self, "_bprod", None) is not None else self.q
+
+    def _togo_potential(self, pos: np.ndarray, q: np.ndarray, bq: np.ndarray | None = None
+                        ) -> np.ndarray:
         """``Phi = -D`` (``[N]``), or per agent ``-H_i`` (``[N, n]``, ``togo_share:
         agent``); ``togo_dead`` where success cannot be reached."""
+        if self._bprod is not None:
+            assert bq is not None
+            q = bq
         if self._togo_agent:
             assert isinstance(self.togo, TimeToGoBound)
             d = self.togo.per_agent(pos, q)
@@ -405,6 +427,8 @@ class VecEnv:
         if self._want_togo:
             self.togo_phi = np.tile(np.asarray(self._togo0, dtype=np.float64),
                                     (B, 1) if self._togo_agent else B)
+            if self._bprod is not None:
+                self.bq = np.full(B, self._bq0, dtype=np.int64)
         if self._own:
             self.own = np.zeros((B, self.n), dtype=np.int64)
         if self.joint:
@@ -431,7 +455,7 @@ class VecEnv:
         return self.dyn.finished_bool(self.bits)
 
     # the per-episode state: what narrow() and widen() move
-    _ROW_STATE = ("seeds", "pos", "bits", "q", "t", "done", "phi", "togo_phi", "own",
+    _ROW_STATE = ("seeds", "pos", "bits", "q", "t", "done", "phi", "togo_phi", "bq", "own",
                   "_jpos", "_hist")
 
     def narrow(self, keep: np.ndarray) -> None:
@@ -514,7 +538,10 @@ class VecEnv:
             phin = self._potential(qn, None if vals is None else self._pvals(new, vals), jn)
             s.phi = np.where(ended, 0.0, phin) if self.params.phi_end == "zero" else phin
         if self._want_togo:
-            s.togo = self._togo_potential(new, qn)
+            if self._bprod is not None:
+                now = self._jvals[jn] if vals is None else vals
+                s.bq = self._bprod.step_letters(self.bq, self.fs.letters(now))
+            s.togo = self._togo_potential(new, qn, s.bq)
         if self._own:
             s.own = self._own_services(pos, act, bits)
         return s
@@ -608,6 +635,8 @@ class VecEnv:
             assert s.togo is not None
             s.togo = np.where(active[:, None] if s.togo.ndim == 2 else active, s.togo,
                               self.togo_phi)
+            if s.bq is not None:
+                s.bq = np.where(active, s.bq, self.bq)
         if self._own:
             assert s.own is not None
             s.own = np.where(active[:, None], s.own, self.own)
@@ -635,6 +664,8 @@ class VecEnv:
         if self._want_togo:
             assert s.togo is not None
             self.togo_phi = s.togo
+            if s.bq is not None:
+                self.bq = s.bq
         if self._own:
             assert s.own is not None
             self.own = s.own
@@ -678,6 +709,8 @@ class VecEnv:
         if self._want_togo:
             self.togo_phi = np.where(rows[:, None] if self.togo_phi.ndim == 2 else rows,
                                      self._togo0, self.togo_phi)
+            if self._bprod is not None:
+                self.bq = np.where(rows, self._bq0, self.bq)
         if self._own:
             self.own = np.where(rows[:, None], 0, self.own)
         if self.joint:
@@ -689,10 +722,11 @@ class VecEnv:
 def num_observations(world: World, observation: str = ENV_OBSERVATION) -> int:
     """The number of observation codes of ``observation`` (VecEnv's ``num_observations``):
     ``V * 2^K * T`` with ``K`` the most services of an agent (with ``+services``, else 0)
-    and ``T`` the horizon (with ``+clock``, else 1)."""
+    and ``T`` the horizon (with ``+clock``; ``ceil(H / c)`` with ``+clock/c``; else 1)."""
     own, clock = parse_observation(observation)
     K = max((len(a.services) for a in world.agents), default=0) if own else 0
-    return world.graph.num_vertices * (1 << K) * (int(world.horizon) if clock else 1)
+    T = -(-int(world.horizon) // clock_every(observation)) if clock else 1
+    return world.graph.num_vertices * (1 << K) * T
 
 
 def _largest_distance(world: World) -> float:

@@ -63,19 +63,43 @@ ENV_OBSERVATION = "vertex"
 DEFAULT_OBSERVATION = "vertex+services+clock"
 
 
+MAX_CLOCK_EVERY = 1 << 20
+
+
 def parse_observation(text: str) -> tuple[bool, bool]:
     """``"vertex"``, ``"vertex+services"``, ``"vertex+clock"`` or
-    ``"vertex+services+clock"`` -> (services, clock): what each agent observes besides its
-    own vertex (docs/learning.md, "Observations")."""
+    ``"vertex+services+clock"`` (the clock also as ``clock/c``: the step counted in units
+    of ``c`` steps) -> (services, clock): what each agent observes besides its own vertex
+    (docs/learning.md, "Observations"); :func:`clock_every` reads ``c``."""
+    _parse_observation(text)
+    parts = [p.strip().split("/")[0] for p in text.split("+")]
+    return "services" in parts, "clock" in parts
+
+
+def clock_every(text: str) -> int:
+    """``c`` of an observation's ``clock/c`` (1 for ``clock``, or without a clock)."""
+    return _parse_observation(text)
+
+
+def _parse_observation(text: str) -> int:
     if not isinstance(text, str):
         raise GameError(f"the observation must be a string like 'vertex+services', "
                         f"got {text!r}")
     parts = [p.strip() for p in text.split("+")]
-    if parts[0] != "vertex" or any(p not in OBSERVATION_PARTS for p in parts[1:]) \
+    every = 1
+    for k, p in enumerate(parts):
+        if p.startswith("clock/"):
+            n = p[len("clock/"):]
+            if not n.isdigit() or not 1 <= int(n) <= MAX_CLOCK_EVERY:
+                raise GameError(f"{text!r}: clock/c takes a whole number of steps c >= 1",
+                                hint="e.g. vertex+services+clock/4: the step in units of 4")
+            every, parts[k] = int(n), "clock"
+    if not parts or parts[0] != "vertex" or any(p not in OBSERVATION_PARTS for p in parts[1:]) \
             or len(set(parts)) != len(parts):
         raise GameError(f"unknown observation {text!r}",
-                        hint="write vertex, optionally followed by +services and/or +clock")
-    return "services" in parts, "clock" in parts
+                        hint="write vertex, optionally followed by +services and/or +clock "
+                        "(or +clock/c)")
+    return every
 
 
 def parse_reward(text: str) -> tuple[str, ...]:
@@ -123,7 +147,7 @@ class RewardParams:
     togo: str = knob("auto", choices=TOGO_KINDS, noun="time-to-go", before="exact")
     # ``togo`` with the bound: ``team`` (Phi = -LB for every agent) or ``agent`` (agent i's
     # own bound, Phi_i = -max_c H_{c,i}: potential shaping per agent)
-    togo_share: str = knob("team", choices=TOGO_SHARES, noun="sharing", before="team")
+    togo_share: str = knob("agent", choices=TOGO_SHARES, noun="sharing", before="team")
 
     def check(self) -> None:
         """Every constant within its declared bounds (:mod:`tltlc.knobs`)."""
@@ -141,16 +165,19 @@ class Observation:
 
     services: bool = False
     clock: bool = False
+    every: int = 1   # the clock counts in units of this many steps (clock/c)
 
     @classmethod
     def parse(cls, text: str) -> Observation:
         """``"vertex+services+clock"`` -> ``Observation(services=True, clock=True)``."""
-        return cls(*parse_observation(text))
+        return cls(*parse_observation(text), clock_every(text))
 
     @property
     def text(self) -> str:
-        """The text form, ``"vertex"`` then ``+services`` and ``+clock`` where set."""
-        return "+".join(("vertex",) + ("services",) * self.services + ("clock",) * self.clock)
+        """The text form, ``"vertex"`` then ``+services`` and ``+clock`` (``+clock/c``)
+        where set."""
+        clock = "clock" if self.every == 1 else f"clock/{self.every}"
+        return "+".join(("vertex",) + ("services",) * self.services + (clock,) * self.clock)
 
 
 @dataclass(frozen=True)

@@ -147,7 +147,15 @@ def start_lower_bound(game, env) -> int | None:
     bound (:mod:`tltlc.product.bound`) at the first state; None where it says success
     cannot be reached."""
     env.reset(1)
-    lb = time_to_go_bound(game.world, game.fspa)(env.pos, env.q)[0]
+    bound = time_to_go_bound(game.world, game.fspa)
+    q = env.q
+    if bound.tracked:   # over the formula's components: their codes at x_0
+        assert bound.product is not None
+        truth = game.predicates.truth(env.pos, np.zeros((1, len(game.world.requests)), bool))
+        letter = truth.astype(np.int64) @ (np.int64(1) << np.arange(truth.shape[1],
+                                                                    dtype=np.int64))
+        q = bound.product.step_letters(np.array([bound.product.initial]), letter)
+    lb = bound(env.pos, q)[0]
     return int(lb) if np.isfinite(lb) else None
 
 

@@ -96,10 +96,11 @@ class RewardSettings:
     automaton, no joint search: docs/rewards.md, "The time-to-go bound") or ``auto`` (exact
     where its table certainly fits, else the bound; the run's config.json records which)."""
     togo_share: str = like(RewardParams, "togo_share", flag="--togo-share",
-                           help="With the bound: team (one potential) or agent (each agent's "
-                           "own bound as its potential)")
-    """With the time-to-go bound: ``team`` (every agent's potential is ``-LB``) or
-    ``agent`` (agent ``i``'s potential is its own bound ``-H_i``: shaping per agent)."""
+                           help="With the bound: agent (each agent's own bound as its "
+                           "potential) or team (one potential)")
+    """With the time-to-go bound: ``agent`` (agent ``i``'s potential is its own bound
+    ``-H_i``: shaping per agent; the default) or ``team`` (every agent's potential is
+    ``-LB``). Without the bound it does not apply."""
     order: bool = like(RewardParams, "order")
     """Keep the order of outcomes (docs/rewards.md): when the reward has a shaping term of
     ours (``phi``, ``Jw``, ``robustness``) or the learner a step cost, the ``original``
@@ -126,16 +127,17 @@ class ObservationSettings:
     terms: str = knob(OBSERVATION_AUTO, flat="observation", parse=parse_observation_setting,
                       before="vertex", flag="--observation",
                       help="What each agent observes: vertex (the paper's), plus +services "
-                      "(its own finished services) and/or +clock (the step); auto: "
-                      "vertex+services+clock where its policy tables are small enough, else "
-                      "vertex+services", complete="observation")
+                      "(its own finished services) and/or +clock (the step; clock/c: in units "
+                      "of c steps); auto: vertex+services+clock where its policy tables are "
+                      "small enough, else a coarser clock", complete="observation")
     """What each agent observes at deployment and in training: ``vertex`` (the paper's
     O_i = V_i), plus ``+services`` (its own finished services) and/or ``+clock`` (the step
     number); docs/learning.md, "Observations". ``auto`` (the default) is
     ``vertex+services+clock`` where the clocked policy tables take at most
-    ``CLOCK_TABLE_BYTES`` per seed (every suite task), else ``vertex+services`` (a team of
-    6-12 robots on a big grid: the clock multiplies the tables by the horizon); the run's
-    config.json records the observation it resolved to."""
+    ``CLOCK_TABLE_BYTES`` per seed (every suite task), else the same codes hashed into the
+    clock in units of the fewest steps that fit (``+clock/c``; a team of 6-12 robots on a
+    big grid: the clock multiplies the tables by the horizon); the run's config.json
+    records what it resolved to."""
 
 
 @dataclass(frozen=True)
@@ -156,7 +158,9 @@ def resolve_observation(cfg: Any, world: Any) -> Any:
     """``cfg`` with an ``auto`` observation resolved for ``world`` (anything else as it
     is): ``vertex+services+clock`` where one seed's policy tables with the clock (40 bytes
     x agents x memory x observations x (actions + memory), as the preflight counts them)
-    take at most ``CLOCK_TABLE_BYTES``, else ``vertex+services``."""
+    take at most ``CLOCK_TABLE_BYTES``; else ``vertex+services+clock/c`` with the least
+    ``c`` (steps per clock value) whose tables fit, and ``vertex+services`` where fewer
+    than two clock values would."""
     if cfg.observation.terms != OBSERVATION_AUTO:
         return cfg
     from ..game.env import num_observations
@@ -165,16 +169,39 @@ def resolve_observation(cfg: Any, world: Any) -> Any:
     n = len(world.agents)
     A = max(num_actions(world, i) for i in range(n))
     M = cfg.graph.memory
-    clocked = 40 * n * M * num_observations(world, DEFAULT_OBSERVATION) * (A + M)
-    terms = DEFAULT_OBSERVATION if clocked <= CLOCK_TABLE_BYTES else "vertex+services"
+    per_row = 40 * n * M * (A + M)   # one observation's rows of one seed's tables
+    terms = DEFAULT_OBSERVATION
+    if per_row * num_observations(world, DEFAULT_OBSERVATION) > CLOCK_TABLE_BYTES:
+        # the clock in units of c steps, the least c whose tables fit (at least two clock
+        # values, else no clock)
+        plain = num_observations(world, "vertex+services")
+        values = CLOCK_TABLE_BYTES // (per_row * plain)   # clock values that fit
+        H = int(world.horizon)
+        every = -(-H // max(1, values))
+        terms = (f"vertex+services+clock/{every}" if values >= 2 and every < H
+                 else "vertex+services")
     return dataclasses.replace(cfg, observation=dataclasses.replace(cfg.observation,
                                                                     terms=terms))
 
 
+BOUND_LAMBDA = 0.5   # PPO's lambda with the time-to-go bound (docs/learning.md)
+
+
 def resolve_settings(cfg: Any, game: Any) -> Any:
     """``cfg`` with its ``auto`` settings resolved for ``game`` as a training resolves
-    them (:func:`resolve_observation`, :func:`resolve_togo`)."""
-    return resolve_togo(resolve_observation(cfg, game.world), game)
+    them (:func:`resolve_observation`, :func:`resolve_togo`, :func:`resolve_lambda`)."""
+    return resolve_lambda(resolve_togo(resolve_observation(cfg, game.world), game))
+
+
+def resolve_lambda(cfg: Any) -> Any:
+    """``cfg`` with PPO's unset ``ppo_lambda`` resolved: ``BOUND_LAMBDA`` where the
+    ``togo`` reward uses the bound (``cfg.reward.togo`` resolved first), else 0."""
+    lam = getattr(cfg.learner, "lam", 0.0)
+    if cfg.algo != "ppo" or lam is not None:
+        return cfg
+    bound = "togo" in parse_reward(cfg.reward.terms) and cfg.reward.togo == "bound"
+    return dataclasses.replace(cfg, learner=dataclasses.replace(
+        cfg.learner, lam=BOUND_LAMBDA if bound else 0.0))
 
 
 def resolve_togo(cfg: Any, game: Any) -> Any:

@@ -59,7 +59,7 @@ from .diagnostics import (
     state_info,
     success_fall,
 )
-from .groups import resolve_observation, resolve_togo
+from .groups import resolve_lambda, resolve_observation, resolve_togo
 from .preflight import check_train
 from .progress import Display, clock, heartbeat_seconds
 from .records import RunMeta
@@ -295,6 +295,7 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     cfg = resolve_observation(cfg, game.world)   # (auto: the clock where its tables fit)
     asked_togo = cfg.reward.togo
     cfg = resolve_togo(cfg, game)                # (auto: exact where its table fits)
+    cfg = resolve_lambda(cfg)                    # (unset: 0, or BOUND_LAMBDA with the bound)
     refuse_decided(game, cfg)
     # before any array: refuse settings whose memory exceeds the limit (docs/learning.md)
     check_train(cfg, game.world, game.fspa.num_states, len(game.fspa.predicates), max_memory,

@@ -124,8 +124,11 @@ def situations(world: World, atoms: Sequence[S.Predicate], names: Sequence[str],
             continue           # another agent's, or several agents' terms: either value
         fn, arg = call
         if fn == "in":          # in(any, z): true where this agent is in z
+            assert isinstance(p, S.Atom) and isinstance(p.term, S.Call)
+            zone = p.term.args[1] if len(p.term.args) > 1 else None
             mask = np.zeros(V, dtype=bool)
-            mask[list(world.zone(arg) or ())] = True
+            if isinstance(zone, S.Name):
+                mask[list(world.zone(zone.id) or ())] = True
             care[mask, :] |= bit
             val[mask, :] |= bit
             continue
@@ -268,35 +271,43 @@ class TimeToGoBound:
     tables: list[np.ndarray]
     informative: np.ndarray
     product: ProductFspa | None = None
+    tracked: bool = False   # product is not the game's automaton: the env steps it too
+
+    def __post_init__(self) -> None:
+        # every table in one flat array: entry (c, i, q, v) at off[c] + (i Q_c + q) V + v,
+        # so that a look-up of every component and agent is one gather
+        self._flat = np.concatenate([H.reshape(-1) for H in self.tables])
+        sizes = [H.size for H in self.tables]
+        self._off = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        self._Q = np.array([H.shape[1] for H in self.tables], dtype=np.int64)
+        self._V = int(self.tables[0].shape[2])
 
     def _qs(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=np.int64)
         return q[:, None] if self.product is None else self.product.decode(q)
 
+    def _values(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """``H_{c,i}(q_c, p_i)`` for every row, component and agent: ``[N, K, n]``."""
+        qs = self._qs(q)                                            # [N, K]
+        n = pos.shape[1]
+        agents = np.arange(n, dtype=np.int64)
+        idx = (self._off[None, :, None]
+               + ((agents[None, None, :] * self._Q[None, :, None] + qs[:, :, None])
+                  * self._V) + pos[:, None, :])                       # [N, K, n]
+        return self._flat.take(idx)
+
     def __call__(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
         """``LB`` of the states ``(pos [N, n], q [N])`` (``inf``: no success reachable)."""
-        qs = self._qs(q)
-        n = pos.shape[1]
-        out = np.zeros(len(qs))
-        for c, H in enumerate(self.tables):
-            for i in range(n):
-                np.maximum(out, H[i, qs[:, c], pos[:, i]], out=out)
-        return out
+        vals = self._values(pos, q)
+        return vals.reshape(len(vals), -1).max(axis=1, initial=0.0)
 
     def per_agent(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
         """``[N, n]``: each agent's own bound, ``max_c H_{c,i}(q_c, p_i)`` over the
         components its situations constrain (0 where none does; ``inf`` where some
         component cannot reach acceptance)."""
-        qs = self._qs(q)
-        N, n = pos.shape
-        out = np.zeros((N, n))
-        dead = np.zeros(N, dtype=bool)
-        for c, H in enumerate(self.tables):
-            for i in range(n):
-                h = H[i, qs[:, c], pos[:, i]]
-                dead |= ~np.isfinite(h)
-                if self.informative[c, i]:
-                    np.maximum(out[:, i], h, out=out[:, i])
+        vals = self._values(pos, q)                                 # [N, K, n]
+        dead = ~np.isfinite(vals).reshape(len(vals), -1).all(axis=1)
+        out = np.where(self.informative[None], vals, 0.0).max(axis=1)
         out[dead] = np.inf
         return out
 
@@ -310,10 +321,23 @@ class TimeToGoBound:
         return m
 
 
-def time_to_go_bound(world: World, fspa: Fspa | ProductFspa) -> TimeToGoBound:
+def time_to_go_bound(world: World, fspa: Fspa | ProductFspa, *, split: bool = True
+                     ) -> TimeToGoBound:
     """The :class:`TimeToGoBound` of ``fspa`` (or of each component of a product) in
-    ``world``."""
+    ``world``. ``split``: a monolithic automaton whose formula is a conjunction is bounded
+    over the components of :func:`~tltlc.automata.product.decompose` (the same language),
+    which the game then steps beside its own automaton (``tracked``): an agent's bound
+    then counts only the components its situations constrain, where one automaton would
+    add the others' remaining steps to every agent's bound."""
     dyn = Dynamics.of(world)
+    tracked = False
+    if split and isinstance(fspa, Fspa):
+        from ..automata.product import decompose
+        from ..logic.parse import parse_formula
+
+        prod = decompose(parse_formula(fspa.formula))
+        if prod is not None and prod.predicates == fspa.predicates:
+            fspa, tracked = prod, True
     comps = list(fspa.components) if isinstance(fspa, ProductFspa) else [fspa]
     n = len(world.agents)
     tables, informative = [], np.zeros((len(comps), n), dtype=bool)
@@ -326,4 +350,5 @@ def time_to_go_bound(world: World, fspa: Fspa | ProductFspa) -> TimeToGoBound:
         tables.append(np.stack(per))
     if not tables:  # pragma: no cover - an automaton has a state
         raise PlanError("no automaton to bound")
-    return TimeToGoBound(tables, informative, fspa if isinstance(fspa, ProductFspa) else None)
+    return TimeToGoBound(tables, informative, fspa if isinstance(fspa, ProductFspa) else None,
+                         tracked)

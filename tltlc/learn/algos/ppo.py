@@ -97,8 +97,11 @@ class PpoConfig:
     the batch's other copies of the seed, leave-one-out), ``td`` (lambda-returns of the
     shaped reward, whose potential acts as the critic; docs/learning.md) or ``auto``
     (``td`` when the reward has the ``togo`` potential, else ``mc``)."""
-    lam: float = knob(0.0, flat="ppo_lambda", ge=0, le=1, before=0.0)
-    """PPO: lambda of ``ppo_advantage: td`` (0: each step's own shaped reward)."""
+    lam: float | None = knob(None, flat="ppo_lambda", ge=0, le=1, before=0.0)
+    """PPO: lambda of ``ppo_advantage: td`` (0: each step's own shaped reward). Unset
+    (the default): 0 with the exact time-to-go (and without ``togo``), ``BOUND_LAMBDA``
+    with the time-to-go bound, whose potential is a looser critic (docs/learning.md,
+    "Beyond the planner"); config.json records the value used."""
     lazy: bool = knob(True, before=False)
     """PPO: Adam updates only the table rows the batch visited (lazy Adam), for large
     observation tables."""
@@ -648,7 +651,8 @@ class PpoAlgorithm(Algorithm):
                    tau=cfg.graph.tau, tau_end=c.tau_end, lr=c.lr, gamma=c.gamma, clip=c.clip,
                    epochs=c.epochs, entropy=c.entropy, entropy_end=c.entropy_end,
                    step_cost=c.step_cost, select_every=c.select_every, final=final,
-                   advantage=advantage, lam=c.lam, lazy=c.lazy, period=period,
+                   advantage=advantage, lam=0.0 if c.lam is None else c.lam, lazy=c.lazy,
+                   period=period,
                    optimal_step=c.gamma if togo else None)
 
     def rounds(self, cfg: TrainConfig) -> int:
