@@ -7,6 +7,7 @@ docs/performance.md, "Memory: every world search behind the preflight"."""
 
 from __future__ import annotations
 
+import json
 import os
 import resource
 import subprocess
@@ -103,8 +104,18 @@ def test_plan_ends_in_one_message(task):
     tltlc(folder, "plan", spec, "--world", world)
 
 
-def test_the_default_recipe_ends_in_one_message(task):
-    """(The lead's fallback potential is on its way: only the contract here.)"""
+def test_the_default_recipe_trains_and_evaluates(task):
+    """The default recipe trains under 4 GiB: the exact time-to-go table would not fit, so
+    the bound stands in (no joint search), and config.json and evaluate say so."""
     folder, spec, world = task
-    tltlc(folder, "train", "--spec", spec, "--world", world, "--episodes", "200",
-          "--seeds", "2", "--quiet", "-o", "default")
+    proc = tltlc(folder, "train", "--spec", spec, "--world", world, "--episodes", "200",
+                 "--seeds", "2", "--quiet", "-o", "default")
+    assert proc.returncode == 0, proc.stderr
+    assert "time-to-go: the bound" in proc.stderr, proc.stderr
+    cfg = json.loads((folder / "default" / "config.json").read_text())
+    assert cfg["config"]["togo"] == "bound" and cfg["config"]["ppo_lambda"] == 0.5
+    proc = tltlc(folder, "evaluate", "default", "--episodes", "2")
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((folder / "default" / "report.json").read_text())
+    assert report["time_to_go"] == "bound" and report["optimal_rate"] is None
+    assert report["makespan_lower_bound"] is not None and report["optimal_reason"]
