@@ -171,7 +171,8 @@ def test_option_values_complete():
     assert complete("train", "--reward", "original+r") == ["original+robustness",
                                                            "original+rho"]
     assert "original+original" not in complete("train", "--reward", "original+")
-    assert complete("train", "--observation", "") == ["vertex"]
+    assert complete("train", "--observation", "") == ["auto", "vertex"]
+    assert complete("train", "--observation", "v") == ["vertex"]
     assert complete("train", "--observation", "vertex+services+") == [
         "vertex+services+clock"]
 

@@ -251,7 +251,7 @@ def test_help_shows_defaults_and_describes_every_option():
         assert flag in out and f"(default: {shown})" in out, flag
     for text in ("Training episodes per seed. (default: 10000)", "(default: ppo)",
                  "(default: original+togo)", "--lr", "(default: 0.2)",
-                 "(default: vertex+services+clock)"):
+                 "(default: auto)"):
         assert text in out, out
 
     def walk(cmd: click.Command, path: str):

@@ -192,13 +192,15 @@ def test_every_shipped_task_passes_preflight_and_keeps_its_guards(spec):
     task = load_task(str(path), str(path.parent / "world.yaml"))
     world = task.need_world()
     # 64 seeds, as `make suite` trains them (the default recipe's tables grow with the
-    # horizon and the own-service masks: docs/learning.md, "Observations")
+    # horizon and the own-service masks: docs/learning.md, "Observations"); the scale
+    # suite's 32 seeds within its target of 4 GiB (`make scale`)
+    scale = spec.startswith("specs/scale/")
     for algo in ("ppo", "gaps", "qlearning"):
         cfg = load_config(None, {"spec": str(path), "world": str(path.parent / "world.yaml"),
-                                 "algo": algo, "seeds": 64})
+                                 "algo": algo, "seeds": 32 if scale else 64})
         # specs/warehouse (8x8, three robots): 30720 observations per agent and the
         # time-to-go table over 8^6 position tuples
-        limit = "8G" if spec == "specs/warehouse/spec.tltl" else "2G"
+        limit = ("8G" if spec == "specs/warehouse/spec.tltl" else "4G" if scale else "2G")
         check_train(cfg, world, task.fspa.num_states, len(task.fspa.predicates), limit,
                     bound_states=component_states(task.fspa))
     for fspa in getattr(task.fspa, "components", [task.fspa]):   # (a decomposed one: each)

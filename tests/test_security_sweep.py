@@ -239,14 +239,22 @@ def _many_agents(tmp_path: Path, n: int) -> tuple[Path, Path]:
 
 
 def test_a_world_of_3000_agents_is_refused_by_the_preflight_not_a_crash(tmp_path, crash_dir):
+    """The exact time-to-go table of 3000 agents is refused by the preflight in one line
+    (its count has thousands of digits); the default recipe trains on it with the bound,
+    which needs no table over position tuples (issue 24)."""
     spec, world = _many_agents(tmp_path, 3000)
     done = invoke(["train", "--spec", spec, "--world", world, "--seeds", "1", "--episodes",
-                   "8", "--quiet", "--out", tmp_path / "run"])
+                   "8", "--quiet", "--togo", "exact", "--out", tmp_path / "run"])
     out = done.output
     assert done.exit_code == 2, out
     assert out.startswith("error: world: the training needs about 1 EiB or more of memory"), out
     assert "~10^4193 position tuples" in out and len(out) < 1000, out
     assert not crash_dir.exists() and not (tmp_path / "run").exists()
+    done = invoke(["train", "--spec", spec, "--world", world, "--seeds", "1", "--episodes",
+                   "8", "--quiet", "--out", tmp_path / "run"])
+    assert done.exit_code == 0, done.output
+    assert '"togo": "bound"' in (tmp_path / "run" / "config.json").read_text()
+    assert not crash_dir.exists()
 
 
 @pytest.mark.parametrize("command", ["plan", "check"])
@@ -256,7 +264,11 @@ def test_a_world_of_5000_agents_is_refused_by_the_planner_not_a_crash(tmp_path, 
     the planner's count stops at its bound and the message gives an order of magnitude."""
     spec, world = _many_agents(tmp_path, 5000)
     done = invoke([command, spec, "--world", world])
-    assert done.exit_code == 2, done.output
-    assert "position tuples are too many to index" in done.output and \
-        len(done.output) < 1000, done.output
+    if command == "check":   # (check runs what fits and says which checks it skipped)
+        assert done.exit_code in (0, 1), done.output
+        assert "were skipped" in done.output and "~10^" in done.output, done.output
+    else:
+        assert done.exit_code == 2, done.output
+        assert "position tuples are too many to index" in done.output and \
+            len(done.output) < 1000, done.output
     assert not crash_dir.exists()

@@ -575,7 +575,8 @@ def train_cmd(
     """Train one finite policy graph per agent, all seeds in one vectorized batch.
 
     Without --algo and --reward: the default recipe (ppo, original+togo, observing
-    vertex+services+clock; docs/learning.md)."""
+    vertex+services+clock where its tables fit; on teams no joint search holds, the
+    time-to-go bound and a coarser clock; docs/learning.md)."""
     from .learn.train import train_main
 
     try:

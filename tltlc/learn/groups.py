@@ -184,9 +184,6 @@ def resolve_observation(cfg: Any, world: Any) -> Any:
                                                                     terms=terms))
 
 
-BOUND_LAMBDA = 0.5   # PPO's lambda with the time-to-go bound (docs/learning.md)
-
-
 def resolve_settings(cfg: Any, game: Any) -> Any:
     """``cfg`` with its ``auto`` settings resolved for ``game`` as a training resolves
     them (:func:`resolve_observation`, :func:`resolve_togo`, :func:`resolve_lambda`)."""
@@ -194,14 +191,13 @@ def resolve_settings(cfg: Any, game: Any) -> Any:
 
 
 def resolve_lambda(cfg: Any) -> Any:
-    """``cfg`` with PPO's unset ``ppo_lambda`` resolved: ``BOUND_LAMBDA`` where the
-    ``togo`` reward uses the bound (``cfg.reward.togo`` resolved first), else 0."""
-    lam = getattr(cfg.learner, "lam", 0.0)
-    if cfg.algo != "ppo" or lam is not None:
-        return cfg
+    """``cfg`` with its learner's settings that are decided per task resolved
+    (:meth:`~tltlc.learn.algos.base.Algorithm.resolved`: PPO's unset ``ppo_lambda``),
+    knowing whether the ``togo`` reward uses the bound (``cfg.reward.togo`` resolved
+    first)."""
     bound = "togo" in parse_reward(cfg.reward.terms) and cfg.reward.togo == "bound"
-    return dataclasses.replace(cfg, learner=dataclasses.replace(
-        cfg.learner, lam=BOUND_LAMBDA if bound else 0.0))
+    learner = cfg.algorithm.resolved(cfg.learner, bound)
+    return cfg if learner is cfg.learner else dataclasses.replace(cfg, learner=learner)
 
 
 def resolve_togo(cfg: Any, game: Any) -> Any:

@@ -69,6 +69,11 @@ class Algorithm:
         """The cost the environment charges each agent per step played (0: none)."""
         return 0.0
 
+    def resolved(self, learner: Any, bound: bool) -> Any:
+        """The learner's settings with those decided per task resolved (``bound``: the
+        ``togo`` reward uses the time-to-go bound); as they are by default."""
+        return learner
+
     def problems(self, cfg: TrainConfig) -> list[tuple[str, str, str | None]]:
         """What the settings' own bounds cannot say: ``(setting, message, hint)``."""
         return []

@@ -33,6 +33,7 @@ Everything is row-wise or per seed, so seed ``s`` alone equals seed ``s`` in a b
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -54,6 +55,8 @@ ADAM_BETA1, ADAM_BETA2, ADAM_EPS = 0.9, 0.999, 1e-8
 LOG_FLOOR = -1e30   # log 0 as a finite number, so that 0 * log 0 = 0
 ADVANTAGES = ("auto", "mc", "td")
 
+
+BOUND_LAMBDA = 0.5   # ppo_lambda with the time-to-go bound (docs/learning.md)
 
 @dataclass(frozen=True)
 class PpoConfig:
@@ -660,6 +663,12 @@ class PpoAlgorithm(Algorithm):
 
     def step_cost(self, cfg: TrainConfig) -> float:
         return float(cfg.learner.step_cost)
+
+    def resolved(self, learner: PpoConfig, bound: bool) -> PpoConfig:
+        """An unset ``ppo_lambda``: ``BOUND_LAMBDA`` with the time-to-go bound, else 0."""
+        if learner.lam is not None:
+            return learner
+        return dataclasses.replace(learner, lam=BOUND_LAMBDA if bound else 0.0)
 
     def problems(self, cfg: TrainConfig) -> list[tuple[str, str, str | None]]:
         batch = cfg.learner.batch
