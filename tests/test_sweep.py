@@ -224,7 +224,8 @@ def test_summary(swept):
     assert "## paper" in md and "| | ppo-default | gaps-paper |" in md
     assert "| optimal |" in md and "| Wilson 95 % |" in md and "| greedy trap share |" in md
     assert "| memory (differs) | 1 | 10 |" in md
-    assert "Settings that differ: `algo`, `reward`, `togo`, `observation`, `memory`, `ppo_lambda`." in md
+    assert ("Settings that differ: `algo`, `reward`, `togo`, `observation`, `memory`, "
+            "`ppo_lambda`.") in md
     assert "## Timing" in md and "| paper/gaps-paper |" in md
     timing = json.loads((out / "timing.json").read_text())
     assert timing["runs"]["paper/gaps-paper"]["shards"] == 2
