@@ -9,7 +9,7 @@ computed from the diagram only when something reads them.
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from ..logic import syntax as S
@@ -158,18 +158,31 @@ class Fspa:
 
     def run(self, trace: Iterable[Mapping[str, bool]]) -> list[int]:
         """The states after each letter, starting from the initial state (not included)."""
-        q = self.initial
-        out = []
-        for letter in trace:
-            q = self.step(q, letter)
-            out.append(q)
-        return out
+        return run_states(self.step, self.initial, trace)
 
     def accepts(self, trace: Sequence[Mapping[str, bool]]) -> bool:
         """Acceptance of a non-empty trace: the state after the last letter is final."""
-        if not trace:
-            raise ValueError("tltlc reads at least one letter; the empty trace is not a run")
-        return self.states[self.run(trace)[-1]].final
+        return self.states[last_state(self.run, trace)].final
+
+
+def run_states(step: Callable[[int, Mapping[str, bool]], int], initial: int,
+               trace: Iterable[Mapping[str, bool]]) -> list[int]:
+    """The states ``step`` goes through from ``initial`` on each letter of ``trace``
+    (the initial one not included): an automaton's ``run``."""
+    q = initial
+    out = []
+    for letter in trace:
+        q = step(q, letter)
+        out.append(q)
+    return out
+
+
+def last_state(run: Callable[[Sequence[Mapping[str, bool]]], list[int]],
+               trace: Sequence[Mapping[str, bool]]) -> int:
+    """The state after the last letter of a non-empty trace (``accepts`` reads it)."""
+    if not trace:
+        raise ValueError("tltlc reads at least one letter; the empty trace is not a run")
+    return run(trace)[-1]
 
 
 def compile_formula(formula: S.Formula, max_states: int = DEFAULT_MAX_STATES) -> Fspa:

@@ -38,6 +38,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -45,7 +46,7 @@ from ..errors import CompileLimitError
 from ..logic import syntax as S
 from ..logic.printer import to_text
 from .energy import Energy, energy
-from .fspa import DEFAULT_MAX_STATES, Fspa, compile_formula
+from .fspa import DEFAULT_MAX_STATES, Fspa, compile_formula, last_state, run_states
 from .tables import MAX_COLUMNS, CubeTable
 
 DECOMPOSE_MODES = ("auto", "never", "always")
@@ -227,24 +228,28 @@ class ProductFspa:
             out += nq * self.mult[c]
         return out
 
+    def start_code(self, predicates: Any, starts: np.ndarray, num_requests: int) -> int:
+        """``q_0 = δ(q_init, x_0)``: the code after the first state (every agent at its
+        start ``starts [n]``, nothing finished), ``predicates`` bound to the world in this
+        automaton's predicate order."""
+        truth = predicates.truth(np.asarray(starts, dtype=np.int64)[None, :],
+                                 np.zeros((1, num_requests), dtype=bool))
+        letter = truth.astype(np.int64) @ (np.int64(1) << np.arange(truth.shape[1],
+                                                                    dtype=np.int64))
+        return int(self.step_letters(np.array([self.initial]), letter)[0])
+
     def step(self, state: int, valuation: Mapping[str, bool]) -> int:
         """The successor of code ``state`` on one letter (every predicate -> truth)."""
         x = sum(1 << j for j, p in enumerate(self.predicates) if valuation[p])
         return int(self.step_letters(np.array([state]), np.array([x]))[0])
 
     def run(self, trace: Iterable[Mapping[str, bool]]) -> list[int]:
-        q = self.initial
-        out = []
-        for letter in trace:
-            q = self.step(q, letter)
-            out.append(q)
-        return out
+        """The codes after each letter, from the initial code (not included)."""
+        return run_states(self.step, self.initial, trace)
 
     def accepts(self, trace: Sequence[Mapping[str, bool]]) -> bool:
         """Acceptance of a non-empty trace: every component final after the last letter."""
-        if not trace:
-            raise ValueError("tltlc reads at least one letter; the empty trace is not a run")
-        return bool(self.final_of(np.array([self.run(trace)[-1]]))[0])
+        return bool(self.final_of(np.array([last_state(self.run, trace)]))[0])
 
     # ------------------------------------------------------------------ energy
 

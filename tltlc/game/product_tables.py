@@ -16,12 +16,12 @@ import numpy as np
 
 from ..automata.product import ProductFspa, StateVector
 from ..product.dynamics import GameError
-from .rewards import RewardParams
+from .rewards import LetterTables, RewardParams
 
 MONOLITHIC_TERMS = ("rho", "Jw", "phi")
 
 
-class ProductTables:
+class ProductTables(LetterTables):
     """:class:`~tltlc.game.rewards.FspaTables`' interface for a :class:`ProductFspa`."""
 
     def __init__(self, fspa: ProductFspa, trap_value: float, params: RewardParams,
@@ -48,13 +48,6 @@ class ProductTables:
         if params.order:
             raise GameError("order needs the monolithic automaton's energy bounds; this "
                             "spec's automaton is decomposed", hint="leave order off")
-
-    def clip(self, vals: np.ndarray) -> np.ndarray:
-        r = self.params.rho_max
-        return np.clip(vals, -r, r)
-
-    def letters(self, vals: np.ndarray) -> np.ndarray:
-        return (vals > 0) @ self.letter_weights
 
     def next_state(self, q: np.ndarray, vals: np.ndarray) -> np.ndarray:
         """δ(q, x) for codes ``q[N]`` and predicate values ``vals[N, k]``."""

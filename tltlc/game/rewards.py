@@ -305,7 +305,23 @@ def _pad(rows: list[list[list[int]]], fill_lit: int, fill_cube: int) -> np.ndarr
     return out
 
 
-class FspaTables:
+class LetterTables:
+    """What every automaton table of the game shares: predicate values clipped to
+    ``±rho_max`` and read as letters (``params``, ``letter_weights`` set by the subclass)."""
+
+    params: RewardParams
+    letter_weights: np.ndarray
+
+    def clip(self, vals: np.ndarray) -> np.ndarray:
+        r = self.params.rho_max
+        return np.clip(vals, -r, r)
+
+    def letters(self, vals: np.ndarray) -> np.ndarray:
+        """Bitmask of the predicate truths (``value > 0``), ``[N]``."""
+        return (vals > 0) @ self.letter_weights
+
+
+class FspaTables(LetterTables):
     """The automaton as arrays.
 
     Values of a batch of states come as ``vals[N, k]`` (the FSPA's predicates, in order);
@@ -404,14 +420,6 @@ class FspaTables:
         self._prog_W, self._prog_bias = W, bias
 
     # ------------------------------------------------------------------ batch evaluation
-
-    def clip(self, vals: np.ndarray) -> np.ndarray:
-        r = self.params.rho_max
-        return np.clip(vals, -r, r)
-
-    def letters(self, vals: np.ndarray) -> np.ndarray:
-        """Bitmask of the predicate truths (``value > 0``), ``[N]``."""
-        return (vals > 0) @ self.letter_weights
 
     def next_state(self, q: np.ndarray, vals: np.ndarray) -> np.ndarray:
         """δ(q, x) for rows ``q[N]``, ``vals[N, k]``."""

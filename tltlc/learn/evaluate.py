@@ -151,10 +151,8 @@ def start_lower_bound(game, env) -> int | None:
     q = env.q
     if bound.tracked:   # over the formula's components: their codes at x_0
         assert bound.product is not None
-        truth = game.predicates.truth(env.pos, np.zeros((1, len(game.world.requests)), bool))
-        letter = truth.astype(np.int64) @ (np.int64(1) << np.arange(truth.shape[1],
-                                                                    dtype=np.int64))
-        q = bound.product.step_letters(np.array([bound.product.initial]), letter)
+        q = np.array([bound.product.start_code(game.predicates, env.pos[0],
+                                               len(game.world.requests))])
     lb = bound(env.pos, q)[0]
     return int(lb) if np.isfinite(lb) else None
 

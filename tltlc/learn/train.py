@@ -303,21 +303,19 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     meta = run_metadata(cfg, game)
     meta["config"] = portable_config_json(cfg, out)   # paths relative to the run folder
     given: list[str] = []
-    if not resume:   # (a run trained before: it was checked then, or trains on regardless)
-        unknown = refuse_unrealizable(game, cfg, max_memory)
-        if unknown is not None:
-            given.append(unknown)
-            if warn is not None:
-                warn(unknown)
-            elif progress:
-                sys.stderr.write(unknown + "\n")
-    note = togo_note(game, cfg, asked_togo)
-    if note is not None:
-        given.append(note)
+
+    def say(line: str | None) -> None:   # a note kept in the result, and shown
+        if line is None:
+            return
+        given.append(line)
         if warn is not None:
-            warn(note)
+            warn(line)
         elif progress:
-            sys.stderr.write(note + "\n")
+            sys.stderr.write(line + "\n")
+
+    if not resume:   # (a run trained before: it was checked then, or trains on regardless)
+        say(refuse_unrealizable(game, cfg, max_memory))
+    say(togo_note(game, cfg, asked_togo))
     # a run folder this call creates and that ends with no run (no config.json: the call
     # ended during or before its set-up) is removed: its set-up cache under the lock, the
     # folder once the lock is gone, if nothing else is in it
@@ -577,10 +575,8 @@ def product_start_verdict(game: Game) -> StartVerdict | None:
     if product_satisfiable(fspa) is False:
         return StartVerdict("unsatisfiable", UNSATISFIABLE)
     w = game.world
-    starts = np.array([[a.start for a in w.agents]], dtype=np.int64)
-    truth = game.predicates.truth(starts, np.zeros((1, len(w.requests)), dtype=bool))
-    letter = truth.astype(np.int64) @ (np.int64(1) << np.arange(truth.shape[1], dtype=np.int64))
-    q0 = fspa.step_letters(np.array([fspa.initial]), letter)
+    q0 = np.array([fspa.start_code(game.predicates, np.array([a.start for a in w.agents]),
+                                   len(w.requests))])
     if fspa.trap_of(q0)[0]:
         return StartVerdict("trap", TRAPPED_AT_START)
     if fspa.final_of(q0)[0]:
