@@ -14,7 +14,13 @@ import pytest
 
 from tltlc.game.env import VecEnv
 from tltlc.game.rewards import Observation, Rewards
-from tltlc.product.bound import relaxed_time_to_go, situations, time_to_go_bound
+from tltlc.product.bound import (
+    agent_groups,
+    own_time_to_go,
+    relaxed_time_to_go,
+    situations,
+    time_to_go_bound,
+)
 from tltlc.product.dynamics import Dynamics
 from tltlc.product.togo import time_to_go, togo_kind
 from tltlc.task import load_task, task_from_text
@@ -219,8 +225,8 @@ def test_auto_picks_exact_on_the_suite_and_the_bound_for_products():
 
 
 def test_vectorized_look_ups_equal_a_loop_over_components_and_agents():
-    """LB and per_agent gather every component and agent at once; a plain loop over them
-    gives the same numbers (twelve-robots: 9 components, 12 agents)."""
+    """LB and per_agent gather every component, agent and group at once; a plain loop over
+    them gives the same numbers (twelve-robots: 9 components, 12 agents)."""
     t = SCALE["twelve-robots"]
     task = _task(t)
     LB = time_to_go_bound(task.world, task.fspa)
@@ -237,8 +243,123 @@ def test_vectorized_look_ups_equal_a_loop_over_components_and_agents():
             h = H[i, qs[:, c], pos[:, i]]
             team = np.maximum(team, h)
             dead |= ~np.isfinite(h)
-            if LB.informative[c, i]:
-                per[:, i] = np.maximum(per[:, i], h)
+    assert LB.agents is not None
+    sizes = [c.num_states for c in task.fspa.components]
+    dyn = Dynamics.of(task.world)
+    for i, groups in enumerate(LB.agents.groups):
+        for members in groups:
+            H, own = own_time_to_go(task.world, [task.fspa.components[c] for c in members],
+                                    i, dyn)
+            code = np.zeros(N, dtype=np.int64)
+            stride = 1
+            for c in members:
+                code += qs[:, c] * stride
+                stride *= sizes[c]
+            team = np.maximum(team, H[code, pos[:, i]])
+            per[:, i] = np.maximum(per[:, i], own[code, pos[:, i]])
     per[dead] = np.inf
     np.testing.assert_array_equal(LB(pos, codes), team)
     np.testing.assert_array_equal(LB.per_agent(pos, codes), per)
+    # r1 is constrained by the ordered benches, its cold room and the hazard: one group
+    assert [[sizes[c] for c in g] for g in LB.agents.groups[0]] == [[158, 2, 2]]
+
+
+def test_agent_groups_fit_the_cap():
+    assert agent_groups([158, 2, 2, 6], [True, True, False, True], cap=4096) == [[0, 1, 3]]
+    assert agent_groups([100, 50, 2, 3], [True] * 4, cap=400) == [[0, 2], [1, 3]]
+    assert agent_groups([5, 7], [False, False]) == []
+    for sizes in ([300, 300, 2], [9] * 6):
+        groups = agent_groups(sizes, [True] * len(sizes), cap=1000)
+        assert sorted(c for g in groups for c in g) == list(range(len(sizes)))
+        assert all(np.prod([sizes[c] for c in g]) <= 1000 for g in groups)
+
+
+def _naive_own(task, comps, i):
+    """Agent i's relaxed game over the product of ``comps`` by plain search, each
+    successor set found by enumerating every letter of the cube with ProductFspa's step: a
+    state is *done* at v where some run of idle letters (the agent standing at v, serving
+    nothing, the others' atoms free) reaches acceptance; ``own`` is the distance to a done
+    state, ``H`` to an accepting one (Bellman-Ford over the explicit edges)."""
+    from tltlc.automata.product import ProductFspa
+
+    w = task.world
+    preds = tuple(dict.fromkeys(p for c in comps for p in c.predicates))
+    cols = tuple(tuple(preds.index(p) for p in c.predicates) for c in comps)
+    prod = ProductFspa("naive", preds, tuple(comps), cols, tuple(() for _ in comps))
+    dyn = Dynamics.of(w)
+    care, val = situations(w, prod.predicate_nodes, prod.predicates, i)
+    k, V, Q = len(preds), w.graph.num_vertices, prod.num_codes
+    final = prod.final_of(np.arange(Q))
+    trap = prod.trap_of(np.arange(Q))
+
+    def succ_of(q, v2, s2):
+        cr, vl = int(care[v2, s2]), int(val[v2, s2])
+        free = [j for j in range(k) if not (cr >> j) & 1]
+        xs = [vl | sum(b << j for b, j in zip(bits, free, strict=True))
+              for bits in itertools.product((0, 1), repeat=len(free))]
+        return set(prod.step_letters(np.full(len(xs), q), np.array(xs)).tolist())
+
+    reach = list(w.agents[i].reach)
+    edges = {}   # (q, v) -> successors (q2, v2)
+    for v in reach:
+        for a in range(int(dyn.num_actions[i])):
+            v2, s2 = int(dyn.move[i, v, a]), int(dyn.serve[i, v, a]) + 1
+            for q in range(Q):
+                if not (final[q] or trap[q]):
+                    edges.setdefault((q, v), set()).update(
+                        (q2, v2) for q2 in succ_of(q, v2, s2))
+    done = np.zeros((Q, V), dtype=bool)
+    done[final] = True
+    for v in reach:
+        if not any(int(dyn.move[i, v, a]) == v and int(dyn.serve[i, v, a]) < 0
+                   for a in range(int(dyn.num_actions[i]))):
+            continue
+        idle = {q: succ_of(q, v, 0) for q in range(Q) if not (final[q] or trap[q])}
+        ok = set(np.flatnonzero(final).tolist())
+        while True:
+            more = {q for q, s in idle.items() if q not in ok and s & ok}
+            if not more:
+                break
+            ok |= more
+        done[sorted(ok), v] = True
+
+    def distances(target):
+        D = np.where(target, 0.0, np.inf)
+        changed = True
+        while changed:
+            changed = False
+            for (q, v), nxt in edges.items():
+                if not target[q, v]:
+                    best = min(D[q2, v2] for q2, v2 in nxt) + 1
+                    if best < D[q, v]:
+                        D[q, v], changed = best, True
+        return D
+
+    return distances(np.repeat(final[:, None], V, axis=1)), distances(done)
+
+
+@pytest.mark.parametrize("name", ["paper", "sequence-hazard", "three-shared", "handover"])
+def test_own_part_tables_equal_a_naive_search(name):
+    """own_time_to_go over an agent's components (sequence-hazard: its two components
+    composed) equals a naive search of the product, own <= H everywhere, and (EARLY) some
+    agent's own part is done (own 0) while acceptance is still steps away (H > 0)."""
+    t = next(t for t in TASKS if t["name"] == name)
+    task = _task(t, decompose="always") if name == "sequence-hazard" else _task(t)
+    comps = (list(task.fspa.components) if hasattr(task.fspa, "components")
+             else [task.fspa])
+    assert name != "sequence-hazard" or len(comps) == 2
+    some_done_early = False
+    dyn = Dynamics.of(task.world)
+    for i in range(len(task.world.agents)):
+        H, own = own_time_to_go(task.world, comps, i, dyn)
+        nH, nown = _naive_own(task, comps, i)
+        reach = list(task.world.agents[i].reach)
+        np.testing.assert_array_equal(H[:, reach], nH[:, reach])
+        np.testing.assert_array_equal(own[:, reach], nown[:, reach])
+        assert (own <= H).all()
+        fin = np.isfinite(H[:, reach])
+        some_done_early |= bool(((own[:, reach] == 0) & fin & (H[:, reach] > 0)).any())
+    assert some_done_early == (name in EARLY), name
+
+
+EARLY = {"handover", "three-shared", "sequence-hazard"}   # some agent finishes first

@@ -197,17 +197,11 @@ def _leaves_of_cube(nodes: Sequence[tuple[int, int, int]], roots: Sequence[int],
     return [leaves(r) for r in roots]
 
 
-def relaxed_time_to_go(world: World, fspa: Fspa, i: int, dyn: Dynamics | None = None
-                       ) -> tuple[np.ndarray, bool]:
-    """``H_i [Q, V]`` of the module docstring for agent ``i`` (float64, ``inf`` where no
-    final state is reachable), and whether agent ``i``'s situations constrain the
-    automaton at all (False: every letter is possible everywhere, ``H_i`` is the
-    automaton's own distance)."""
-    dyn = dyn or Dynamics.of(world)
-    V, Q = world.graph.num_vertices, fspa.num_states
-    care, val = situations(world, fspa.predicate_nodes, fspa.predicates, i)
-    informative = bool(care.any())
-    # the agent's distinct (v, v', served) steps
+def _agent_steps(world: World, dyn: Dynamics, i: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Agent ``i``'s distinct steps ``(v, v', served + 1)`` from the vertices it reaches,
+    sorted (0 in the third column: nothing served)."""
+    V = world.graph.num_vertices
     nA = int(dyn.num_actions[i])
     src = np.repeat(np.arange(V, dtype=np.int64), nA)
     act = np.tile(np.arange(nA, dtype=np.int64), V)
@@ -216,30 +210,79 @@ def relaxed_time_to_go(world: World, fspa: Fspa, i: int, dyn: Dynamics | None = 
     reach = np.zeros(V, dtype=bool)
     reach[list(world.agents[i].reach)] = True
     keep = reach[src]
-    src, dst, srv = src[keep], dst[keep], srv[keep]
-    triples = np.unique(np.stack([src, dst, srv], axis=1), axis=0)
-    src, dst, srv = triples[:, 0], triples[:, 1], triples[:, 2]
-    cube = np.stack([care[dst, srv], val[dst, srv]], axis=1)
-    ucubes, cls = np.unique(cube, axis=0, return_inverse=True)
-    cls = cls.reshape(-1)
-    succ = _successor_sets(fspa, ucubes[:, 0], ucubes[:, 1])
-    final = np.array([s.final for s in fspa.states])
-    trap = np.array([s.trap for s in fspa.states])
-    live = ~(final | trap)
-    H = np.full((Q, V), np.inf)
-    H[final] = 0.0
-    # per class: its edges (q -> q', q live) sorted by q, and its steps (v -> v')
-    plans = []
-    for c in range(len(ucubes)):
-        eq = [(q, t) for q in np.flatnonzero(live).tolist() for t in sorted(succ[c][q])]
-        if not eq:
+    triples = np.unique(np.stack([src[keep], dst[keep], srv[keep]], axis=1), axis=0)
+    return triples[:, 0], triples[:, 1], triples[:, 2]
+
+
+@dataclass
+class _Relaxed:
+    """Agent ``i``'s relaxed game over a group of components (their product; states coded
+    ``sum_c q_c * strides[c]``): per class of steps the product's edges ``q -> q'`` from
+    the states that are neither final nor trapped (sorted by ``q``) and the class's steps
+    ``v -> v'``; which class the agent's idle step at each vertex is (-1: none)."""
+
+    Q: int
+    final: np.ndarray
+    trap: np.ndarray
+    plans: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+    plan_class: list[int]
+    idle: np.ndarray
+    informative: bool
+
+
+def _relaxed_game(world: World, comps: Sequence[Fspa], i: int, dyn: Dynamics,
+                  strides: Sequence[int]) -> _Relaxed:
+    V = world.graph.num_vertices
+    src, dst, srv = _agent_steps(world, dyn, i)
+    classes, succs, informative = [], [], False
+    for comp in comps:
+        care, val = situations(world, comp.predicate_nodes, comp.predicates, i)
+        informative |= bool(care.any())
+        cube = np.stack([care[dst, srv], val[dst, srv]], axis=1)
+        ucubes, cls = np.unique(cube, axis=0, return_inverse=True)
+        classes.append(cls.reshape(-1))
+        succs.append(_successor_sets(comp, ucubes[:, 0], ucubes[:, 1]))
+    joint, jcls = np.unique(np.stack(classes, axis=1), axis=0, return_inverse=True)
+    jcls = jcls.reshape(-1)
+    Q = int(np.prod([c.num_states for c in comps]))
+    codes = np.arange(Q, dtype=np.int64)
+    final = np.ones(Q, dtype=bool)
+    trap = np.zeros(Q, dtype=bool)
+    for comp, st in zip(comps, strides, strict=True):
+        qc = (codes // st) % comp.num_states
+        final &= np.array([s.final for s in comp.states])[qc]
+        trap |= np.array([s.trap for s in comp.states])[qc]
+    plans: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]] = []
+    for k, row in enumerate(joint.tolist()):
+        e_src, e_dst = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
+        for comp, st, succ, c in zip(comps, strides, succs, row, strict=True):
+            pairs = [(q, t) for q in range(comp.num_states) if not comp.states[q].trap
+                     for t in sorted(succ[c][q])]
+            e = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+            e_src = (e_src[:, None] + st * e[None, :, 0]).reshape(-1)
+            e_dst = (e_dst[:, None] + st * e[None, :, 1]).reshape(-1)
+        keep = ~(final[e_src] | trap[e_src])
+        e_src, e_dst = e_src[keep], e_dst[keep]
+        if not len(e_src):
             continue
-        e = np.array(eq, dtype=np.int64)
-        steps = np.flatnonzero(cls == c)
-        plans.append((e[:, 0], e[:, 1], src[steps], dst[steps]))
+        o = np.lexsort((e_dst, e_src))
+        steps = np.flatnonzero(jcls == k)
+        plans.append((e_src[o], e_dst[o], src[steps], dst[steps], k))
+    idle = np.full(V, -1, dtype=np.int64)
+    m = (src == dst) & (srv == 0)
+    idle[src[m]] = jcls[m]
+    return _Relaxed(Q, final, trap, [p[:4] for p in plans], [p[4] for p in plans], idle,
+                    informative)
+
+
+def _sweeps(game: _Relaxed, target: np.ndarray, V: int) -> np.ndarray:
+    """The fewest relaxed steps from ``(q, v)`` to a ``target [Q, V]`` entry (0 there,
+    ``inf`` where none is reachable): Bellman sweeps over the whole array."""
+    H = np.where(target, 0.0, np.inf)
+    free = ~target & ~game.trap[:, None]
     while True:
-        best = np.full((Q, V), np.inf)
-        for eq_src, eq_dst, v_src, v_dst in plans:
+        best = np.full((game.Q, V), np.inf)
+        for eq_src, eq_dst, v_src, v_dst in game.plans:
             starts = np.flatnonzero(np.r_[True, eq_src[1:] != eq_src[:-1]])
             qs = eq_src[starts]
             # G[q, v'] = min over the class's successors q' of q of H[q', v'], for the
@@ -255,10 +298,125 @@ def relaxed_time_to_go(world: World, fspa: Fspa, i: int, dyn: Dynamics | None = 
             red = np.minimum.reduceat(G[:, at.reshape(-1)], vstarts, axis=1)
             block = np.ix_(qs, v_src[vstarts])
             best[block] = np.minimum(best[block], red)
-        new = np.where(live[:, None], np.minimum(H, best + 1.0), H)
+        new = np.where(free, np.minimum(H, best + 1.0), H)
         if np.array_equal(new, H):
-            return H, informative
+            return H
         H = new
+
+
+def _done(game: _Relaxed, V: int) -> np.ndarray:
+    """``[Q, V]``: the states from which the relaxed game reaches acceptance with the
+    agent idle at ``v`` for good (its own part is done; the others' atoms stay free)."""
+    out = np.zeros((game.Q, V), dtype=bool)
+    out[game.final] = True
+    by_class = dict(zip(game.plan_class, game.plans, strict=True))
+    for k in np.unique(game.idle[game.idle >= 0]).tolist():
+        R = game.final.copy()
+        plan = by_class.get(k)
+        if plan is not None:
+            e_src, e_dst = plan[0], plan[1]
+            while True:
+                R2 = R.copy()
+                R2[e_src[R[e_dst]]] = True
+                if np.array_equal(R2, R):
+                    break
+                R = R2
+        out[:, game.idle == k] = R[:, None]
+    return out
+
+
+def relaxed_time_to_go(world: World, fspa: Fspa, i: int, dyn: Dynamics | None = None
+                       ) -> tuple[np.ndarray, bool]:
+    """``H_i [Q, V]`` of the module docstring for agent ``i`` (float64, ``inf`` where no
+    final state is reachable), and whether agent ``i``'s situations constrain the
+    automaton at all (False: every letter is possible everywhere, ``H_i`` is the
+    automaton's own distance)."""
+    dyn = dyn or Dynamics.of(world)
+    game = _relaxed_game(world, [fspa], i, dyn, [1])
+    V = world.graph.num_vertices
+    return _sweeps(game, np.repeat(game.final[:, None], V, axis=1), V), game.informative
+
+
+def own_time_to_go(world: World, comps: Sequence[Fspa], i: int,
+                   dyn: Dynamics | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Agent ``i``'s relaxed game over the product of ``comps`` (state code
+    ``sum_c q_c * prod_{c' < c} Q_c'``): ``(H [Q, V], own [Q, V])``, the fewest steps to
+    acceptance and the fewest steps until its own part is done (docs/rewards.md, "The
+    time-to-go bound"): ``own <= H``."""
+    dyn = dyn or Dynamics.of(world)
+    strides = np.cumprod([1] + [c.num_states for c in comps[:-1]]).tolist()
+    game = _relaxed_game(world, comps, i, dyn, strides)
+    V = world.graph.num_vertices
+    H = _sweeps(game, np.repeat(game.final[:, None], V, axis=1), V)
+    return H, _sweeps(game, _done(game, V), V)
+
+
+COMPOSE_MAX_STATES = 4096   # an agent's group of components composed up to this product
+
+
+def agent_groups(sizes: Sequence[int], informative: Sequence[bool],
+                 cap: int = COMPOSE_MAX_STATES) -> list[list[int]]:
+    """The components (by index) that constrain one agent, in groups whose products fit
+    ``cap``: the largest first, each next (ascending) into the first group it fits."""
+    mine = [c for c in range(len(sizes)) if informative[c]]
+    if not mine:
+        return []
+    big = max(mine, key=lambda c: (sizes[c], -c))
+    groups, prods = [[big]], [int(sizes[big])]
+    for c in sorted((c for c in mine if c != big), key=lambda c: (sizes[c], c)):
+        for g in range(len(groups)):
+            if prods[g] * sizes[c] <= cap:
+                groups[g].append(c)
+                prods[g] *= int(sizes[c])
+                break
+        else:
+            groups.append([c])
+            prods.append(int(sizes[c]))
+    return [sorted(g) for g in groups]
+
+
+@dataclass
+class AgentTables:
+    """Each agent's relaxed game over its groups of components (:func:`agent_groups`):
+    the tables ``H`` (to acceptance) and ``own`` (to its own part done) of every
+    ``(agent, group)`` in two flat arrays; entry ``(i, g, code, v)`` at ``off[i, g] + code
+    V + v`` with ``code = sum_c q_c strides[i, g, c]`` (a padding group: ``strides`` 0 and
+    an offset into a block of zeros)."""
+
+    groups: list[list[list[int]]]
+    H: np.ndarray
+    own: np.ndarray
+    off: np.ndarray
+    strides: np.ndarray
+    V: int
+
+    @classmethod
+    def build(cls, world: World, comps: Sequence[Fspa], informative: np.ndarray,
+              dyn: Dynamics) -> AgentTables:
+        V, n, K = world.graph.num_vertices, len(world.agents), len(comps)
+        sizes = [c.num_states for c in comps]
+        groups = [agent_groups(sizes, informative[:, i].tolist()) for i in range(n)]
+        G = max(1, max(len(g) for g in groups))
+        off = np.zeros((n, G), dtype=np.int64)
+        strides = np.zeros((n, G, K), dtype=np.int64)
+        Hs, owns, at = [np.zeros(V)], [np.zeros(V)], V       # the padding block first
+        for i, gs in enumerate(groups):
+            for g, members in enumerate(gs):
+                H, own = own_time_to_go(world, [comps[c] for c in members], i, dyn)
+                st = np.cumprod([1] + [sizes[c] for c in members[:-1]])
+                strides[i, g, members] = st
+                off[i, g] = at
+                at += H.size
+                Hs.append(H.reshape(-1))
+                owns.append(own.reshape(-1))
+        return cls(groups, np.concatenate(Hs), np.concatenate(owns), off, strides, V)
+
+    def look_up(self, pos: np.ndarray, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(H, own)``, each ``[N, n]``: the max over each agent's groups at the states
+        ``pos [N, n]``, ``qs [N, K]`` (the components' states)."""
+        codes = np.einsum("nk,igk->nig", qs, self.strides)            # [N, n, G]
+        idx = self.off[None] + codes * self.V + pos[:, :, None]
+        return self.H.take(idx).max(axis=2), self.own.take(idx).max(axis=2)
 
 
 @dataclass
@@ -272,6 +430,7 @@ class TimeToGoBound:
     informative: np.ndarray
     product: ProductFspa | None = None
     tracked: bool = False   # product is not the game's automaton: the env steps it too
+    agents: AgentTables | None = None   # each agent's composed groups (own part, shaping)
 
     def __post_init__(self) -> None:
         # every table in one flat array: entry (c, i, q, v) at off[c] + (i Q_c + q) V + v,
@@ -297,9 +456,14 @@ class TimeToGoBound:
         return self._flat.take(idx)
 
     def __call__(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """``LB`` of the states ``(pos [N, n], q [N])`` (``inf``: no success reachable)."""
+        """``LB`` of the states ``(pos [N, n], q [N])`` (``inf``: no success reachable):
+        the max over components and agents, and over each agent's composed groups."""
         vals = self._values(pos, q)
-        return vals.reshape(len(vals), -1).max(axis=1, initial=0.0)
+        lb = vals.reshape(len(vals), -1).max(axis=1, initial=0.0)
+        if self.agents is not None:
+            H, _ = self.agents.look_up(np.asarray(pos, dtype=np.int64), self._qs(q))
+            lb = np.maximum(lb, H.max(axis=1, initial=0.0))
+        return lb
 
     def per_agent(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
         """``[N, n]``: each agent's own bound, ``max_c H_{c,i}(q_c, p_i)`` over the
@@ -307,7 +471,10 @@ class TimeToGoBound:
         component cannot reach acceptance)."""
         vals = self._values(pos, q)                                 # [N, K, n]
         dead = ~np.isfinite(vals).reshape(len(vals), -1).all(axis=1)
-        out = np.where(self.informative[None], vals, 0.0).max(axis=1)
+        if self.agents is not None:
+            _, out = self.agents.look_up(np.asarray(pos, dtype=np.int64), self._qs(q))
+        else:
+            out = np.where(self.informative[None], vals, 0.0).max(axis=1)
         out[dead] = np.inf
         return out
 
@@ -351,4 +518,4 @@ def time_to_go_bound(world: World, fspa: Fspa | ProductFspa, *, split: bool = Tr
     if not tables:  # pragma: no cover - an automaton has a state
         raise PlanError("no automaton to bound")
     return TimeToGoBound(tables, informative, fspa if isinstance(fspa, ProductFspa) else None,
-                         tracked)
+                         tracked, AgentTables.build(world, comps, informative, dyn))
