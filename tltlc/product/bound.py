@@ -480,8 +480,10 @@ class TimeToGoBound:
 
     @property
     def finite_max(self) -> float:
+        """The largest finite entry of every table (the groups' ``H`` among them, which
+        bound their ``own``): ``Phi_dead`` lies below it."""
         m = 0.0
-        for H in self.tables:
+        for H in [*self.tables, *([self.agents.H] if self.agents is not None else [])]:
             fin = H[np.isfinite(H)]
             if fin.size:
                 m = max(m, float(fin.max()))
