@@ -54,6 +54,7 @@ from ..world.graph import distances
 from ..world.model import World
 from .product_tables import ProductTables
 from .rewards import (
+    DEAD_MARGIN,
     DEFAULT_REWARD,
     ENV_OBSERVATION,
     NEEDS_ENERGY_WORLD,
@@ -185,8 +186,13 @@ class VecEnv:
             self._bprod = (self.togo.product if isinstance(self.togo, TimeToGoBound)
                            and self.togo.tracked else None)
             # Phi where success cannot be reached: below every episode that ends otherwise
-            # (docs/rewards.md, "togo"), so that the trap returns less than idling
+            # (docs/rewards.md, "togo"), so that the trap returns less than idling; with
+            # togo_dead local, the value a dead state is entered with is set per row below
+            # it, from the state it is entered from (_local_dead)
             self.togo_dead = -(self.togo.finite_max + (1.0 + step_cost) * self.horizon + 1.0)
+            mode = self.params.togo_dead
+            self.togo_dead_mode = (mode if mode != "auto" else
+                                   "local" if self.togo_kind == "bound" else "start")
         # x_0 and q_0 = δ(q_init, x_0), the same for every episode (the starts are fixed)
         start, none = self.dyn.starts[None, :], np.zeros(1, dtype=np.int64)
         v0 = self._values(start, none)
@@ -217,7 +223,8 @@ class VecEnv:
            step_cost: float = _P.step_cost, order: bool = _P.order,
            auto_reset: bool = False, tables: str = "auto", predicates: Any = None,
            observation: str = ENV_OBSERVATION, togo: TimeToGo | TimeToGoBound | None = None,
-           togo_mode: str = _P.togo, togo_share: str = _P.togo_share) -> VecEnv:
+           togo_mode: str = _P.togo, togo_share: str = _P.togo_share,
+           togo_dead: str = _P.togo_dead) -> VecEnv:
         """A :class:`VecEnv` from the text forms: ``reward`` (``"original+rho+J"``) and its
         constants (:class:`~tltlc.game.rewards.RewardParams`) by keyword, ``observation``
         (``"vertex+services+clock"``). :class:`Episode`, :func:`make_env` and the
@@ -227,7 +234,8 @@ class VecEnv:
                                 go_range=go_range, phi_end=phi_end,
                                 robustness_scale=robustness_scale,
                                 robustness_clip=robustness_clip, step_cost=step_cost,
-                                order=order, togo=togo_mode, togo_share=togo_share)
+                                order=order, togo=togo_mode, togo_share=togo_share,
+                                togo_dead=togo_dead)
         return cls(world, fspa, energy, rewards, observed, energy_world=energy_world,
                    predicates=predicates, togo=togo, tables=tables, auto_reset=auto_reset)
 
@@ -287,6 +295,36 @@ class VecEnv:
         else:
             d = self.togo(pos, q)
         return np.where(np.isfinite(d), -d, self.togo_dead)
+
+    def _local_dead(self, raw: np.ndarray) -> np.ndarray:
+        """``togo_dead: local``: where a step enters a dead state (``raw`` is
+        ``togo_dead``) from a live one, the potential it enters with is
+
+            Phi_d = min((γ^L Φ - c (S_L - 1) - m) / γ,  Φ - m / γ^L)
+
+        (``Φ`` the previous state's potential, ``L = H - t`` the steps left from it, ``S_L
+        = Σ_{k<L} γ^k``, ``c`` the step cost, ``m = DEAD_MARGIN``): the first makes a trap
+        now return ``m`` less than idling from that state to the horizon, the second makes
+        staying in a dead state that does not end the episode return at least ``m`` less
+        (docs/rewards.md, "togo"). A dead state entered from a dead one holds its value."""
+        dead = raw == self.togo_dead
+        if not dead.any():
+            return raw
+        rows = np.flatnonzero(dead.reshape(len(dead), -1).any(axis=1))
+        bq = self.bq[rows] if self._bprod is not None else None
+        was = self._togo_potential(self.pos[rows], self.q[rows], bq) == self.togo_dead
+        p, g = self.params, float(self.params.gamma)
+        L = (self.horizon - self.t[rows]).astype(np.float64)
+        gL = g ** L
+        S = (1.0 - gL) / (1.0 - g) if g < 1.0 else L
+        if raw.ndim == 2:
+            gL, S = gL[:, None], S[:, None]
+        prev = self.togo_phi[rows]
+        m = DEAD_MARGIN
+        local = np.minimum((gL * prev - p.step_cost * (S - 1.0) - m) / g, prev - m / gL)
+        out = raw.copy()
+        out[rows] = np.where(dead[rows], np.where(was, prev, local), raw[rows])
+        return out
 
     # ------------------------------------------------------------------ tables
 
@@ -542,6 +580,8 @@ class VecEnv:
                 now = self._jvals[jn] if vals is None else vals
                 s.bq = self._bprod.step_letters(self.bq, self.fs.letters(now))
             s.togo = self._togo_potential(new, qn, s.bq)
+            if self.togo_dead_mode == "local":
+                s.togo = self._local_dead(s.togo)
         if self._own:
             s.own = self._own_services(pos, act, bits)
         return s

@@ -45,6 +45,8 @@ PHI_PROGRESS = ("go", "rho", "go-mean")
 PHI_END = ("zero", "hold")
 TOGO_KINDS = ("auto", "exact", "bound")   # the togo potential: the planner's D, or its bound
 TOGO_SHARES = ("team", "agent")           # one potential for the team, or one per agent
+TOGO_DEADS = ("auto", "start", "local")   # the potential where success is out of reach
+DEAD_MARGIN = 2.0   # togo_dead local: entering a dead state returns this much below idling
 # The one default of every reward knob: VecEnv, make_env, the PettingZoo adapter and
 # TrainConfig (tltlc train) all read their defaults from here (tests/test_defaults.py), so
 # the game a user builds is the game `tltlc train` trains on. They are the default recipe's
@@ -148,6 +150,11 @@ class RewardParams:
     # ``togo`` with the bound: ``team`` (Phi = -LB for every agent) or ``agent`` (agent i's
     # own bound, Phi_i = -max_c H_{c,i}: potential shaping per agent)
     togo_share: str = knob("agent", choices=TOGO_SHARES, noun="sharing", before="team")
+    # Phi where success cannot be reached: ``start`` (one value below every episode's
+    # return from the start), ``local`` (DEAD_MARGIN below idling from the state the dead
+    # one is entered from) or ``auto`` (local with the bound, start with the exact table)
+    togo_dead: str = knob("auto", choices=TOGO_DEADS, noun="dead value", before="start",
+                           added="0.1.1")
 
     def check(self) -> None:
         """Every constant within its declared bounds (:mod:`tltlc.knobs`)."""

@@ -101,6 +101,14 @@ class RewardSettings:
     """With the time-to-go bound: ``agent`` (agent ``i``'s potential is its own bound
     ``-H_i``: shaping per agent; the default) or ``team`` (every agent's potential is
     ``-LB``). Without the bound it does not apply."""
+    togo_dead: str = like(RewardParams, "togo_dead", flag="--togo-dead",
+                          help="The potential where success is out of reach: auto (local "
+                          "with the bound, start with the exact table), start or local")
+    """The ``togo`` potential of a state from which success cannot be reached: ``start``
+    (one value, below the return of every episode from the start), ``local`` (entering it
+    returns ``DEAD_MARGIN`` less than idling to the horizon from the state it is entered
+    from) or ``auto`` (``local`` with the time-to-go bound, ``start`` with the exact table;
+    config.json records which): docs/rewards.md, "togo"."""
     order: bool = like(RewardParams, "order")
     """Keep the order of outcomes (docs/rewards.md): when the reward has a shaping term of
     ours (``phi``, ``Jw``, ``robustness``) or the learner a step cost, the ``original``
@@ -203,11 +211,20 @@ def resolve_lambda(cfg: Any) -> Any:
 def resolve_togo(cfg: Any, game: Any) -> Any:
     """``cfg`` with ``togo: auto`` resolved for ``game`` (a :class:`~tltlc.learn.runs.Game`):
     ``exact`` where the planner's table certainly fits, else ``bound``
-    (:func:`tltlc.product.togo.togo_kind`), so that config.json records the time-to-go the
-    run used; unchanged without the ``togo`` reward or with ``exact``/``bound``."""
-    if cfg.reward.togo != "auto" or "togo" not in parse_reward(cfg.reward.terms):
+    (:func:`tltlc.product.togo.togo_kind`), and ``togo_dead: auto`` (``local`` with the
+    bound, else ``start``), so that config.json records what the run used; unchanged
+    without the ``togo`` reward."""
+    if "togo" not in parse_reward(cfg.reward.terms):
         return cfg
     from ..product.togo import togo_kind
 
-    kind = togo_kind(game.world, game.fspa, "auto")
-    return dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, togo=kind))
+    kind = cfg.reward.togo
+    if kind == "auto":
+        kind = togo_kind(game.world, game.fspa, "auto")
+    dead = cfg.reward.togo_dead
+    if dead == "auto":
+        dead = "local" if kind == "bound" else "start"
+    if (kind, dead) == (cfg.reward.togo, cfg.reward.togo_dead):
+        return cfg
+    return dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, togo=kind,
+                                                               togo_dead=dead))

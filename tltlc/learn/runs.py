@@ -175,7 +175,8 @@ class Game:
         rewards = Rewards.parse(r.terms, gamma=cfg.discount, C=r.C, kappa=r.kappa,
                                 phi_g=r.phi_g, phi_end=r.phi_end,
                                 step_cost=cfg.algorithm.step_cost(cfg), order=r.order,
-                                togo=r.togo, togo_share=r.togo_share)
+                                togo=r.togo, togo_share=r.togo_share,
+                                togo_dead=r.togo_dead)
         return VecEnv(self.world, self.fspa, self.energy, rewards,
                       Observation.parse(cfg.observation.terms),
                       energy_world=self.energy_world, predicates=self.predicates,

@@ -357,8 +357,11 @@ def togo_note(game: Game, cfg: TrainConfig, asked: str) -> str | None:
     why = ("chosen" if asked == "bound" else
            "the exact table would not fit" + (" (the automaton is decomposed)"
                                               if isinstance(game.fspa, ProductFspa) else ""))
+    dead = cfg.reward.togo_dead
+    dead = dead if dead != "auto" else "local"
     return (f"note: time-to-go: the bound (no joint search; {why}), potential per "
-            f"{'agent' if cfg.reward.togo_share == 'agent' else 'team'} (docs/rewards.md)")
+            f"{'agent' if cfg.reward.togo_share == 'agent' else 'team'}, dead value "
+            f"{dead} (docs/rewards.md)")
 
 
 def _set_up(game: Game, cfg: TrainConfig, folder: Path, progress: bool, resume: bool,
