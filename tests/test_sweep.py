@@ -209,9 +209,9 @@ def test_summary(swept):
     assert [t["name"] for t in s["tasks"]] == ["disjunction", "paper"]
     paper = s["tasks"][1]
     assert paper["optimal_makespan"] == 10
-    # (togo and ppo_lambda as the PPO run resolved them: exact and 0.0)
-    assert paper["settings_that_differ"] == ["algo", "reward", "togo", "observation",
-                                             "memory", "ppo_lambda"]
+    # (togo, togo_dead and ppo_lambda as the PPO run resolved them: exact, start and 0.0)
+    assert paper["settings_that_differ"] == ["algo", "reward", "togo", "togo_dead",
+                                             "observation", "memory", "ppo_lambda"]
     cols = {c["name"]: c for c in paper["configs"]}
     report = json.loads((out / "paper" / "gaps-paper" / "report.json").read_text())
     g = cols["gaps-paper"]
@@ -224,8 +224,8 @@ def test_summary(swept):
     assert "## paper" in md and "| | ppo-default | gaps-paper |" in md
     assert "| optimal |" in md and "| Wilson 95 % |" in md and "| greedy trap share |" in md
     assert "| memory (differs) | 1 | 10 |" in md
-    assert ("Settings that differ: `algo`, `reward`, `togo`, `observation`, `memory`, "
-            "`ppo_lambda`.") in md
+    assert ("Settings that differ: `algo`, `reward`, `togo`, `togo_dead`, `observation`, "
+            "`memory`, `ppo_lambda`.") in md
     assert "## Timing" in md and "| paper/gaps-paper |" in md
     timing = json.loads((out / "timing.json").read_text())
     assert timing["runs"]["paper/gaps-paper"]["shards"] == 2
