@@ -34,6 +34,15 @@ the success, so ``LB = max_c max_i H_{c,i}(q_c, p_i)``, the tables computed per 
 over its own predicates. ``tests/test_togo_bound.py`` checks ``LB <= D`` on every state of
 every suite task's exact table.
 
+**Each agent's own part, over its components composed** (:class:`AgentTables`): agent
+``i``'s relaxed game also runs over the product of the components its situations constrain
+(:func:`agent_groups`, at most ``COMPOSE_MAX_STATES`` states a group), where besides ``H``
+it gives ``own_i(q, v)``, the fewest steps until acceptance is reachable with the agent idle
+for good (its part done; :func:`own_time_to_go`). ``own_i <= H_i`` is the per-agent
+potential (``togo_share: agent``); each group's ``H`` enters ``LB`` too, which stays a bound
+(the projected team trajectory is a path of the composed game). Each group adds two
+``[prod Q_c, V]`` tables per agent.
+
 **Cost.** Per component and agent one ``[Q_c, V]`` table; a sweep gathers, per class of
 the agent's situations (distinct cubes, a handful), the component's edges between the
 classes' vertices: time ``O(sweeps x sum_c edges_c x V x actions)`` and memory
@@ -466,9 +475,10 @@ class TimeToGoBound:
         return lb
 
     def per_agent(self, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """``[N, n]``: each agent's own bound, ``max_c H_{c,i}(q_c, p_i)`` over the
-        components its situations constrain (0 where none does; ``inf`` where some
-        component cannot reach acceptance)."""
+        """``[N, n]``: each agent's potential's time-to-go, ``max_g own_{i,g}`` over its
+        groups of the components its situations constrain (:class:`AgentTables`; without
+        them ``max_c H_{c,i}``; 0 where none does; ``inf`` where some component cannot
+        reach acceptance)."""
         vals = self._values(pos, q)                                 # [N, K, n]
         dead = ~np.isfinite(vals).reshape(len(vals), -1).all(axis=1)
         if self.agents is not None:
