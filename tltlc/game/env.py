@@ -64,6 +64,7 @@ from .rewards import (
     RewardParams,
     Rewards,
     clock_every,
+    dead_mode,
     parse_observation,
 )
 
@@ -190,9 +191,7 @@ class VecEnv:
             # togo_dead local, the value a dead state is entered with is set per row below
             # it, from the state it is entered from (_local_dead)
             self.togo_dead = -(self.togo.finite_max + (1.0 + step_cost) * self.horizon + 1.0)
-            mode = self.params.togo_dead
-            self.togo_dead_mode = (mode if mode != "auto" else
-                                   "local" if self.togo_kind == "bound" else "start")
+            self.togo_dead_mode = dead_mode(self.params.togo_dead, self.togo_kind)
         # x_0 and q_0 = δ(q_init, x_0), the same for every episode (the starts are fixed)
         start, none = self.dyn.starts[None, :], np.zeros(1, dtype=np.int64)
         v0 = self._values(start, none)

@@ -47,6 +47,14 @@ TOGO_KINDS = ("auto", "exact", "bound")   # the togo potential: the planner's D,
 TOGO_SHARES = ("team", "agent")           # one potential for the team, or one per agent
 TOGO_DEADS = ("auto", "start", "local")   # the potential where success is out of reach
 DEAD_MARGIN = 2.0   # togo_dead local: entering a dead state returns this much below idling
+
+
+def dead_mode(setting: str, kind: str) -> str:
+    """``togo_dead`` resolved for the time-to-go ``kind`` (``exact`` or ``bound``):
+    ``auto`` is ``local`` with the bound, ``start`` with the exact table."""
+    if setting != "auto":
+        return setting
+    return "local" if kind == "bound" else "start"
 # The one default of every reward knob: VecEnv, make_env, the PettingZoo adapter and
 # TrainConfig (tltlc train) all read their defaults from here (tests/test_defaults.py), so
 # the game a user builds is the game `tltlc train` trains on. They are the default recipe's

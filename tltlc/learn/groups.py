@@ -216,14 +216,13 @@ def resolve_togo(cfg: Any, game: Any) -> Any:
     without the ``togo`` reward."""
     if "togo" not in parse_reward(cfg.reward.terms):
         return cfg
+    from ..game.rewards import dead_mode
     from ..product.togo import togo_kind
 
     kind = cfg.reward.togo
     if kind == "auto":
         kind = togo_kind(game.world, game.fspa, "auto")
-    dead = cfg.reward.togo_dead
-    if dead == "auto":
-        dead = "local" if kind == "bound" else "start"
+    dead = dead_mode(cfg.reward.togo_dead, kind)
     if (kind, dead) == (cfg.reward.togo, cfg.reward.togo_dead):
         return cfg
     return dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, togo=kind,

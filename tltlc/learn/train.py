@@ -28,7 +28,7 @@ from ..artifacts import json_bytes, write_atomic
 from ..automata.product import ProductFspa, component_states
 from ..errors import ArtifactError, PlanError, TaskError, TltlcError
 from ..filenames import path_under, safe_filename
-from ..game.rewards import parse_reward
+from ..game.rewards import dead_mode, parse_reward
 from ..product.plan import (
     SATISFIED_AT_START,
     TRAPPED_AT_START,
@@ -357,8 +357,7 @@ def togo_note(game: Game, cfg: TrainConfig, asked: str) -> str | None:
     why = ("chosen" if asked == "bound" else
            "the exact table would not fit" + (" (the automaton is decomposed)"
                                               if isinstance(game.fspa, ProductFspa) else ""))
-    dead = cfg.reward.togo_dead
-    dead = dead if dead != "auto" else "local"
+    dead = dead_mode(cfg.reward.togo_dead, "bound")
     return (f"note: time-to-go: the bound (no joint search; {why}), potential per "
             f"{'agent' if cfg.reward.togo_share == 'agent' else 'team'}, dead value "
             f"{dead} (docs/rewards.md)")

@@ -289,23 +289,27 @@ def _sweeps(game: _Relaxed, target: np.ndarray, V: int) -> np.ndarray:
     ``inf`` where none is reachable): Bellman sweeps over the whole array."""
     H = np.where(target, 0.0, np.inf)
     free = ~target & ~game.trap[:, None]
+    # per plan, what every sweep reads: the edges' runs by source state, the distinct
+    # landing vertices, the steps' runs by source vertex
+    prepared = []
+    for eq_src, eq_dst, v_src, v_dst in game.plans:
+        starts = np.flatnonzero(np.r_[True, eq_src[1:] != eq_src[:-1]])
+        dests, at = np.unique(v_dst, return_inverse=True)
+        vstarts = np.flatnonzero(np.r_[True, v_src[1:] != v_src[:-1]])
+        prepared.append((eq_dst, starts, dests, at.reshape(-1), vstarts,
+                         np.ix_(eq_src[starts], v_src[vstarts]),
+                         max(1, _CHUNK // max(1, len(eq_src)))))
     while True:
         best = np.full((game.Q, V), np.inf)
-        for eq_src, eq_dst, v_src, v_dst in game.plans:
-            starts = np.flatnonzero(np.r_[True, eq_src[1:] != eq_src[:-1]])
-            qs = eq_src[starts]
+        for eq_dst, starts, dests, at, vstarts, block, per in prepared:
             # G[q, v'] = min over the class's successors q' of q of H[q', v'], for the
             # class's distinct landing vertices v' (edges x vertices, chunked) ...
-            dests, at = np.unique(v_dst, return_inverse=True)
-            G = np.empty((len(qs), len(dests)))
-            per = max(1, _CHUNK // max(1, len(eq_src)))
+            G = np.empty((len(starts), len(dests)))
             for lo in range(0, len(dests), per):
                 cand = H[eq_dst[:, None], dests[None, lo:lo + per]]     # [edges, vertices]
                 G[:, lo:lo + per] = np.minimum.reduceat(cand, starts, axis=0)
             # ... then per source vertex the least over its steps (sorted by source)
-            vstarts = np.flatnonzero(np.r_[True, v_src[1:] != v_src[:-1]])
-            red = np.minimum.reduceat(G[:, at.reshape(-1)], vstarts, axis=1)
-            block = np.ix_(qs, v_src[vstarts])
+            red = np.minimum.reduceat(G[:, at], vstarts, axis=1)
             best[block] = np.minimum(best[block], red)
         new = np.where(free, np.minimum(H, best + 1.0), H)
         if np.array_equal(new, H):
@@ -347,16 +351,19 @@ def relaxed_time_to_go(world: World, fspa: Fspa, i: int, dyn: Dynamics | None = 
 
 
 def own_time_to_go(world: World, comps: Sequence[Fspa], i: int,
-                   dyn: Dynamics | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   dyn: Dynamics | None = None, H: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Agent ``i``'s relaxed game over the product of ``comps`` (state code
     ``sum_c q_c * prod_{c' < c} Q_c'``): ``(H [Q, V], own [Q, V])``, the fewest steps to
     acceptance and the fewest steps until its own part is done (docs/rewards.md, "The
-    time-to-go bound"): ``own <= H``."""
+    time-to-go bound"): ``own <= H``. ``H``, where given, is the first already (a
+    component's own :func:`relaxed_time_to_go`) and is not computed again."""
     dyn = dyn or Dynamics.of(world)
     strides = np.cumprod([1] + [c.num_states for c in comps[:-1]]).tolist()
     game = _relaxed_game(world, comps, i, dyn, strides)
     V = world.graph.num_vertices
-    H = _sweeps(game, np.repeat(game.final[:, None], V, axis=1), V)
+    if H is None:
+        H = _sweeps(game, np.repeat(game.final[:, None], V, axis=1), V)
     return H, _sweeps(game, _done(game, V), V)
 
 
@@ -401,7 +408,9 @@ class AgentTables:
 
     @classmethod
     def build(cls, world: World, comps: Sequence[Fspa], informative: np.ndarray,
-              dyn: Dynamics) -> AgentTables:
+              dyn: Dynamics, tables: Sequence[np.ndarray] | None = None) -> AgentTables:
+        """``tables``: the components' own ``H [n, Q_c, V]``, reused for the groups of one
+        component."""
         V, n, K = world.graph.num_vertices, len(world.agents), len(comps)
         sizes = [c.num_states for c in comps]
         groups = [agent_groups(sizes, informative[:, i].tolist()) for i in range(n)]
@@ -411,7 +420,9 @@ class AgentTables:
         Hs, owns, at = [np.zeros(V)], [np.zeros(V)], V       # the padding block first
         for i, gs in enumerate(groups):
             for g, members in enumerate(gs):
-                H, own = own_time_to_go(world, [comps[c] for c in members], i, dyn)
+                known = tables[members[0]][i] if tables is not None and \
+                    len(members) == 1 else None
+                H, own = own_time_to_go(world, [comps[c] for c in members], i, dyn, known)
                 st = np.cumprod([1] + [sizes[c] for c in members[:-1]])
                 strides[i, g, members] = st
                 off[i, g] = at
@@ -530,4 +541,4 @@ def time_to_go_bound(world: World, fspa: Fspa | ProductFspa, *, split: bool = Tr
     if not tables:  # pragma: no cover - an automaton has a state
         raise PlanError("no automaton to bound")
     return TimeToGoBound(tables, informative, fspa if isinstance(fspa, ProductFspa) else None,
-                         tracked, AgentTables.build(world, comps, informative, dyn))
+                         tracked, AgentTables.build(world, comps, informative, dyn, tables))
