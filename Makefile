@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BASE := $(VENV)/.installed-base
 
-.PHONY: setup test test-fast demo docs-img docs-api generate identity bench reproduce suite scale lint clean
+.PHONY: setup test test-fast demo docs-img docs-api generate identity bench reproduce suite scale gaps-study lint clean
 
 # the package alone (enough for the demo), then the development extras (tests, lint)
 $(BASE): pyproject.toml
@@ -90,6 +90,23 @@ reproduce: $(BASE)
 	cp build/table1/summary.md results/table1.md
 	cp build/table1/summary.json results/table1.json
 	$(BIN)/tltlc render curves $(TABLE1_RUNS) -o results/curves.png
+
+# GAPS's sensitivity study (issue 28; docs/learning.md "GAPS's defaults"): 27 configurations
+# on the paper's task, GAPS's defaults on the suite and on fresh seeds, 64 seeds x 10 000
+# episodes each, through `tltlc sweep`: results/gaps.md, results/gaps*.json (the summaries),
+# results/gaps-curves.png; reuses finished runs in build/gaps*
+GAPS_RUNS := $(addprefix build/gaps/paper/,paper defaults defaults-lambda1 defaults-no-baseline \
+  defaults-no-step-cost defaults-dead-start)
+gaps-study: $(BASE)
+	$(BIN)/tltlc sweep experiments/gaps.sweep.yaml --allow-outside --out build/gaps --resume --quiet
+	$(BIN)/tltlc sweep experiments/gaps-suite.sweep.yaml --allow-outside --out build/gaps-suite --resume --quiet
+	$(BIN)/tltlc sweep experiments/gaps-fresh.sweep.yaml --allow-outside --out build/gaps-fresh --resume --quiet
+	mkdir -p results
+	$(BIN)/python experiments/gaps_study.py build/gaps build/gaps-suite build/gaps-fresh results/gaps.md
+	cp build/gaps/summary.json results/gaps.json
+	cp build/gaps-suite/summary.json results/gaps-suite.json
+	cp build/gaps-fresh/summary.json results/gaps-fresh.json
+	$(BIN)/tltlc render curves $(GAPS_RUNS) --all-seeds -o results/gaps-curves.png
 
 # the task suite (experiments/suite.sweep.yaml: the 10 tasks of specs/suite/ x 3
 # configurations x 64 seeds x 10 000 episodes, about 45 minutes on 2 cores) through

@@ -4,7 +4,8 @@
 - ``FORMER_RECIPE``: the default recipe before the time-to-go potential and the services +
   clock observation (docs/learning.md, "The former recipe"): PPO, ``original+phi``, the
   vertex observed, M = 4, Monte-Carlo advantages, dense Adam at 0.01;
-- ``PAPER_GAPS``: the paper's GAPS settings (Section 5), without the reward.
+- ``PAPER_GAPS``: the paper's GAPS settings (Section 5), without the reward: ``preset:
+  paper`` (docs/learning.md, "Presets").
 """
 
 from __future__ import annotations
@@ -23,4 +24,4 @@ def configs(path: Path = TABLE1) -> dict[str, dict]:
 
 _TABLE1 = configs()
 FORMER_RECIPE = _TABLE1["ppo-former"]
-PAPER_GAPS = {k: v for k, v in _TABLE1["gaps-original"].items() if k != "reward"}
+PAPER_GAPS = {k: v for k, v in _TABLE1["gaps-original"].items() if k != "reward"}  # preset

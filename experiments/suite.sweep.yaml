@@ -24,12 +24,7 @@ tasks:
 configs:
   ppo-default: {}                 # tltlc train's defaults: the default recipe
   gaps-paper:                     # the paper's setting (Section 5)
-    algo: gaps
-    memory: 10
-    alpha: 0.01
-    gamma: 0.995
-    tau: 1.0
-    observation: vertex
+    preset: paper
     reward: original+rho+J
   ppo-former:                     # the default recipe before this one
     algo: ppo

@@ -14,6 +14,7 @@ divided by alpha. docs/learning.md, "GAPS" / "The gradient, checked", says what 
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass
 
@@ -245,12 +246,25 @@ def forced_uniforms(tk: Task, theta_a: np.ndarray, theta_n: np.ndarray, tau: flo
 
 
 def learner_steps(tk: Task, theta_a: np.ndarray, theta_n: np.ndarray, tau: float,
-                  alpha: float) -> tuple[np.ndarray, np.ndarray]:
+                  alpha: float, step_cost: float = 0.0,
+                  baseline: tuple[str, np.ndarray] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """The learner's step divided by alpha on every trajectory, ``[K, n*M*V, A]`` and
     ``[K, n*M*V, M]``: seed ``k`` of one batch of K seeds, all starting at ``theta``,
-    forced along trajectory ``k``."""
+    forced along trajectory ``k`` (with ``baseline``: ``("mean", [n, H])`` or
+    ``("observation", [n*M*V])``, that ``gaps_baseline`` whose running means are these,
+    past their plain-mean episodes, in every seed)."""
     K = len(tk.actions)
-    g = Gaps(K, tk.n, tk.M, tk.V, tk.num_actions, tk.H, tau=tau, alpha=alpha, gamma=GAMMA)
+    g = Gaps(K, tk.n, tk.M, tk.V, tk.num_actions, tk.H, tau=tau, alpha=alpha, gamma=GAMMA,
+             step_cost=step_cost, baseline="none" if baseline is None else baseline[0])
+    if baseline is not None and baseline[0] == "mean":
+        assert g.base_mean is not None and g.base_count is not None
+        g.base_mean[...] = baseline[1][None]
+        g.base_count[...] = 100
+    elif baseline is not None:
+        assert g.obs_mean is not None and g.obs_count is not None
+        g.obs_mean[...] = np.tile(baseline[1], K)
+        g.obs_count[...] = 100
     assert (np.isneginf(g.pg.theta_action) == np.tile(np.isneginf(theta_a), (K, 1))).all()
     g.pg.theta_action[...] = np.tile(theta_a, (K, 1))
     g.pg.theta_node[...] = np.tile(theta_n, (K, 1))
@@ -397,3 +411,38 @@ def test_the_expected_gaps_step_is_the_gradient_of_the_expected_return(world, M,
         da, dn = naive_step(tk, int(k), theta_a, theta_n, tau)
         np.testing.assert_allclose(step_a[k], da, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(step_n[k], dn, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize(("world", "M", "tau"), [
+    pytest.param(ONE, 2, 0.7, id="one-agent-M2"), pytest.param(TWO, 1, 0.7, id="two-agents-M1")])
+def test_a_step_cost_and_the_baselines_keep_the_step_the_gradient(world, M, tau):
+    """``gaps_step_cost`` and ``gaps_baseline: mean`` or ``observation``: the expected step
+    is alpha times the gradient of the expected return of the cost-charged rewards
+    ``r_t - c`` (each step played), whatever the running means are (they depend on no
+    decision of the episode)."""
+    cost = 0.3
+    tk0 = task(world, M, "original+rho+J")
+    rew = tk0.rew - cost * tk0.live()[:, :, None]
+    ret = ((GAMMA ** np.arange(tk0.H))[None, :, None] * rew).sum(axis=1)
+    tk = dataclasses.replace(tk0, rew=rew, ret=ret)
+    theta_a, theta_n = random_tables(tk, 40 + M)
+    P = np.exp(log_prob(tk, theta_a, theta_n, tau))
+    fd = finite_differences(tk, theta_a, theta_n, tau)
+    rng = np.random.default_rng(M)
+    means = rng.normal(0.0, 2.0, (tk.n, tk.H))
+    by_row = rng.normal(0.0, 2.0, tk.n * tk.M * tk.V)
+    alpha = 0.37
+    plain = learner_steps(tk0, theta_a, theta_n, tau, alpha, step_cost=cost)
+    based = learner_steps(tk0, theta_a, theta_n, tau, alpha, step_cost=cost,
+                          baseline=("mean", means))
+    rowed = learner_steps(tk0, theta_a, theta_n, tau, alpha, step_cost=cost,
+                          baseline=("observation", by_row))
+    for step_a, step_n in (plain, based, rowed):
+        expected = (np.tensordot(P, step_a, axes=1), np.tensordot(P, step_n, axes=1))
+        err = relative_error(expected, fd)
+        assert err < RTOL, f"E[step] / alpha vs finite differences: relative error {err:.3g}"
+    # the baseline changes every single step, not their mean; the cost changes the mean
+    assert np.abs(np.nan_to_num(plain[0] - based[0])).max() > 1e-2
+    assert np.abs(np.nan_to_num(plain[0] - rowed[0])).max() > 1e-2
+    fd0 = finite_differences(tk0, theta_a, theta_n, tau)
+    assert relative_error(fd0, fd) > 1000 * RTOL

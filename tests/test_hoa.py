@@ -282,7 +282,7 @@ def test_the_text_of_f_a_and_g_b() -> None:
     text = fspa_to_hoa(compile_formula(parse_formula("F a & G b")))
     assert text == """HOA: v1
 name: "F a & G b"
-tool: "tltlc" "0.1.1"
+tool: "tltlc" "0.1.2"
 States: 4
 Start: 0
 AP: 3 "a" "b" "alive"

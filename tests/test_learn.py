@@ -18,6 +18,7 @@ from tltlc.learn import train as train_module
 from tltlc.learn.algos.gaps import Gaps
 from tltlc.learn.config import field_doc
 from tltlc.learn.evaluate import evaluate
+from tltlc.learn.groups import resolve_lambda
 from tltlc.learn.learner import make_learner
 from tltlc.learn.reports import format_reports, wilson
 from tltlc.learn.rng import generator, seed_sequences
@@ -46,9 +47,11 @@ def paper(**kw) -> TrainConfig:
     """The paper example with the paper's learner (GAPS, M = 10, original+rho+J) unless
     ``kw`` says otherwise."""
     base = dict(spec=PAPER_SPEC, world=PAPER_WORLD, checkpoint_every=0, algo="gaps",
-                reward="original+rho+J", memory=10, observation="vertex")
+                reward="original+rho+J", memory=10, observation="vertex",
+                gaps_step_cost=0.0, gaps_baseline="none")   # (preset: paper)
     if kw.get("algo") == "ppo":  # the default recipe
         del base["reward"], base["memory"], base["observation"]
+        del base["gaps_step_cost"], base["gaps_baseline"]
     base.update(kw)
     return TrainConfig.of(**base)
 
@@ -179,6 +182,8 @@ def reference_gaps(cfg: TrainConfig) -> list[dict[str, np.ndarray]]:
                            seeds=cfg.seed_list, episodes=cfg.run.episodes,
                            memory=cfg.graph.memory, tau=cfg.graph.tau,
                            alpha=cfg.learner.alpha, gamma=cfg.learner.gamma, C=cfg.reward.C,
+                           step_cost=cfg.learner.step_cost, baseline=cfg.learner.baseline,
+                           lam=resolve_lambda(cfg).learner.lam,   # (as train resolves it)
                            kappa=cfg.reward.kappa, phi_g=cfg.reward.phi_g,
                            phi_end=cfg.reward.phi_end,
                            rng=lambda s: generator(seed_sequences(s)[0]))
@@ -197,6 +202,33 @@ def test_gaps_equals_a_naive_step_by_step_reference(tmp_path: Path):
         np.testing.assert_allclose(got["theta_node"][s], w["theta_node"], rtol=1e-10,
                                    atol=1e-12)
     assert np.abs(got["theta_node"]).max() > 0.01  # the nodes did learn something
+
+
+@pytest.mark.parametrize("extra", [{"gaps_step_cost": 0.3},
+                                   {"gaps_lambda": 0.6, "gaps_baseline": "mean"},
+                                   {"gaps_baseline": "mean"},
+                                   {"gaps_baseline": "observation", "gaps_step_cost": 0.5},
+                                   {"gaps_step_cost": 0.2, "gaps_baseline": "mean",
+                                    "observation": "vertex+services"}])
+def test_gaps_with_a_step_cost_and_a_baseline_equals_the_naive_reference(tmp_path: Path,
+                                                                          extra):
+    # 26 episodes: the running mean's first 20 (a plain mean), then its exponential part
+    cfg = paper(seeds=2, seed=3, episodes=26, alpha=0.5, tau=0.8, gamma=0.95, memory=2,
+                **extra)
+    if "observation" in extra:   # the naive environment observes the vertex only
+        cfg = cfg.replace(observation="vertex")
+    train(cfg, tmp_path / "run", progress=False)
+    got = npz(tmp_path / "run" / "policy.npz")
+    want = reference_gaps(cfg)
+    for s, w in enumerate(want):
+        np.testing.assert_allclose(got["theta_action"][s], w["theta_action"], rtol=1e-8,
+                                   atol=1e-10)   # G_t, then gamma^t: other roundings
+        np.testing.assert_allclose(got["theta_node"][s], w["theta_node"], rtol=1e-8,
+                                   atol=1e-10)   # G_t, then gamma^t: other roundings
+    plain = reference_gaps(cfg.replace(gaps_step_cost=0.0, gaps_baseline="none",
+                                       gaps_lambda=1.0))
+    assert max(np.abs(np.nan_to_num(p["theta_action"] - w["theta_action"])).max()
+               for p, w in zip(plain, want, strict=True)) > 1e-3   # the settings change the step
 
 
 def test_the_update_of_a_few_columns_equals_the_update_of_all():

@@ -224,7 +224,11 @@ def test_flags_are_checked_by_the_same_schema() -> None:
 
 def test_train_config_schema_comes_from_the_real_type_hints() -> None:
     fields = CONFIG_SCHEMA.fields
-    assert set(fields) == set(TrainConfig.of(spec="s", world="w").to_json())
+    # every setting some learner's runs record, and the preset (a name for some of them)
+    recorded = set().union(*(TrainConfig.of(spec="s", world="w", algo=a).to_json()
+                             for a in ("ppo", "gaps", "qlearning")))
+    assert set(fields) == recorded | {"preset"}
+    assert "gaps_baseline" not in TrainConfig.of(spec="s", world="w").to_json()
     assert CONFIG_SCHEMA.required == ("spec", "world")
     assert fields["seeds"].type == Integer() and fields["gamma"].type == Number()
     assert fields["algo"].type == String(min_length=1)

@@ -21,7 +21,7 @@ from tltlc.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 SUITE = ROOT / "specs" / "suite"
-GAPS = "{algo: gaps, memory: 10, reward: original+rho+J, observation: vertex}"
+GAPS = "{algo: gaps, memory: 10, reward: original+rho+J, observation: vertex, preset: paper}"
 
 
 def sweep_text(tasks=("disjunction", "paper"), configs=None, shards: int | None = 2,
@@ -209,9 +209,11 @@ def test_summary(swept):
     assert [t["name"] for t in s["tasks"]] == ["disjunction", "paper"]
     paper = s["tasks"][1]
     assert paper["optimal_makespan"] == 10
-    # (togo, togo_dead and ppo_lambda as the PPO run resolved them: exact, start and 0.0)
+    # (togo, togo_dead and ppo_lambda as the PPO run resolved them: exact, start and 0.0;
+    # GAPS's own settings of tltlc 0.1.2, which only GAPS runs record)
     assert paper["settings_that_differ"] == ["algo", "reward", "togo", "togo_dead",
-                                             "observation", "memory", "ppo_lambda"]
+                                             "observation", "memory", "ppo_lambda",
+                                             "gaps_step_cost", "gaps_lambda", "gaps_baseline"]
     cols = {c["name"]: c for c in paper["configs"]}
     report = json.loads((out / "paper" / "gaps-paper" / "report.json").read_text())
     g = cols["gaps-paper"]
@@ -225,7 +227,7 @@ def test_summary(swept):
     assert "| optimal |" in md and "| Wilson 95 % |" in md and "| greedy trap share |" in md
     assert "| memory (differs) | 1 | 10 |" in md
     assert ("Settings that differ: `algo`, `reward`, `togo`, `togo_dead`, `observation`, "
-            "`memory`, `ppo_lambda`.") in md
+            "`memory`, `ppo_lambda`, `gaps_step_cost`, `gaps_lambda`, `gaps_baseline`.") in md
     assert "## Timing" in md and "| paper/gaps-paper |" in md
     timing = json.loads((out / "timing.json").read_text())
     assert timing["runs"]["paper/gaps-paper"]["shards"] == 2

@@ -7,7 +7,7 @@ signatures and docstrings). They are imported lazily, on first use, so that ``im
 
 from __future__ import annotations
 
-__version__ = "0.1.1"
+__version__ = "0.1.2"
 
 from typing import TYPE_CHECKING, Any
 

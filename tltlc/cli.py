@@ -559,6 +559,9 @@ def train_cmd(
     config: Annotated[
         Optional[str], typer.Option("--config", help="train.yaml; flags override it.")
     ] = None,
+    preset: Annotated[Optional[str], typer.Option("--preset", help=_shown(
+        "A named set of settings under --config's and the flags' own: paper (the paper's "
+        "GAPS, Sec. 5; docs/learning.md, Presets).", "none"))] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Continue from the checkpoint "
                                                   "(a finished run: nothing changes; with "
                                                   "more --episodes, it trains on).")] = False,
@@ -590,6 +593,7 @@ def train_cmd(
             max_memory=max_memory,
             spec=spec,
             world=world,
+            preset=preset,
             **{_TRAIN_SETTING[k]: v for k, v in settings.items()},
         )
     except TltlcError as err:

@@ -36,8 +36,8 @@ OPTIONS = (
      '--togo-dead',
      'str',
      'auto',
-     'The potential where success is out of reach: auto (local with the bound, start with the '
-     'exact table), start or local.',
+     'The potential where success is out of reach: auto (local with the bound or with gaps, else '
+     'start), start or local.',
      None,
      None),
     ('observation',

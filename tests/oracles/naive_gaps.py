@@ -12,7 +12,14 @@ for every recorded choice,
 
     theta[row] += alpha / tau * gamma^t * G_t * (onehot(choice) - P(. | row))
 
-with ``G_t`` the discounted reward-to-go of the agent's own reward. Seed ``s`` draws from
+with ``G_t`` the discounted reward-to-go of the agent's own reward (minus ``step_cost`` on
+every step played; with ``lam`` < 1, ``G_t = r_t - c + gamma * lam * G_{t+1}``). With
+``baseline="mean"``, ``G_t - b_t`` replaces ``G_t``, ``b_t`` the
+running mean of the seed's earlier ``G_t`` at step ``t`` for that agent (over the episodes
+that played step ``t``: the plain mean over the first 20, then
+``b += 0.05 * (G - b)``); with ``baseline="observation"`` the same running mean per
+agent and (last node, observation), of the mean ``G_t`` of each episode's visits. Seed
+``s`` draws from
 ``np.random.default_rng(s)`` (``rng=`` changes that; the test passes tltlc's per-seed
 generators), ``H × 2 × n`` uniforms per episode.
 
@@ -51,7 +58,8 @@ def naive_gaps(world: World, fspa: Fspa, energy: Energy,
                energy_world: Mapping[int, float | None] | None, reward: str,
                seeds: int | Iterable[int], episodes: int, memory: int = 10,
                tau: float = 1.0, alpha: float = 0.01, gamma: float = 0.995, *,
-               C: float = 1.0,
+               C: float = 1.0, step_cost: float = 0.0, baseline: str = "none",
+               lam: float = 1.0,
                rng: Callable[[int], np.random.Generator] | None = None,
                **env_options: Any) -> tuple[list[dict[str, np.ndarray]], int]:
     """Train ``seeds`` (a count, meaning ``0 .. seeds-1``, or a list) one after the other,
@@ -74,15 +82,20 @@ def naive_gaps(world: World, fspa: Fspa, energy: Energy,
         g = make(seed)
         theta_a = [np.zeros((M, V, num_actions[i])) for i in range(n)]
         theta_n = [np.zeros((M, V, M)) for _ in range(n)]
+        mean = [[0.0] * n for _ in range(H)]   # baseline "mean": b_t per agent
+        count = [0] * H                          # episodes that played step t
+        by_row: list[dict] = [{} for _ in range(n)]   # "observation": (n_{t-1}, o) -> [b, k]
         for _ in range(episodes):
             u = g.random((H, 2, n))
             obs = env.reset()
             node = [0] * n
             trace = []     # (t, agent, table, node, observation, choice, probabilities)
             rewards = []   # [t][agent]
+            rows = []      # [t][agent]: (n_{t-1}, o_t)
             t = 0
             while not env.done:
                 actions = []
+                rows.append([(node[i], obs[i]) for i in range(n)])
                 for i in range(n):
                     if t > 0:   # n_t ~ P(. | n_{t-1}, o_t)
                         p = softmax(theta_n[i][node[i], obs[i]], tau)
@@ -100,11 +113,28 @@ def naive_gaps(world: World, fspa: Fspa, energy: Energy,
             G = [[0.0] * n for _ in range(t + 1)]   # reward to go, G[t] = 0
             for k in range(t - 1, -1, -1):
                 for i in range(n):
-                    G[k][i] = rewards[k][i] + gamma * G[k + 1][i]
+                    G[k][i] = rewards[k][i] - step_cost + gamma * lam * G[k + 1][i]
+            adv = [[G[k][i] - (mean[k][i] if baseline == "mean" else
+                               by_row[i].get(rows[k][i], [0.0, 0])[0]
+                               if baseline == "observation" else 0.0)
+                    for i in range(n)] for k in range(t)]
+            for i in range(n):   # "observation": each row's mean G this episode, then b
+                visits: dict = {}
+                for k in range(t):
+                    visits.setdefault(rows[k][i], []).append(G[k][i])
+                for row, gs in visits.items():
+                    b, c = by_row[i].get(row, [0.0, 0])
+                    c += 1
+                    by_row[i][row] = [b + (sum(gs) / len(gs) - b) / min(c, 20), c]
+            for k in range(t):   # the running means, after their use in this episode
+                count[k] += 1
+                rate = 1.0 / min(count[k], 20)
+                for i in range(n):
+                    mean[k][i] += rate * (G[k][i] - mean[k][i])
             for k, i, table, nd, o, choice, p in trace:
                 grad = -p
                 grad[choice] += 1.0
-                table[nd, o] += alpha / tau * gamma ** k * G[k][i] * grad
+                table[nd, o] += alpha / tau * gamma ** k * adv[k][i] * grad
         ta = np.full((n, M, V, A), -np.inf)
         for i in range(n):
             ta[i, :, :, :num_actions[i]] = theta_a[i]

@@ -25,7 +25,7 @@ from typing import Any
 from ..errors import Location, TltlcError
 from ..knobs import UNSET, Knob, field_docs, knob_of
 from ..positioned import Document, Problem, describe
-from ..schema import MISSING, Field, Mismatch, Record, of_hint
+from ..schema import MISSING, Enum, Field, Mismatch, Record, of_hint
 from .algos.base import Algorithm, algorithm, algorithms, on_change
 from .groups import (
     MAX_SEED,
@@ -56,6 +56,20 @@ class ConfigError(TltlcError):
         self.key = key
         self.path = path
         self.line = line
+
+
+PRESET = "preset"   # not a setting: a name for a set of them (an Algorithm's ``presets``)
+
+
+def presets() -> dict[str, dict[str, Any]]:
+    """The named presets of the registered learners (``preset: NAME`` in train.yaml and a
+    sweep's configurations, ``--preset``): each its settings, ``algo`` included, which
+    :func:`load_config` puts under the file's and the flags' own."""
+    out: dict[str, dict[str, Any]] = {}
+    for name, alg in algorithms().items():
+        for preset, values in alg.presets.items():
+            out.setdefault(preset, {ALGO: name, **values})
+    return out
 
 
 # the groups of TrainConfig that every learner has, in the order of the flat settings
@@ -206,17 +220,29 @@ class _Table:
                     assert have.owners is not None
                     entries[flat] = dataclasses.replace(
                         have, owners=(*have.owners, name), attrs={**have.attrs, name: f.name},
-                        recorded=have.recorded or alg.recorded_always)
+                        recorded=have.recorded or _recorded_always(alg, k))
                 else:
                     entries[flat] = Setting(flat, "learner", f.name, hints[f.name], f.default,
                                             k, docs.get(f.name, ""), (name,), {name: f.name},
-                                            alg.recorded_always)
+                                            _recorded_always(alg, k))
                 self.owned.setdefault(name, set()).add(flat)
         self.entries = entries
         fields_: dict[str, Field] = {}
         for s in entries.values():
             fields_[s.flat] = Field(of_hint(s.hint), required=s.required, default=s.default)
+        # not a setting: a name for a set of them, expanded by load_config
+        named = tuple(presets())
+        fields_[PRESET] = Field(Enum(named), what="preset",
+                                hint="presets: " + ", ".join(named) + " (docs/learning.md)")
         self.schema = Record(fields_)
+
+
+def _recorded_always(alg: Algorithm, k: Knob) -> bool:
+    """Whether every run records learner setting ``k`` of ``alg`` (its learner's
+    ``recorded_always``), or only runs of ``alg``: a setting ``added`` since run format 2
+    is recorded by its own learner's runs only, so adding one changes no other run's
+    config.json or run id."""
+    return alg.recorded_always and k.added is None
 
 
 def _group_settings(group: str, cls: type, owners: tuple[str, ...] | None
@@ -444,16 +470,23 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
     merged: dict[str, Any] = {}
     origin: dict[str, dict] = {}
     base: dict[str, Path] = {}
+    preset: tuple[str, dict] | None = None
     if path is not None:
         p = Path(path)
         values, lines = _read_yaml(p)
+        if PRESET in values:
+            preset = values.pop(PRESET), {"path": str(p), "line": lines[PRESET]}
         for key, value in values.items():
             origin[key] = {"path": str(p), "line": lines[key]}
             merged[key] = value  # checked against the schema by _read_yaml
             base[key] = p.parent
     known = _table().entries
     given: list[str] = []
-    for key, value in (overrides or {}).items():
+    overrides = dict(overrides or {})
+    if overrides.get(PRESET) is not None:
+        preset = overrides[PRESET], {}
+    overrides.pop(PRESET, None)
+    for key, value in overrides.items():
         if key not in known:
             raise ConfigError("unknown setting", key=key,
                               hint="settings: " + ", ".join(sorted(known)))
@@ -465,6 +498,8 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
         merged[key] = _check_type(key, value, {})
         base[key] = Path.cwd()
         given.append(key)
+    if preset is not None:
+        _expand_preset(merged, origin, base, *preset)
     missing = [k for k in schema().required if k not in merged]
     if missing:
         raise ConfigError("required, give it in the configuration file or as a flag",
@@ -484,6 +519,27 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
                      if known[k].applies(name)}, where_of),
           where_of)
     return from_flat(merged, where_of)
+
+
+def _expand_preset(merged: dict[str, Any], origin: dict[str, dict], base: dict[str, Path],
+                   name: Any, where: dict) -> None:
+    """The settings of preset ``name`` into ``merged`` where the file and the flags set
+    none; a preset of another learner than the one chosen is refused."""
+    named = presets()
+    values = named.get(name) if isinstance(name, str) else None
+    if values is None:
+        raise ConfigError(f"unknown preset {name!r}", key=PRESET,
+                          hint="presets: " + ", ".join(named) + " (docs/learning.md)",
+                          **where)
+    algo = merged.get(ALGO, values[ALGO])
+    if algo != values[ALGO]:
+        raise ConfigError(f"preset {name} is a configuration of {values[ALGO]}, not of {algo}",
+                          key=PRESET, hint=f"drop algo: {algo}, or the preset", **where)
+    for key, value in values.items():
+        if key not in merged:
+            merged[key] = value
+            origin[key] = where
+            base[key] = Path.cwd()
 
 
 def resolve(cfg: TrainConfig) -> TrainConfig:

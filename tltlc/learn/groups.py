@@ -103,12 +103,13 @@ class RewardSettings:
     ``-LB``). Without the bound it does not apply."""
     togo_dead: str = like(RewardParams, "togo_dead", flag="--togo-dead",
                           help="The potential where success is out of reach: auto (local "
-                          "with the bound, start with the exact table), start or local")
+                          "with the bound or with gaps, else start), start or local")
     """The ``togo`` potential of a state from which success cannot be reached: ``start``
     (one value, below the return of every episode from the start), ``local`` (entering it
     returns ``DEAD_MARGIN`` less than idling to the horizon from the state it is entered
-    from) or ``auto`` (``local`` with the time-to-go bound, ``start`` with the exact table;
-    config.json records which): docs/rewards.md, "togo"."""
+    from) or ``auto`` (``local`` with the time-to-go bound or with GAPS, ``start`` with the
+    exact table and the other learners; config.json records which): docs/rewards.md,
+    "togo"."""
     order: bool = like(RewardParams, "order")
     """Keep the order of outcomes (docs/rewards.md): when the reward has a shaping term of
     ours (``phi``, ``Jw``, ``robustness``) or the learner a step cost, the ``original``
@@ -144,8 +145,9 @@ class ObservationSettings:
     ``vertex+services+clock`` where the clocked policy tables take at most
     ``CLOCK_TABLE_BYTES`` per seed (every suite task), else the same codes hashed into the
     clock in units of the fewest steps that fit (``+clock/c``; a team of 6-12 robots on a
-    big grid: the clock multiplies the tables by the horizon); the run's config.json
-    records what it resolved to."""
+    big grid: the clock multiplies the tables by the horizon), and ``vertex+services`` for
+    a learner without shared clock tables (GAPS); the run's config.json records what it
+    resolved to."""
 
 
 @dataclass(frozen=True)
@@ -168,9 +170,13 @@ def resolve_observation(cfg: Any, world: Any) -> Any:
     x agents x memory x observations x (actions + memory), as the preflight counts them)
     take at most ``CLOCK_TABLE_BYTES``; else ``vertex+services+clock/c`` with the least
     ``c`` (steps per clock value) whose tables fit, and ``vertex+services`` where fewer
-    than two clock values would."""
+    than two clock values would; ``vertex+services`` for a learner whose ``clock`` is
+    false (GAPS: its tables learn every clock value apart)."""
     if cfg.observation.terms != OBSERVATION_AUTO:
         return cfg
+    if not cfg.algorithm.clock:   # a learner whose tables share nothing across the steps
+        return dataclasses.replace(cfg, observation=dataclasses.replace(
+            cfg.observation, terms="vertex+services"))
     from ..game.env import num_observations
     from ..product.dynamics import num_actions
 
@@ -200,20 +206,23 @@ def resolve_settings(cfg: Any, game: Any) -> Any:
 
 def resolve_lambda(cfg: Any) -> Any:
     """``cfg`` with its learner's settings that are decided per task resolved
-    (:meth:`~tltlc.learn.algos.base.Algorithm.resolved`: PPO's unset ``ppo_lambda``),
+    (:meth:`~tltlc.learn.algos.base.Algorithm.resolved`: PPO's unset ``ppo_lambda``,
+    GAPS's unset ``gaps_lambda``),
     knowing whether the ``togo`` reward uses the bound (``cfg.reward.togo`` resolved
     first)."""
-    bound = "togo" in parse_reward(cfg.reward.terms) and cfg.reward.togo == "bound"
-    learner = cfg.algorithm.resolved(cfg.learner, bound)
+    togo = "togo" in parse_reward(cfg.reward.terms)
+    bound = togo and cfg.reward.togo == "bound"
+    learner = cfg.algorithm.resolved(cfg.learner, bound, togo)
     return cfg if learner is cfg.learner else dataclasses.replace(cfg, learner=learner)
 
 
 def resolve_togo(cfg: Any, game: Any) -> Any:
     """``cfg`` with ``togo: auto`` resolved for ``game`` (a :class:`~tltlc.learn.runs.Game`):
     ``exact`` where the planner's table certainly fits, else ``bound``
-    (:func:`tltlc.product.togo.togo_kind`), and ``togo_dead: auto`` (``local`` with the
-    bound, else ``start``), so that config.json records what the run used; unchanged
-    without the ``togo`` reward."""
+    (:func:`tltlc.product.togo.togo_kind`), and ``togo_dead: auto`` (the learner's
+    ``togo_dead`` if it has one, GAPS's ``local``; else ``local`` with the bound and
+    ``start`` with the exact table), so that config.json records what the run used;
+    unchanged without the ``togo`` reward."""
     if "togo" not in parse_reward(cfg.reward.terms):
         return cfg
     from ..game.rewards import dead_mode
@@ -222,7 +231,9 @@ def resolve_togo(cfg: Any, game: Any) -> Any:
     kind = cfg.reward.togo
     if kind == "auto":
         kind = togo_kind(game.world, game.fspa, "auto")
-    dead = dead_mode(cfg.reward.togo_dead, kind)
+    prefers = cfg.algorithm.togo_dead
+    dead = prefers if prefers is not None and cfg.reward.togo_dead == "auto" else \
+        dead_mode(cfg.reward.togo_dead, kind)
     if (kind, dead) == (cfg.reward.togo, cfg.reward.togo_dead):
         return cfg
     return dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, togo=kind,

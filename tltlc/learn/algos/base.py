@@ -38,7 +38,12 @@ class Algorithm:
     shows a window's last), ``recorded_always`` (run format 2 records its settings in the
     config.json of every run, whatever its learner: true only for the learners of that
     format, so that their runs keep their ids), ``default`` (the learner of a configuration
-    without ``algo``: one learner says so)."""
+    without ``algo``: one learner says so), ``presets`` (named sets of its flat settings,
+    ``preset: NAME`` or ``--preset NAME``: under the file's and the flags' own; a name
+    two learners give is the first's), ``clock`` (``observation: auto`` may add the clock:
+    false for a learner that would learn every clock value apart), ``togo_dead`` (what
+    ``togo_dead: auto`` is for this learner; None: by the time-to-go, ``local`` with the
+    bound and ``start`` with the exact table)."""
 
     name: ClassVar[str]
     title: ClassVar[str]
@@ -50,6 +55,9 @@ class Algorithm:
     loss_per_update: ClassVar[bool] = False
     recorded_always: ClassVar[bool] = False
     default: ClassVar[bool] = False
+    presets: ClassVar[dict[str, dict[str, Any]]] = {}
+    clock: ClassVar[bool] = True
+    togo_dead: ClassVar[str | None] = None
 
     def build(self, cfg: TrainConfig, num_actions: np.ndarray, num_observations: int,
               horizon: int, final: np.ndarray, period: int) -> Learner:
@@ -69,9 +77,10 @@ class Algorithm:
         """The cost the environment charges each agent per step played (0: none)."""
         return 0.0
 
-    def resolved(self, learner: Any, bound: bool) -> Any:
-        """The learner's settings with those decided per task resolved (``bound``: the
-        ``togo`` reward uses the time-to-go bound); as they are by default."""
+    def resolved(self, learner: Any, bound: bool, togo: bool) -> Any:
+        """The learner's settings with those decided per task resolved (``togo``: the
+        reward has the ``togo`` term; ``bound``: it uses the time-to-go bound); as they are
+        by default."""
         return learner
 
     def problems(self, cfg: TrainConfig) -> list[tuple[str, str, str | None]]:

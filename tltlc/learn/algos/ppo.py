@@ -664,7 +664,7 @@ class PpoAlgorithm(Algorithm):
     def step_cost(self, cfg: TrainConfig) -> float:
         return float(cfg.learner.step_cost)
 
-    def resolved(self, learner: PpoConfig, bound: bool) -> PpoConfig:
+    def resolved(self, learner: PpoConfig, bound: bool, togo: bool) -> PpoConfig:
         """An unset ``ppo_lambda``: ``BOUND_LAMBDA`` with the time-to-go bound, else 0."""
         if learner.lam is not None:
             return learner
