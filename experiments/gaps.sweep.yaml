@@ -40,11 +40,12 @@ configs:
   defaults-dead-start: {algo: gaps, togo_dead: start}
   defaults-lambda1-dead-start: {algo: gaps, gaps_lambda: 1.0, togo_dead: start}
   defaults+rho+J: {algo: gaps, reward: original+togo+rho+J}  # the paper's terms on ours
-  # GAPS's defaults with each of the paper's three rewards (order: true, so that the step
-  # cost does not make the trap pay: docs/rewards.md, "The order of outcomes")
-  defaults-original+rho+J: {algo: gaps, reward: original+rho+J, order: true}
-  defaults-original+rho: {algo: gaps, reward: original+rho, order: true}
-  defaults-original: {algo: gaps, reward: original, order: true}
+  # GAPS's defaults with each of the paper's three rewards (without the togo term they
+  # resolve to lambda 1 and no step cost: the paper's GAPS with the mean baseline, the own
+  # services observed and M = 1)
+  defaults-original+rho+J: {algo: gaps, reward: original+rho+J}
+  defaults-original+rho: {algo: gaps, reward: original+rho}
+  defaults-original: {algo: gaps, reward: original}
 seeds: {count: 64, first: 0}
 episodes: 10000
 evaluate: {episodes: 100}

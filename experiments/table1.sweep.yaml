@@ -28,8 +28,8 @@ configs:
     {algo: ppo, reward: original+phi, observation: vertex, memory: 4, ppo_advantage: mc,
      ppo_lazy: false, ppo_lr: 0.01}
   gaps-default-reward: {algo: gaps}  # GAPS's defaults (tltlc train --algo gaps)
-  # GAPS, our settings (GAPS's defaults: a step cost, the mean baseline, vertex+services)
-  # with each of the paper's three rewards: does r_rho + r_J help GAPS where it learns?
+  # GAPS, our settings (GAPS's defaults: the mean baseline, vertex+services, M = 1; without
+  # the togo term lambda 1 and no step cost) with each of the paper's three rewards
   gaps-ours-original+rho: {algo: gaps, reward: original+rho}
   gaps-ours-original+rho+J: {algo: gaps, reward: original+rho+J}
   gaps-ours-original: {algo: gaps, reward: original}

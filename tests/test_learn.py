@@ -397,9 +397,16 @@ def test_a_killed_worker_is_an_error_not_a_hang(tmp_path: Path):
 # ---------------------------------------------------------- checkpoints and resume
 
 
-@pytest.mark.parametrize("algo", ["gaps", "qlearning"])
-def test_resume_after_an_interrupt_is_bit_identical(tmp_path: Path, algo: str):
-    cfg = paper(algo=algo, seeds=4, episodes=40, checkpoint_every=7, alpha=0.2)
+# GAPS's defaults (the mean baseline's state, lambda 0 with togo), the observation baseline
+DEFAULTS = {"gaps_step_cost": 1.0, "gaps_baseline": "mean", "reward": "original+togo",
+            "observation": "vertex+services", "memory": 2}
+
+
+@pytest.mark.parametrize(("algo", "extra"), [
+    ("gaps", {}), ("qlearning", {}), ("gaps", DEFAULTS),
+    ("gaps", {**DEFAULTS, "gaps_baseline": "observation"})])
+def test_resume_after_an_interrupt_is_bit_identical(tmp_path: Path, algo: str, extra: dict):
+    cfg = paper(algo=algo, seeds=4, episodes=40, checkpoint_every=7, alpha=0.2, **extra)
     full = train(cfg, tmp_path / "full", progress=False)
     assert full.episodes == 40 and full.resumed_from is None
 

@@ -152,3 +152,18 @@ def test_gaps_lambda_unset_follows_the_reward():
     assert lam(togo="bound") == 0.5             # as PPO's BOUND_LAMBDA
     assert lam(reward="original+rho+J") == 1.0  # no potential: the Monte-Carlo return
     assert lam(gaps_lambda=0.7) == 0.7
+
+
+def test_gaps_step_cost_unset_follows_the_reward():
+    from tltlc.learn.algos.gaps import STEP_COST
+    from tltlc.learn.groups import resolve_lambda
+
+    def cost(**kw) -> float:
+        cfg = TrainConfig.of(spec=SPEC, world=WORLD, algo="gaps", **kw)
+        got = resolve_lambda(cfg).learner.step_cost
+        assert cfg.algorithm.step_cost(cfg) == got   # the env's, before resolving
+        return got
+
+    assert cost() == STEP_COST == 1.0
+    assert cost(reward="original+rho+J") == 0.0   # the trap must not pay
+    assert cost(gaps_step_cost=0.3) == 0.3

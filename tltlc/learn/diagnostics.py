@@ -308,7 +308,11 @@ def stall_message(cfg: TrainConfig, e: int, E: int, S: int, w: int, p1: float, p
         tries.append("order: true in train.yaml (the trap then pays less than idling, "
                      "docs/rewards.md)")
     if cost > 0 and not togo:
-        tries.append(f"a smaller step_cost in train.yaml (now {cost:g}: ending in "
+        from .config import settings
+
+        name = next((k for k, st in settings().items()
+                     if st.attrs.get(cfg.algo) == "step_cost"), "step_cost")
+        tries.append(f"a smaller {name} in train.yaml (now {cost:g}: ending in "
                      "the trap early saves step costs)")
     if not togo:
         tries.append("the planner's time-to-go as the potential (--reward original+togo)")

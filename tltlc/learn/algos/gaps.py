@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -46,6 +46,7 @@ COMPACT_BELOW = 0.5  # below this share of live columns, compute only the live o
 BASELINES = ("none", "mean", "observation")
 BASELINE_RATE = 0.05  # gaps_baseline: mean: the running mean's weight of a new episode
 BOUND_LAMBDA = 0.5    # gaps_lambda with the time-to-go bound (as PPO's)
+STEP_COST = 1.0       # gaps_step_cost with the togo reward: an optimal step's shaped reward
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,11 @@ class GapsConfig:
     term."""
     alpha: float = knob(0.01, gt=0, flag="--alpha", help="GAPS learning rate")
     """GAPS learning rate (the paper: 0.01)."""
-    step_cost: float = knob(1.0, ge=0, flat="gaps_step_cost", before=0.0, added="0.1.2")
+    step_cost: float | None = knob(None, ge=0, flat="gaps_step_cost", before=0.0,
+                                   added="0.1.2")
     """GAPS: a cost subtracted from each agent's reward on every step it plays (the paper:
-    0)."""
+    0). Unset (the default): ``STEP_COST`` with the ``togo`` reward (its dead value keeps
+    the trap below idling), 0 without it (a cost would make an early trap pay)."""
     lam: float | None = knob(None, ge=0, le=1, flat="gaps_lambda", before=1.0,
                              added="0.1.2")
     """GAPS: lambda of the reward to go, ``G_t = r'_t + gamma * lambda * G_{t+1}`` (1: the
@@ -312,19 +315,25 @@ class GapsAlgorithm(Algorithm):
         c: GapsConfig = cfg.learner
         return Gaps(cfg.run.seeds, len(num_actions), cfg.graph.memory, num_observations,
                     num_actions, horizon, tau=cfg.graph.tau, alpha=c.alpha, gamma=c.gamma,
-                    step_cost=c.step_cost, baseline=c.baseline,
+                    step_cost=self.step_cost(cfg), baseline=c.baseline,
                     lam=1.0 if c.lam is None else c.lam)
 
     def resolved(self, learner: GapsConfig, bound: bool, togo: bool) -> GapsConfig:
         """An unset ``gaps_lambda``: 0 with the exact time-to-go, ``BOUND_LAMBDA`` with the
-        bound, 1 (the Monte-Carlo return) without the ``togo`` term."""
-        if learner.lam is not None:
-            return learner
-        lam = (BOUND_LAMBDA if bound else 0.0) if togo else 1.0
-        return dataclasses.replace(learner, lam=lam)
+        bound, 1 (the Monte-Carlo return) without the ``togo`` term; an unset
+        ``gaps_step_cost``: ``STEP_COST`` with ``togo``, else 0."""
+        changes: dict[str, Any] = {}
+        if learner.lam is None:
+            changes["lam"] = (BOUND_LAMBDA if bound else 0.0) if togo else 1.0
+        if learner.step_cost is None:
+            changes["step_cost"] = STEP_COST if togo else 0.0
+        return dataclasses.replace(learner, **changes) if changes else learner
 
     def step_cost(self, cfg: TrainConfig) -> float:
-        return float(cfg.learner.step_cost)
+        c = cfg.learner.step_cost
+        if c is None:   # (unresolved: as resolved() would resolve it)
+            return STEP_COST if "togo" in cfg.reward.terms.split("+") else 0.0
+        return float(c)
 
     def controllers(self, policy: dict[str, np.ndarray]) -> Controllers:
         return Controllers.from_policy_graphs(policy["theta_action"], policy["theta_node"],
