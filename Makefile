@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BASE := $(VENV)/.installed-base
 
-.PHONY: setup test test-fast demo docs-img docs-api generate identity bench reproduce suite scale gaps-study lint clean
+.PHONY: setup test test-fast demo docs-img docs-api generate identity bench reproduce suite scale gaps-study table1-gaps lint clean
 
 # the package alone (enough for the demo), then the development extras (tests, lint)
 $(BASE): pyproject.toml
@@ -107,6 +107,15 @@ gaps-study: $(BASE)
 	cp build/gaps-suite/summary.json results/gaps-suite.json
 	cp build/gaps-fresh/summary.json results/gaps-fresh.json
 	$(BIN)/tltlc render curves $(GAPS_RUNS) --all-seeds -o results/gaps-curves.png
+
+# Table 1's GAPS columns of tltlc 0.1.2 alone (experiments/table1-gaps.sweep.yaml: 4
+# configurations x 500 seeds x 10 000 episodes, about 30 minutes on 2 cores):
+# results/table1-gaps.md and .json; `make reproduce` trains the same runs in build/table1
+table1-gaps: $(BASE)
+	$(BIN)/tltlc sweep experiments/table1-gaps.sweep.yaml --allow-outside --out build/table1-gaps --resume --quiet
+	mkdir -p results
+	cp build/table1-gaps/summary.md results/table1-gaps.md
+	cp build/table1-gaps/summary.json results/table1-gaps.json
 
 # the task suite (experiments/suite.sweep.yaml: the 10 tasks of specs/suite/ x 3
 # configurations x 64 seeds x 10 000 episodes, about 45 minutes on 2 cores) through
