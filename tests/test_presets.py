@@ -19,7 +19,6 @@ from tltlc.world.load import load_world
 ROOT = Path(__file__).resolve().parent.parent
 SPEC = str(ROOT / "specs" / "paper" / "spec.tltl")
 WORLD = str(ROOT / "specs" / "paper" / "world.yaml")
-PAPER_TEXT = (ROOT / "../shared/paper/000_b519bf8c6c8894f4.txt").resolve()
 
 # the paper, Sec. 5, read by hand: "We set the discount factor gamma to 0.995, the learning
 # step size alpha to 0.01, the constant C in Eqn. (1) to 1. The number of internal states of

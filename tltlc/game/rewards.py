@@ -49,11 +49,14 @@ TOGO_DEADS = ("auto", "start", "local")   # the potential where success is out o
 DEAD_MARGIN = 2.0   # togo_dead local: entering a dead state returns this much below idling
 
 
-def dead_mode(setting: str, kind: str) -> str:
+def dead_mode(setting: str, kind: str, prefers: str | None = None) -> str:
     """``togo_dead`` resolved for the time-to-go ``kind`` (``exact`` or ``bound``):
-    ``auto`` is ``local`` with the bound, ``start`` with the exact table."""
+    ``auto`` is the learner's preference ``prefers`` if it has one (its ``togo_dead``),
+    else ``local`` with the bound and ``start`` with the exact table."""
     if setting != "auto":
         return setting
+    if prefers is not None:
+        return prefers
     return "local" if kind == "bound" else "start"
 # The one default of every reward knob: VecEnv, make_env, the PettingZoo adapter and
 # TrainConfig (tltlc train) all read their defaults from here (tests/test_defaults.py), so

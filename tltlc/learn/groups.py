@@ -231,9 +231,7 @@ def resolve_togo(cfg: Any, game: Any) -> Any:
     kind = cfg.reward.togo
     if kind == "auto":
         kind = togo_kind(game.world, game.fspa, "auto")
-    prefers = cfg.algorithm.togo_dead
-    dead = prefers if prefers is not None and cfg.reward.togo_dead == "auto" else \
-        dead_mode(cfg.reward.togo_dead, kind)
+    dead = dead_mode(cfg.reward.togo_dead, kind, cfg.algorithm.togo_dead)
     if (kind, dead) == (cfg.reward.togo, cfg.reward.togo_dead):
         return cfg
     return dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, togo=kind,

@@ -357,7 +357,7 @@ def togo_note(game: Game, cfg: TrainConfig, asked: str) -> str | None:
     why = ("chosen" if asked == "bound" else
            "the exact table would not fit" + (" (the automaton is decomposed)"
                                               if isinstance(game.fspa, ProductFspa) else ""))
-    dead = dead_mode(cfg.reward.togo_dead, "bound")
+    dead = dead_mode(cfg.reward.togo_dead, "bound", cfg.algorithm.togo_dead)
     return (f"note: time-to-go: the bound (no joint search; {why}), potential per "
             f"{'agent' if cfg.reward.togo_share == 'agent' else 'team'}, dead value "
             f"{dead} (docs/rewards.md)")

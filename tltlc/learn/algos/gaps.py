@@ -288,6 +288,11 @@ def _add(theta: np.ndarray, rows: np.ndarray, weights: np.ndarray, total: np.nda
     theta[rows] = block
 
 
+def _unset_step_cost(togo: bool) -> float:
+    """An unset ``gaps_step_cost``: ``STEP_COST`` with the ``togo`` reward, else 0."""
+    return STEP_COST if togo else 0.0
+
+
 class GapsAlgorithm(Algorithm):
     """GAPS in the registry (:mod:`tltlc.learn.algos.base`)."""
 
@@ -326,13 +331,13 @@ class GapsAlgorithm(Algorithm):
         if learner.lam is None:
             changes["lam"] = (BOUND_LAMBDA if bound else 0.0) if togo else 1.0
         if learner.step_cost is None:
-            changes["step_cost"] = STEP_COST if togo else 0.0
+            changes["step_cost"] = _unset_step_cost(togo)
         return dataclasses.replace(learner, **changes) if changes else learner
 
     def step_cost(self, cfg: TrainConfig) -> float:
         c = cfg.learner.step_cost
         if c is None:   # (unresolved: as resolved() would resolve it)
-            return STEP_COST if "togo" in cfg.reward.terms.split("+") else 0.0
+            return _unset_step_cost("togo" in cfg.reward.terms.split("+"))
         return float(c)
 
     def controllers(self, policy: dict[str, np.ndarray]) -> Controllers:
