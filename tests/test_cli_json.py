@@ -186,7 +186,7 @@ def test_completed_values_are_the_librarys_own():
     from tltlc.sweep.executors import EXECUTORS
 
     assert set(cli.COMPILE_FORMATS) == set(FORMATS)
-    assert cli.ALGOS == tuple(algorithms())   # (generated: tltlc/train_options.py)
+    assert cli.ALGOS == tuple(n for n, a in algorithms().items() if a.trainable)  # generated
     assert cli.REWARD_TERMS == TERMS and cli.OBSERVATION_PARTS == OBSERVATION_PARTS
     assert set(cli.STYLES) == set(STYLES) and set(cli.EXECUTORS) == set(EXECUTORS)
     for text in complete("train", "--reward", "original+"):

@@ -80,7 +80,10 @@ def test_generated_schema_says_what_the_loader_checks() -> None:
                                   "horizon"]
     assert list(schema["properties"]) == ["format", "version", "name", "graph", "requests",
                                           "agents", "horizon", "actions", "constants",
-                                          "zones"]
+                                          "dynamics", "zones"]
+    assert schema["properties"]["dynamics"]["properties"]["slip"] == {
+        "type": "number", "minimum": 0, "exclusiveMaximum": 1, "default": 0.0,
+        "description": world_schema.DYNAMICS.fields["slip"].description}
     assert schema["$defs"]["request"]["properties"]["serve"] == {
         "enum": ["all", "any"], "default": "all",
         "description": world_schema.REQUEST.fields["serve"].description}

@@ -444,8 +444,19 @@ def plan_cmd(
                           "searches one automaton, so a decomposed one is refused; never "
                           "multiplies the conjuncts out.", autocompletion=_choices(DECOMPOSE))
     ] = "auto",
+    out: Annotated[
+        Optional[str],
+        typer.Option("--out", callback=_output,
+                     help="Also write the plan as a run folder whose policy replays it by "
+                     "the clock (evaluate and render it like a trained run); on a stochastic "
+                     "world, the open-loop replay of the deterministic plan."),
+    ] = None,
 ) -> None:
-    """The minimum-makespan team plan (breadth-first search over positions x FSPA state)."""
+    """The minimum-makespan team plan (breadth-first search over positions x FSPA state).
+
+    On a stochastic world (a dynamics section: slips, failed services) the maximum
+    probability of success within the horizon over centralized joint policies, and the
+    expected makespan of such a policy given success (value iteration, docs/check.md)."""
     from .analysis.core import unrealizable_core
     from .analysis.plan import format_plan
     from .automata.decomposed import refuse_product
@@ -461,8 +472,24 @@ def plan_cmd(
                              decompose=decompose)
             fspa = refuse_product(task.fspa, "plan searches the monolithic automaton",
                                   task.spec_path)
+            if task.need_world().stochastic:   # slips and failures: a probability
+                from .product.stochastic import format_optimum, optimum
+
+                best = optimum(task.need_world(), fspa, max_states=max_states,
+                               predicates=task.predicates)
+                if out is not None:   # the open-loop replay of the deterministic plan
+                    _write_plan_run(task, plan(task.need_world(), fspa,
+                                               max_states=max_states,
+                                               predicates=task.predicates), out)
+                sys.stdout.write(json.dumps(best.to_json(), indent=2, ensure_ascii=False)
+                                 + "\n" if json_out else format_optimum(best) + "\n")
+                if best.probability == 0.0:
+                    raise typer.Exit(1)
+                return
             result = plan(task.need_world(), fspa, max_states=max_states,
                           predicates=task.predicates)
+            if out is not None and result.realizable:
+                _write_plan_run(task, result, out)
             # why not: the smallest set of conjuncts already unrealizable (docs/check.md)
             core = (None if result.realizable else
                     unrealizable_core(task, whole=result, max_states=max_states))
@@ -477,6 +504,65 @@ def plan_cmd(
         sys.stdout.write(format_plan(result, core) + "\n")
     if not result.realizable:
         raise typer.Exit(1)
+
+
+def _write_plan_run(task: Any, result: Any, out: str) -> None:
+    from .learn.replay import write_plan_run
+
+    if task.spec_path in (None, "<stdin>"):
+        raise TltlcError("--out needs the spec as a file (the run records its path)",
+                         hint="save the spec to a file and pass its path")
+    write_plan_run(task.spec_path, str(task.world_path), out, result)
+    _warn(f"wrote the plan's run to {out} (tltlc evaluate {out})")
+
+
+@app.command("prism")
+def prism_cmd(
+    spec: Annotated[str, typer.Argument(help="The spec file (.tltl), or - for stdin.")],
+    world: Annotated[str, typer.Option("--world", help="The world file (YAML).")],
+    out: Annotated[
+        Optional[str],
+        typer.Option("-o", "--out", callback=_output,
+                     help="Output folder (default build/<spec stem>/): game.prism and "
+                     "game.props."),
+    ] = None,
+    horizon: Annotated[
+        Optional[int], typer.Option("--horizon", min=1, help="The steps of the property "
+                                    "(default: the world's horizon).")
+    ] = None,
+    decompose: Annotated[
+        str, typer.Option("--decompose", help="auto, never or always, as for compile: the "
+                          "export writes one automaton, so a decomposed one is refused.",
+                          autocompletion=_choices(DECOMPOSE))
+    ] = "auto",
+) -> None:
+    """Write the FSPA-augmented game as a PRISM MDP (the team as one decision maker) and
+    its property Pmax=? [F<=2H+1 "accept"] (docs/formats.md, "The PRISM export"), for Storm
+    or PRISM: storm --prism game.prism --prop game.props."""
+    from .artifacts import write_atomic
+    from .automata.decomposed import refuse_product
+    from .compile import default_out_dir
+    from .product.prism import export_prism
+    from .task import load_task
+
+    try:
+        _decompose_mode(decompose)
+        task = load_task(spec, world, stdin_text=_stdin() if spec == "-" else None,
+                         decompose=decompose)
+        fspa = refuse_product(task.fspa, "the PRISM export writes the monolithic automaton",
+                              task.spec_path)
+        model, props = export_prism(task.need_world(), fspa, predicates=task.predicates,
+                                    horizon=horizon)
+        folder = Path(out) if out else default_out_dir("<stdin>" if spec == "-" else spec)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_atomic(folder / "game.prism", model.encode("utf-8"))
+        write_atomic(folder / "game.props", props.encode("utf-8"))
+    except OSError as exc:
+        raise _fail(TltlcError(f"{out}: cannot write there ({exc.strerror})",
+                               hint="choose a folder you can write")) from None
+    except TltlcError as err:
+        raise _fail(err) from None
+    _warn(f"wrote {folder / 'game.prism'}, {folder / 'game.props'}")
 
 
 @app.command("check")

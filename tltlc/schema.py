@@ -3,8 +3,8 @@ exported as JSON Schema.
 
 A schema is a tree of a few frozen types:
 
-- scalars: :class:`Integer`, :class:`Number`, :class:`Boolean`, :class:`String`,
-  :class:`Enum`, :class:`Const` and :class:`Nullable` (a scalar or ``null``);
+- scalars: :class:`Integer`, :class:`Number`, :class:`Probability`, :class:`Boolean`,
+  :class:`String`, :class:`Enum`, :class:`Const` and :class:`Nullable` (a scalar or ``null``);
 - structure: :class:`Record` (a mapping with fixed keys, each a :class:`Field`),
   :class:`MapOf` (a mapping with free keys), :class:`ListOf`, :class:`OneOf` and
   :class:`Ref` (a named definition of a :class:`Schema`).
@@ -197,6 +197,37 @@ class Number(Scalar):
         if self.exclusive_minimum is not None:
             out["exclusiveMinimum"] = self.exclusive_minimum
         return out
+
+
+@dataclass(frozen=True)
+class Probability(Scalar):
+    """A probability in [0, 1) (a finite number, never a boolean), converted to ``float``:
+    the chance that something fails, which cannot be certain."""
+
+    hint: ClassVar[str] = "write a number from 0 up to (not including) 1, e.g. 0.1"
+
+    def expected(self) -> str:
+        return "a probability in [0, 1)"
+
+    def accepts(self, value: Any) -> bool:
+        return isinstance(value, int | float) and not isinstance(value, bool)
+
+    def bound(self, value: Any, shown: str, subject: str) -> Mismatch | None:
+        try:
+            ok = math.isfinite(value) and 0 <= value < 1
+        except OverflowError:
+            ok = False
+        if not ok:
+            return Mismatch(f"expected a probability in [0, 1), got {_raw(shown)}",
+                            "write a number from 0 up to (not including) 1, e.g. 0.1: "
+                            "a failure that always happens would make the task impossible")
+        return None
+
+    def convert(self, value: Any) -> Any:
+        return float(value)
+
+    def json(self) -> dict[str, Any]:
+        return {"type": "number", "minimum": 0, "exclusiveMaximum": 1}
 
 
 @dataclass(frozen=True)

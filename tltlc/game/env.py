@@ -149,6 +149,11 @@ class VecEnv:
         self.dyn = Dynamics.of(world)
         self.n = self.dyn.n
         self.horizon = int(world.horizon)
+        # a stochastic world's uniforms [H, B*n] for the episodes of the next reset of B
+        # episodes only (columns episode-major, then agent), set by a trainer from each
+        # seed's own stream; None: drawn from rng (docs/world.md, "Dynamics")
+        self.noise: np.ndarray | None = None
+        self._noise_now: np.ndarray | None = None
         self.predicates = predicates
         if go_range is None:
             go_range = _largest_distance(world)
@@ -453,6 +458,12 @@ class VecEnv:
             if self.seeds.ndim != 1 or len(self.seeds) == 0:
                 raise GameError("reset takes B or a non-empty sequence of integer seeds")
         B = self.B = len(self.seeds)
+        # the noise is for the episodes of the next reset of its size only (one-shot): a
+        # reset of another size (a learner's greedy pass) and later ones draw from rng
+        self._noise_now = None
+        if self.noise is not None and np.shape(self.noise) == (self.horizon, B * self.n):
+            self._noise_now = np.asarray(self.noise).reshape(self.horizon, B, self.n)
+            self.noise = None
         self._wide: dict[str, np.ndarray] | None = None   # see narrow
         self._rng: np.random.Generator | None = None   # built on first use (see rng)
         self.pos = np.tile(self.dyn.starts, (B, 1))
@@ -485,6 +496,17 @@ class VecEnv:
         if self._rng is None:
             self._rng = np.random.default_rng([int(s) & 0xFFFFFFFF for s in self.seeds])
         return self._rng
+
+    def _uniforms(self) -> np.ndarray:
+        """``[B, n]``: one uniform per agent of every row for this step's slips and failures:
+        ``noise[t, row * n + i]`` at each row's own step ``t`` (so a row draws the same
+        numbers whatever the other rows do, and after :meth:`narrow`), else from
+        :attr:`rng`."""
+        u = self._noise_now
+        if u is None:
+            return self.rng.random((self.B, self.n))
+        rows = self._wide_rows if self._wide is not None else np.arange(self.B)
+        return u[np.minimum(self.t, self.horizon - 1), rows]
 
     @property
     def finished(self) -> np.ndarray:
@@ -559,6 +581,8 @@ class VecEnv:
         ``rho`` are evaluated together with x_{t+1}), before holding the episodes that are
         done."""
         pos, q = self.pos, self.q
+        if self.dyn.chance is not None:   # slips and failed services: the actions that happen
+            act = self.dyn.perturb(act, self._uniforms())
         new, bits = self.dyn.step(pos, act)
         jn: np.ndarray | None = None
         jpos: np.ndarray | None = None

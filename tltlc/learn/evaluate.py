@@ -41,6 +41,7 @@ from ..logic.robustness import DEFAULT_RHO_MAX, robustness_of_prefixes
 from ..product.bound import time_to_go_bound
 from ..product.plan import plan
 from ..product.search import DEFAULT_MAX_STATES
+from ..product.stochastic import optimum as stochastic_optimum
 from ..resources import ResourceError, memory_budget
 from .config import run_config
 from .diagnostics import (
@@ -210,16 +211,27 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
 
     K = int(episodes)
     stoch = np.zeros(S)
+    noisy = game.world.stochastic   # a third channel: the slips and failures of each step
+    noisy_success = np.zeros((S, K), dtype=bool)
+    noisy_steps = np.zeros((S, K), dtype=np.int64)
     if K:
         n, H = env.n, env.horizon
+        C = 3 if noisy else 2
         gens = [generator(seed_sequences(s)[1]) for s in seeds]
         per = max(1, MAX_BATCH_ROWS // K)
         for lo in range(0, S, per):
             idx = np.arange(lo, min(S, lo + per))
-            u = np.stack([gens[j].random((K, H, 2, n)) for j in idx])    # [s, K, H, 2, n]
-            u = np.ascontiguousarray(u.transpose(2, 3, 0, 1, 4)).reshape(H, 2, -1)
+            u = np.stack([gens[j].random((K, H, C, n)) for j in idx])    # [s, K, H, C, n]
+            u = np.ascontiguousarray(u.transpose(2, 3, 0, 1, 4)).reshape(H, C, -1)
+            if noisy:
+                env.noise = u[:, 2]
             qs, _, _ = rollout(ctrl, env, np.repeat(idx, K), u)
             stoch[idx] = game.final[qs].reshape(len(idx), K).mean(axis=1)
+            if noisy:   # the deployed (greedy) policy under the same slips and failures
+                env.noise = u[:, 2]
+                qg, tg, _ = rollout(ctrl, env, np.repeat(idx, K))
+                noisy_success[idx] = game.final[qg].reshape(len(idx), K)
+                noisy_steps[idx] = tg.reshape(len(idx), K)
 
     k_opt, k_succ = int(optimal.sum()), int(success.sum())
     where = _where_episodes_end(run, seeds, q, trapped, lowest, tables, info, env)
@@ -262,10 +274,59 @@ def evaluate(run_dir: str | Path, episodes: int = 100, *, write: bool = True,
             for j in range(S)],
         "content_sha256": "",   # (not in its own digest)
     }
+    if noisy:
+        with memory_budget(max_memory):
+            report["stochastic_world"] = stochastic_summary(game, noisy_success, noisy_steps,
+                                                            K, max_states)
     report["content_sha256"] = report_digest(report)
     if write:
         write_atomic(run / "report.json", json_bytes(report))
     return report
+
+
+def stochastic_summary(game, success: np.ndarray, steps: np.ndarray, K: int,
+                       max_states: int = DEFAULT_MAX_STATES) -> dict[str, Any]:
+    """The report's ``stochastic_world`` (docs/learning.md, "Evaluation in a stochastic
+    world"): the deployed policy's success probability over ``K`` rollouts per seed under
+    slips and failures (``success``/``steps`` ``[S, K]``), with its Wilson interval, beside
+    the centralized optimum (:func:`tltlc.product.stochastic.optimum`) and their ratio, and
+    the makespan distribution of the successes."""
+    best_p: float | None = None
+    best_t: float | None = None
+    reason: str | None = None
+    if isinstance(game.fspa, ProductFspa):
+        reason = "the stochastic planner searches one automaton; this spec's is decomposed"
+    else:
+        try:
+            o = stochastic_optimum(game.world, game.fspa, predicates=game.predicates,
+                                   max_states=max_states)
+            best_p, best_t = o.probability, o.makespan
+        except (PlanError, ResourceError) as err:
+            reason = f"the stochastic planner did not fit: {err.message}"
+    S = success.shape[0]
+    k, total = int(success.sum()), S * K
+    rate = _rate(k, total) if total else None
+    done = steps[success]
+    makespan = None
+    if len(done):
+        values, counts = np.unique(done, return_counts=True)
+        makespan = {"mean": float(done.mean()),
+                    "quantiles": {str(q): float(np.quantile(done, q / 100, method="lower"))
+                                  for q in (10, 50, 90)},
+                    "histogram": [[int(t), int(c)] for t, c in zip(values, counts,
+                                                                   strict=True)]}
+    return {
+        "slip": [a.slip for a in game.world.agents],
+        "fail": [a.fail for a in game.world.agents],
+        "rollouts_per_seed": K,
+        "optimal_probability": best_p,
+        "optimal_expected_makespan": best_t,
+        "optimal_reason": reason,
+        "greedy_success": rate,
+        "ratio": (rate["value"] / best_p if rate is not None and best_p else None),
+        "per_seed": [float(x) for x in success.mean(axis=1)] if K else None,
+        "makespan": makespan,
+    }
 
 
 def _rate(k: int, n: int) -> Rate:

@@ -32,9 +32,14 @@ def _or(names: list[str]) -> str:
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
 
 
+def _trainable() -> list[str]:
+    """The learners `tltlc train` trains (the plan replay is written by `tltlc plan`)."""
+    return [name for name, alg in algorithms().items() if alg.trainable]
+
+
 def _help(s: Setting) -> str:
     if s.flat == ALGO:
-        return _or(list(algorithms())) + "."
+        return _or(_trainable()) + "."
     text = (s.knob.help or s.doc.split(". ")[0]).rstrip(".")
     if s.owners is not None:
         text += f" ({s.owners[0]} only)" if len(s.owners) == 1 else f" ({', '.join(s.owners)})"
@@ -68,7 +73,7 @@ def options_source() -> str:
     lines = ['"""The options of `tltlc train`: generated from the settings\' declarations by',
              "`make generate` (tltlc/learn/generate.py); do not edit. The command line reads",
              'this module, not the learners (they load numpy)."""', "",
-             f"ALGOS = {tuple(algorithms())!r}", "",
+             f"ALGOS = {tuple(_trainable())!r}", "",
              "# (setting, flag, type, default as --help shows it, help, minimum, completion)",
              "OPTIONS = ("]
     for row in options():

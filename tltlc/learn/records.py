@@ -99,6 +99,8 @@ class Report(TypedDict):
     training_end_states: dict[str, Any] | None
     per_seed: list[SeedRow]
     content_sha256: str
+    # a stochastic world only (docs/learning.md, "Evaluation in a stochastic world")
+    stochastic_world: NotRequired[dict[str, Any]]
 
 
 def keys(record: type) -> tuple[str, ...]:
@@ -110,5 +112,7 @@ def keys(record: type) -> tuple[str, ...]:
 
 RUN_KEYS = keys(RunMeta)
 GAME_KEYS = keys(GameShape)
-REPORT_KEYS = keys(Report)
+# (the postponed annotations hide NotRequired from TypedDict: a report's optional keys)
+REPORT_OPTIONAL = ("stochastic_world",)
+REPORT_KEYS = tuple(k for k in keys(Report) if k not in REPORT_OPTIONAL)
 PER_SEED_KEYS = keys(SeedRow)

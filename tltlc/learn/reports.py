@@ -204,6 +204,8 @@ def format_reports(reports: Sequence[Report], labels: Sequence[str] | None = Non
         ("robustness mean", [f"{r['robustness']['mean']:.3f}" for r in reports]),
         ("robustness > 0", [_pct(r["robustness"]["positive"]) for r in reports]),
     ]
+    if any("stochastic_world" in r for r in reports):
+        rows += _stochastic_rows(reports)
     rows += _diagnostic_rows(reports)
     differ: list[str] | None = None
     if settings is not None and len(settings) > 1:
@@ -225,6 +227,32 @@ def format_reports(reports: Sequence[Report], labels: Sequence[str] | None = Non
     lines += [f"{label}: no optimal makespan: {r['optimal_reason']}"
               for label, r in zip(labels, reports, strict=True) if r.get("optimal_reason")]
     return "\n".join(lines)
+
+
+def _stochastic_rows(reports: Sequence[Report]) -> list[tuple[str, list[str]]]:
+    """The rows of a stochastic world's evaluation (docs/learning.md): the deployed
+    policy's success probability under slips and failures, its interval, the centralized
+    optimum, their ratio, the makespan of the successes."""
+    sw = [r.get("stochastic_world") or {} for r in reports]
+
+    def num(x: Any, fmt: str) -> str:
+        return "-" if x is None else format(x, fmt)
+
+    def spread(m: dict | None) -> str:
+        if not m:
+            return "-"
+        q = m["quantiles"]
+        return f"{m['mean']:.2f} ({q['10']:g}/{q['50']:g}/{q['90']:g})"
+
+    return [
+        ("slip success (greedy)", [_rate_value(w.get("greedy_success")) for w in sw]),
+        ("  Wilson 95%", [_rate_interval(w.get("greedy_success")) for w in sw]),
+        ("optimal probability", [num(w.get("optimal_probability"), ".6f") for w in sw]),
+        ("  ratio to optimum", [num(w.get("ratio"), ".3f") for w in sw]),
+        ("slip makespan (p10/50/90)", [spread(w.get("makespan")) for w in sw]),
+        ("optimal makespan (exp.)", [num(w.get("optimal_expected_makespan"), ".2f")
+                                     for w in sw]),
+    ]
 
 
 def _rate_value(rate: Rate | None) -> str:

@@ -365,7 +365,7 @@ def _sizes(meta: RunMeta) -> dict[str, int]:
     g, c = meta["game"], meta["config"]
     return {"S": len(meta["seeds"]), "n": len(g["agents"]), "V": g["observations"],
             "A": max(g["num_actions"]), "M": c.get("memory", 1), "F": g["fspa_states"],
-            "E": c["episodes"]}
+            "E": c["episodes"], "H": g["horizon"]}
 
 
 def _expected(meta: RunMeta, fmt: str) -> dict[str, Array]:

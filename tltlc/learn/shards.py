@@ -134,8 +134,11 @@ class Shard:
         if rng_states is not None:
             for g, st in zip(gens, rng_states, strict=True):
                 g.bit_generator.state = st  # type: ignore[assignment]
-        self.stream = UniformStream(gens, self.H, self.learner.uniforms_per_step, self.n,
-                                    start)
+        # a stochastic world draws one more uniform per agent and step: its slips and
+        # failures (the last channel), from each seed's own stream like the learner's
+        self.noisy = bool(getattr(self.env, "dyn", None) is not None and self.env.dyn.stochastic)
+        self.stream = UniformStream(gens, self.H, self.learner.uniforms_per_step + self.noisy,
+                                    self.n, start)
         self.rounds = episodes_per_round(cfg)
         self.dirty = False
 
@@ -149,6 +152,8 @@ class Shard:
         steps = 0
         for r in range(e, e + k, self.rounds):
             u = self.uniforms(r)
+            if self.noisy:
+                self.env.noise = u[:, -1]
             self.dirty = self.learner.online  # online learners change parameters while acting
             T = self.learner.rollout(self.env, u)
             self.dirty = True                 # until the round is recorded: half-new state

@@ -288,6 +288,8 @@ def train(config: TrainConfig, out_dir: str | Path, resume: bool = False,
     raises :class:`TrainingInterrupted` (no checkpoint), and a run folder this call created
     is removed again, as on any error before its ``config.json`` is written."""
     cfg = resolve(config)
+    if not cfg.algorithm.trainable:   # (before any file: its build says why)
+        cfg.algorithm.build(cfg, np.zeros(0, dtype=np.int64), 0, 0, np.zeros(0, bool), 0)
     if progress:
         heartbeat_seconds()        # a bad TLTLC_HEARTBEAT_SECONDS: refused before any write
     out = Path(out_dir)

@@ -15,6 +15,12 @@ to serve it standing on a vertex of ``l(s)``. The finished
 set of a step is a bitmask over the requests (bit ``s`` = request ``s``); it is that step's set,
 not a cumulative one.
 
+In a stochastic world (docs/world.md, "Dynamics") each action of agent ``i`` fails with its
+probability ``chance[i, a]``: ``slip_i`` for a move, ``fail_i`` for a serve, 0 for ε; a
+failed action is ε (the agent stays where it is and serves nothing), so
+:meth:`Dynamics.perturb` turns the chosen actions into the actions that happened, from one
+uniform per agent and step, and :meth:`Dynamics.step` stays the deterministic table.
+
 Everything here is precomputed once per world; :meth:`Dynamics.step` is a few array operations
 over a batch ``[B, n]``.
 """
@@ -118,6 +124,7 @@ class Dynamics:
     _amax: int
     overlap: bool = False          # a serve: any request: two agents may set the same bit
     _any_mask: int = 0             # the bits of the serve: any requests
+    chance: np.ndarray | None = None   # float64[n, Amax]: P(action fails), None: deterministic
 
     @classmethod
     def of(cls, world: World) -> Dynamics:
@@ -156,11 +163,18 @@ class Dynamics:
                                 -1 - np.arange(n)[:, None, None])
                 shared.append((s, np.array(r.owners, dtype=np.int64), code.reshape(-1)))
         starts = np.array([a.start for a in world.agents], dtype=np.int64)
+        chance = None
+        if world.stochastic:
+            chance = np.zeros((n, amax), dtype=np.float64)
+            for i, ag in enumerate(world.agents):
+                chance[i, :base] = ag.slip
+                chance[i, base + 1:int(nA[i])] = ag.fail
+            chance.setflags(write=False)
         return cls(world, n, V, base, nA, move, serve, indep, tuple(shared), needs, starts,
                    move.reshape(-1), indep.reshape(-1),
                    (np.arange(n, dtype=np.int64) * V * amax)[None, :], amax,
                    any(r.any_of for r in world.requests),
-                   sum(1 << s for s, r in enumerate(world.requests) if r.any_of))
+                   sum(1 << s for s, r in enumerate(world.requests) if r.any_of), chance)
 
     # ------------------------------------------------------------------ batch operations
 
@@ -181,6 +195,19 @@ class Dynamics:
                             f"{int(act[b, i])} is out of range [0, {int(self.num_actions[i])})",
                             hint="see tltlc.product.dynamics for the action numbering")
         return act
+
+    @property
+    def stochastic(self) -> bool:
+        return self.chance is not None
+
+    def perturb(self, act: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The actions ``[B, n]`` that happen when the team chooses ``act``: agent ``i``'s
+        action ``a`` becomes ε where its uniform ``u [B, n]`` is below ``chance[i, a]`` (a
+        move that slips, a service that fails). A deterministic world: ``act`` itself."""
+        if self.chance is None:
+            return act
+        p = self.chance[np.arange(self.n)[None, :], act]
+        return np.where(u < p, self.base, act)
 
     def step(self, pos: np.ndarray, act: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Next positions ``[B, n]`` and the finished bitmask ``[B]`` of this step."""

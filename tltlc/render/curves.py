@@ -68,6 +68,7 @@ class RunCurve:
     energy: np.ndarray | None = None   # [E] mean energy at the episode's end
     energy_name: str = "Jw"            # "Jw", or "J" where the run has no Jw
     settings: dict[str, str] = field(default_factory=dict)   # reports.run_settings
+    optimum: float | None = None   # a stochastic world: the centralized success probability
 
 
 def _load_curves(run: Path) -> tuple[np.ndarray, list[int], dict[str, np.ndarray]]:
@@ -109,6 +110,7 @@ def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = 
     note = None
     used = list(range(S))
     why = "all-seeds"
+    optimum = None
     if not all_seeds:
         rp = run / "report.json"
         if not rp.exists():
@@ -117,6 +119,7 @@ def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = 
                     f"(`tltlc evaluate {run}` finds the optimal ones)")
         else:
             report = read_report(rp, meta)   # this run's (its run id), every key there
+            optimum = (report.get("stochastic_world") or {}).get("optimal_probability")
             flags = {int(r["seed"]): bool(r.get("optimal")) for r in report.get("per_seed", [])
                      if isinstance(r, dict) and "seed" in r}
             if sorted(flags) != sorted(seeds) or report.get("episodes_trained") != E:
@@ -147,7 +150,8 @@ def run_curve(run_dir: str | Path, window: int | None = None, all_seeds: bool = 
         energy = moving_average(table[last_q[:, used]], w).mean(axis=1)
     return RunCurve(str(run), str(cfg.get("algo", "?")), str(cfg.get("reward", "?")),
                     tuple(seeds), tuple(seeds[j] for j in used), why, smooth.mean(axis=1),
-                    smooth.std(axis=1), note, trap, energy, name, run_settings(meta))
+                    smooth.std(axis=1), note, trap, energy, name, run_settings(meta),
+                    None if optimum is None else float(optimum))
 
 
 def _legend(c: RunCurve, label: str) -> str:
@@ -185,6 +189,10 @@ def draw_curves(curves: Sequence[RunCurve], window: int | Sequence[int],
         ax.fill_between(x, lo, hi, color=col, alpha=0.2, linewidth=0, gid=f"band-{k}")
         ax.plot(x, c.mean, color=col, linewidth=1.6, label=_legend(c, labels[k]),
                 gid=f"curve-{k}")
+        if c.optimum is not None:   # a stochastic world: what no policy beats on average
+            ax.axhline(c.optimum, color=col, linestyle="--", linewidth=1.0,
+                       label=f"centralized optimum: success probability {c.optimum:.4f}",
+                       gid=f"optimum-{k}")
     if diagnostics:
         _draw_diagnostics(axes[1], axes[2], curves, colours)
     else:

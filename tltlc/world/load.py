@@ -31,6 +31,7 @@ from .schema import (
     AGENT,
     CONSTANTS,
     DEFAULT_CONSTANTS,
+    DYNAMICS,
     FORMAT,
     GENERAL_GRAPH,
     GRID,
@@ -178,9 +179,15 @@ class _Loader:
                                           "{go: 0.5, do: 1.0}").items():
                 consts[key] = CONSTANTS.fields[key].check(doc, vy)
 
+        dynamics = dict(DYNAMICS.defaults)
+        if "dynamics" in top:
+            for key, vy in DYNAMICS.keys(doc, top["dynamics"], "dynamics",
+                                         "{slip: 0.1, fail: 0.05}").items():
+                dynamics[key] = DYNAMICS.fields[key].check(doc, vy)
+
         graph = self.graph(top["graph"])
         requests = self.requests(top["requests"], graph)
-        agents = self.agents(top["agents"], graph, requests)
+        agents = self.agents(top["agents"], graph, requests, dynamics)
         zones = self.zones(top["zones"], graph, requests, agents) if "zones" in top else []
         world = self.finish(name, graph, requests, agents, horizon, actions, consts, zones)
         for note in self.notes:   # only for a world that loads: an error is the one line
@@ -416,7 +423,8 @@ class _Loader:
         return out
 
     # ------------------------------------------------------------------------ agents
-    def agents(self, ay: Node, info: _GraphInfo, requests: list[_RequestInfo]) -> list[_AgentInfo]:
+    def agents(self, ay: Node, info: _GraphInfo, requests: list[_RequestInfo],
+               dynamics: dict[str, float]) -> list[_AgentInfo]:
         self.expect(ay, "map", "a mapping of agent names",
                     "write agents: {r1: {start: 4, services: [s1]}}")
         if not ay.value:
@@ -469,7 +477,10 @@ class _Loader:
                                        f"(line {body['reach'].line}), or move the start")
             else:
                 reach = [v for v in range(len(info.labels)) if info.present[v]]
-            out.append(_AgentInfo(name, start, services, reach, line))
+            chance = {key: (AGENT.fields[key].check(self.doc, body[key]) if key in body
+                            else dynamics[key]) for key in ("slip", "fail")}
+            out.append(_AgentInfo(name, start, services, reach, line, chance["slip"],
+                                  chance["fail"]))
         return out
 
     # ---------------------------------------------------------------- cross checks
@@ -523,8 +534,8 @@ class _Loader:
             graph=graph,
             requests=tuple(Request(q.name, tuple(q.at), tuple(owners[r]), q.serve or "all")
                            for r, q in enumerate(requests)),
-            agents=tuple(Agent(a.name, a.start, tuple(a.services), tuple(a.reach))
-                         for a in agents),
+            agents=tuple(Agent(a.name, a.start, tuple(a.services), tuple(a.reach), a.slip,
+                               a.fail) for a in agents),
             horizon=horizon,
             actions=actions,
             go=consts["go"],
@@ -565,3 +576,5 @@ class _AgentInfo:
     services: list[int]
     reach: list[int]
     line: int
+    slip: float = 0.0
+    fail: float = 0.0

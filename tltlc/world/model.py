@@ -60,6 +60,8 @@ class Agent:
     start: int                      # vertex index
     services: tuple[int, ...]       # Σ_i: request indices, in the order of the world file
     reach: tuple[int, ...]          # V_i: vertex indices the agent may occupy
+    slip: float = 0.0               # P(a move fails: the agent stays)
+    fail: float = 0.0               # P(a service action does nothing)
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,12 @@ class World:
     do: float = 1.0                 # C2
     path: str = "<world>"
     zones: tuple[tuple[str, tuple[int, ...]], ...] = ()   # (name, vertex indices), file order
+
+    @property
+    def stochastic(self) -> bool:
+        """Whether some agent slips or fails (docs/world.md, "Dynamics"): then the game's
+        transitions are random and the planner's answer is a probability."""
+        return any(a.slip > 0 or a.fail > 0 for a in self.agents)
 
     def zone(self, name: str) -> tuple[int, ...] | None:
         """The vertices of the zone ``name`` (None: no such zone)."""

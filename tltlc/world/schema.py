@@ -31,6 +31,7 @@ from ..schema import (
     MapOf,
     Number,
     OneOf,
+    Probability,
     Record,
     Ref,
     Schema,
@@ -80,6 +81,20 @@ AGENT = Record({
     "start": Field(Ref("vertex"), required=True),
     "services": Field(ListOf(Ref("name"), unique=True), required=True, description="Σ_i"),
     "reach": Field(Ref("vertexList"), description="V_i (default: every vertex)"),
+    "slip": Field(Probability(), description="this agent's slip probability (default: the "
+                                             "world's dynamics.slip)"),
+    "fail": Field(Probability(), description="this agent's service failure probability "
+                                             "(default: the world's dynamics.fail)"),
+})
+DYNAMICS = Record({
+    "slip": Field(Probability(), default=0.0,
+                  description="each move fails with this probability: the agent stays",
+                  hint="slip: the probability that a move fails and the agent stays where it "
+                       "is, in [0, 1) (default 0)"),
+    "fail": Field(Probability(), default=0.0,
+                  description="each service action does nothing with this probability",
+                  hint="fail: the probability that a service action does nothing, in [0, 1) "
+                       "(default 0)"),
 })
 CONSTANTS = Record({
     "go": Field(Number(exclusive_minimum=0), default=0.5, description="C1 = C3 of Eqs. 7-8",
@@ -110,6 +125,8 @@ WORLD = Record({
                      hint="neighbors: move to the k-th neighbour; vertices: the paper's "
                           "A_i = V_i ∪ Σ_i ∪ {ε}"),
     "constants": Field(CONSTANTS),
+    "dynamics": Field(DYNAMICS, description="slips and failed services (absent: a "
+                                            "deterministic world); agents may override both"),
     "zones": Field(MapOf(Ref("vertexList"), keys=Ref("name")),
                    description="named sets of vertices (e.g. hazard: [14, 21]), read by "
                                "in(agent, zone) and in(any, zone) in specs"),

@@ -43,7 +43,9 @@ class Algorithm:
     two learners give is the first's), ``clock`` (``observation: auto`` may add the clock:
     false for a learner that would learn every clock value apart), ``togo_dead`` (what
     ``togo_dead: auto`` is for this learner; None: by the time-to-go, ``local`` with the
-    bound and ``start`` with the exact table)."""
+    bound and ``start`` with the exact table), ``trainable`` (false: a policy written by
+    another command, e.g. the plan replay; ``tltlc train`` refuses it before it writes
+    anything, with the message of :meth:`build`)."""
 
     name: ClassVar[str]
     title: ClassVar[str]
@@ -58,6 +60,7 @@ class Algorithm:
     presets: ClassVar[dict[str, dict[str, Any]]] = {}
     clock: ClassVar[bool] = True
     togo_dead: ClassVar[str | None] = None
+    trainable: ClassVar[bool] = True
 
     def build(self, cfg: TrainConfig, num_actions: np.ndarray, num_observations: int,
               horizon: int, final: np.ndarray, period: int) -> Learner:
