@@ -77,6 +77,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/train.py
 	$(BIN)/python benchmarks/startup.py
 	$(BIN)/python benchmarks/scale.py
+	$(BIN)/python benchmarks/stochastic.py
 
 # the paper's Table 1 (experiments/table1.sweep.yaml: 7 configurations x 500 seeds x 10 000
 # episodes: 25 minutes on a 2-core Xeon, about an hour on a 2-core EPYC) through

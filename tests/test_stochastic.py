@@ -352,16 +352,27 @@ def _noisy_suite_task(task, tmp_path: Path):
     return load_task(ROOT / task["spec"], wp)
 
 
+# Storm's engine per suite task, for the test's time alone (both are Storm): its BDD
+# engine builds four-robots and three-shared in seconds (checked in 38 s and 60 s, against
+# 155 s and 97 s explicit, on the 2-core machine); warehouse's BDDs are slow (124 s at
+# horizon 14), its explicit model 98 s. The three large tasks are checked at their horizon
+# only (their value iteration alone takes 30-40 s).
+SYMBOLIC = {"four-robots", "three-shared"}
+LARGE = {"four-robots", "three-shared", "warehouse"}
+
+
 @pytest.mark.parametrize("task", SUITE, ids=[t["name"] for t in SUITE])
 def test_storm_agrees_on_the_suite(task, tmp_path):
-    """Every suite task with slip 0.1 and fail 0.05, at its horizon and at a horizon a few
-    steps past the deterministic optimum (where success is far from certain)."""
+    """Every suite task with slip 0.1 and fail 0.05, at its horizon and (but the large
+    ones) at a horizon two steps past the deterministic optimum, where success is far from
+    certain."""
     t = _noisy_suite_task(task, tmp_path)
-    big = t.world.graph.num_vertices ** len(t.world.agents) > 2000
-    for H in (task["optimum"] + 2, t.world.horizon):
+    horizons = [t.world.horizon] if task["name"] in LARGE else \
+        [task["optimum"] + 2, t.world.horizon]
+    for H in horizons:
         ours = optimum(t.world, t.fspa, predicates=t.predicates, horizon=H)
         model, props = export_prism(t.world, t.fspa, predicates=t.predicates, horizon=H)
-        theirs = storm_pmax(tmp_path, model, props, symbolic=big)
+        theirs = storm_pmax(tmp_path, model, props, symbolic=task["name"] in SYMBOLIC)
         assert abs(theirs - ours.probability) <= 1e-9, (task["name"], H, theirs, ours)
         if H == task["optimum"] + 2:
             assert 0.0 < ours.probability < 0.99   # a horizon where slips matter
@@ -526,3 +537,39 @@ def test_train_refuses_the_replay_before_writing_anything(tmp_path):
                 "--world", str(ROOT / "specs/paper/world.yaml"), "--out", str(out))
     assert r.exit_code == 2 and "the plan replay is not trained" in r.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize("algo", ["gaps", "qlearning", "ppo"])
+def test_a_resumed_run_in_a_stochastic_world_is_bit_identical(tmp_path, algo):
+    """The slips come from each seed's own stream, whose state the checkpoint keeps."""
+    from tltlc.learn import TrainConfig
+    from tltlc.learn.train import TrainingInterrupted, train
+
+    wp = tmp_path / "w.yaml"
+    wp.write_text((ROOT / "specs/paper/world.yaml").read_text().replace("horizon: 50",
+                                                                        "horizon: 20") + NOISE)
+    kw = {"ppo_batch": 4} if algo == "ppo" else {}
+    cfg = TrainConfig.of(spec=str(ROOT / "specs/paper/spec.tltl"), world=str(wp), algo=algo,
+                         seeds=3, episodes=32, checkpoint_every=8, **kw)
+    train(cfg, tmp_path / "full", progress=False)
+
+    def stop(e: int) -> None:
+        if e >= 16:
+            raise KeyboardInterrupt
+
+    with pytest.raises(TrainingInterrupted):
+        train(cfg, tmp_path / "cut", progress=False, on_episode=stop)
+    train(cfg, tmp_path / "cut", resume=True, progress=False)
+    for name in ("policy.npz", "curves.npz"):
+        a = np.load(tmp_path / "full" / name, allow_pickle=False)
+        b = np.load(tmp_path / "cut" / name, allow_pickle=False)
+        assert sorted(a.files) == sorted(b.files)
+        for k in a.files:
+            assert a[k].tobytes() == b[k].tobytes(), (name, k)
+    # and the slips did happen: the same run without them differs
+    det = tmp_path / "det.yaml"
+    det.write_text(wp.read_text().replace(NOISE, "\n"))
+    train(cfg.replace(world=str(det)), tmp_path / "det", progress=False)
+    a = np.load(tmp_path / "full" / "policy.npz", allow_pickle=False)
+    b = np.load(tmp_path / "det" / "policy.npz", allow_pickle=False)
+    assert any(a[k].tobytes() != b[k].tobytes() for k in a.files if a[k].dtype.kind == "f")

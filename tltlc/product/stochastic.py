@@ -236,27 +236,42 @@ def _optimum(world: World, fspa: Fspa, horizon: int | None,
 
 
 def backward(rows: ChoiceRows, delta: np.ndarray, final: np.ndarray, trap: np.ndarray,
-             P: int, H: int) -> tuple[np.ndarray, np.ndarray]:
+             P: int, H: int, makespan: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(V_0, U_0)`` as ``[P, Q]`` arrays: the maximal success probability within ``H``
-    steps and ``E[T · 1{success}]`` of the lexicographically optimal policy."""
-    live = ~(final | trap)
+    steps and ``E[T · 1{success}]`` of the lexicographically optimal policy (zeros without
+    ``makespan``: V alone, half the work). Only the live automaton states (neither final
+    nor trap) are valued; the successors' values are read through one flat index per row
+    and live state, computed once."""
+    Q = delta.shape[0]
+    live = np.flatnonzero(~(final | trap))
     V = np.where(final, 1.0, 0.0)[None, :].repeat(P, axis=0)
     U = np.where(final, float(H), 0.0)[None, :].repeat(P, axis=0)
-    nq = delta[:, rows.letter].T                     # [R, Q]: δ(q, letter of the row)
-    n = rows.act.shape[1]
+    if len(live) == 0 or H == 0:
+        return V, U
+    flat = rows.nid[:, None] * Q + delta[live][:, rows.letter].T      # [R, live]
+    starts = rows.start[:-1]
+    owner = _owner(rows)
+    steps = [(rows.chance[:, i:i + 1], rows.eps[i]) for i in range(rows.act.shape[1])
+             if rows.chance[:, i].any()]
     for t in range(H - 1, -1, -1):
-        W = V[rows.nid[:, None], nq]                 # [R, Q]
-        WU = U[rows.nid[:, None], nq]
-        for i in range(n):
-            c = rows.chance[:, i:i + 1]
-            e = rows.eps[i]
-            W = (1.0 - c) * W + c * W[e]
-            WU = (1.0 - c) * WU + c * WU[e]
-        best = np.maximum.reduceat(W, rows.start[:-1], axis=0)          # [P, Q]
-        tied = W >= best[_owner(rows)] - TIE
-        least = np.minimum.reduceat(np.where(tied, WU, np.inf), rows.start[:-1], axis=0)
-        V = np.where(live[None, :], best, np.where(final, 1.0, 0.0)[None, :])
-        U = np.where(live[None, :], least, np.where(final, float(t), 0.0)[None, :])
+        W = V.take(flat)
+        WU = U.take(flat) if makespan else None
+        for c, e in steps:   # W <- (1 - c) W + c W[e], in place: W += c (W[e] - W)
+            for A in (W, WU):
+                if A is None:
+                    continue
+                d = A[e]
+                d -= A
+                d *= c
+                A += d
+        best = np.maximum.reduceat(W, starts, axis=0)                  # [P, live]
+        V[:, live] = best
+        if WU is not None:
+            tied = W >= best[owner] - TIE
+            U[:, live] = np.minimum.reduceat(np.where(tied, WU, np.inf), starts, axis=0)
+            U[:, final] = float(t)
+    if not makespan:
+        U[:] = 0.0
     return V, U
 
 
