@@ -557,8 +557,8 @@ def prism_cmd(
         folder.mkdir(parents=True, exist_ok=True)
         write_atomic(folder / "game.prism", model.encode("utf-8"))
         write_atomic(folder / "game.props", props.encode("utf-8"))
-    except OSError as exc:
-        raise _fail(TltlcError(f"{out}: cannot write there ({exc.strerror})",
+    except OSError as exc:   # (the folder: -o, or the default one)
+        raise _fail(TltlcError(f"{exc.filename or out}: cannot write there ({exc.strerror})",
                                hint="choose a folder you can write")) from None
     except TltlcError as err:
         raise _fail(err) from None

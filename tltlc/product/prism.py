@@ -200,11 +200,10 @@ def export_prism(world: World, fspa: Fspa, *, predicates: BoundPredicates | None
     out.append("  ph : [0..1] init 1;")
     out.append("  [step] ph=0 & !stop -> (ph'=1);")
     out.append("  [] ph=0 & stop -> true;")
+    index = {p: j for j, p in enumerate(fspa.predicates)}
     for e in fspa.edges:
-        dnf = e.dnf
-        index = {p: j for j, p in enumerate(fspa.predicates)}
         cubes = []
-        for cube in dnf:
+        for cube in e.dnf:
             lits = [f"p{index[a]}" if pol else f"!p{index[a]}" for a, pol in cube]
             cubes.append("(" + " & ".join(lits) + ")" if lits else "true")
         guard = " | ".join(cubes) if cubes else "false"

@@ -309,6 +309,16 @@ class WorldGraph:
         while self.expanded_levels <= t:
             self._expand_level(self.expanded_levels)
 
+    def expand_all(self) -> None:
+        """Discover every reachable position tuple, with its successors: levels until one
+        is empty."""
+        level = 0
+        while True:
+            self.ensure_level(level)
+            if self.level_start[level + 1] == self.level_start[level]:
+                return
+            level += 1
+
     def level_ids(self, t: int) -> np.ndarray:
         return np.arange(self.level_start[t], self.level_start[t + 1], dtype=np.int64)
 

@@ -106,10 +106,7 @@ def reachable_graph(world: World, fspa: Fspa, predicates: BoundPredicates | None
                     max_states: int = DEFAULT_MAX_STATES) -> WorldGraph:
     """The :class:`WorldGraph` with every reachable position tuple discovered."""
     g = world_graph(world, fspa, predicates, max_states=max_states)
-    t = 0
-    while t < len(g.level_start) - 1 and g.level_start[t + 1] > g.level_start[t]:
-        g.ensure_level(t)
-        t += 1
+    g.expand_all()
     return g
 
 
@@ -202,13 +199,13 @@ def _optimum(world: World, fspa: Fspa, horizon: int | None,
     H = world.horizon if horizon is None else int(horizon)
     g = reachable_graph(world, fspa, predicates, max_states=max_states)
     d = DeltaTable(fspa, g.predicates)
-    rows = choice_rows(g)
-    d.extend(g.letter_truth)
     P, Q = g.num_nodes, d.Q
-    if P * Q > max_states:
+    if P * Q > max_states:   # (before the rows are built)
         raise PlanError(f"the stochastic planner's product has {P * Q} states (position "
                         f"tuples x automaton states), more than {max_states}",
                         hint="raise --max-states, or use a smaller world")
+    rows = choice_rows(g)
+    d.extend(g.letter_truth)
     q0 = int(d.table[d.initial, g.initial_letter])
 
     def result(p: float, m: float | None, reason: str | None = None) -> StochasticOptimum:

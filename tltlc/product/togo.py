@@ -123,12 +123,7 @@ def time_to_go(world: World, fspa: Fspa, *, max_states: int = DEFAULT_MAX_STATES
     than ``max_states`` position tuples or the table more than ``max_entries`` entries.
     ``predicates``: ``fspa``'s predicates bound to ``world`` (a Task's), else bound here."""
     g = world_graph(world, fspa, predicates, max_states=max_states)
-    level = 0
-    while True:                                   # every reachable tuple, with its edges
-        g.ensure_level(level)
-        if g.level_start[level + 1] == g.level_start[level]:
-            break
-        level += 1
+    g.expand_all()                                # every reachable tuple, with its edges
     dt = DeltaTable(fspa, g.predicates)
     dt.extend(g.letter_truth)
     P, Q = g.num_nodes, dt.Q
